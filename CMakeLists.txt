@@ -60,3 +60,10 @@ foreach(dir proto core tools server client tests bench)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# `cmake --install` puts the command-line tools in <prefix>/bin (the Docker image and demo use it).
+foreach(tool tdbn-server tdbn-client tdbn-load tdbn-train tdbn-convert tdbn-experiments)
+  if(TARGET ${tool})
+    install(TARGETS ${tool} RUNTIME DESTINATION bin)
+  endif()
+endforeach()

@@ -1,0 +1,24 @@
+# docker compose -f docker/compose.yaml up --build
+# Models live in the named volume `tdbn-models`: on first start Docker fills it with the image's
+# default model; copy more .tdbn files into it (docker compose cp ...) and restart to serve them.
+services:
+  tdbn:
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    image: tdbn:latest
+    ports:
+      - "50051:50051"
+    environment:
+      # Clients must send "authorization: Bearer <token>" when set; empty disables auth.
+      TDBN_AUTH_TOKEN: ${TDBN_AUTH_TOKEN:-}
+    volumes:
+      - tdbn-models:/opt/tdbn/models
+    command: ["--models=/opt/tdbn/models", "--listen=0.0.0.0:50051"]
+    stop_signal: SIGTERM
+    stop_grace_period: 10s
+    init: true
+    restart: unless-stopped
+
+volumes:
+  tdbn-models:
