@@ -1,0 +1,1 @@
+tdbn_test(model_rbm_test unit SOURCES rbm_test.cc LIBS tdbn_model TIMEOUT 60)
