@@ -1,0 +1,183 @@
+#include "client/control_spec.h"
+
+#include <cctype>
+#include <cmath>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
+
+namespace tdbn::client {
+namespace {
+
+bool IsName(absl::string_view s) {
+  if (s.empty() || s.size() > 64) return false;
+  for (char c : s) {
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-') return false;
+  }
+  return true;
+}
+
+absl::StatusOr<float> ParseWeight(absl::string_view text, absl::string_view what) {
+  float value = 0;
+  if (!absl::SimpleAtof(absl::StripAsciiWhitespace(text), &value) || !std::isfinite(value)) {
+    return absl::InvalidArgumentError(absl::StrCat("bad ", what, " '", text, "': not a number"));
+  }
+  return value;
+}
+
+absl::StatusOr<ControlSpec> ParseMix(absl::string_view text, absl::string_view separators) {
+  std::vector<std::pair<std::string, float>> weights;
+  for (absl::string_view term : absl::StrSplit(text, absl::ByAnyChar(separators))) {
+    term = absl::StripAsciiWhitespace(term);
+    std::pair<absl::string_view, absl::string_view> kv =
+        absl::StrSplit(term, absl::MaxSplits('=', 1));
+    absl::string_view name = absl::StripAsciiWhitespace(kv.first);
+    if (!IsName(name)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("bad mix term '", term, "': expected NAME=WEIGHT"));
+    }
+    absl::StatusOr<float> w = ParseWeight(kv.second, absl::StrCat("weight of '", name, "'"));
+    if (!w.ok()) return w.status();
+    if (*w < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("bad weight of '", name, "': ", *w, " is negative"));
+    }
+    for (const auto& [existing, unused] : weights) {
+      if (existing == name) {
+        return absl::InvalidArgumentError(absl::StrCat("control '", name, "' twice in mix"));
+      }
+    }
+    weights.emplace_back(std::string(name), *w);
+  }
+  return ControlSpec::Mix(std::move(weights));
+}
+
+absl::StatusOr<ControlSpec> ParseSpec(absl::string_view text, absl::string_view mix_separators) {
+  text = absl::StripAsciiWhitespace(text);
+  if (text.empty()) return absl::InvalidArgumentError("empty control");
+  std::string lower = absl::AsciiStrToLower(text);
+  absl::string_view rest = lower;
+  if (absl::ConsumePrefix(&rest, "gait") && !rest.empty() && (rest[0] == '=' || rest[0] == ' ')) {
+    absl::StatusOr<float> g = ParseWeight(rest.substr(1), "gait parameter");
+    if (!g.ok()) return g.status();
+    if (*g < 0 || *g > 1) {
+      return absl::InvalidArgumentError(absl::StrCat("gait parameter ", *g, " is outside [0, 1]"));
+    }
+    return ControlSpec::Gait(*g);
+  }
+  if (absl::StrContains(text, '=')) return ParseMix(text, mix_separators);
+  if (!IsName(text)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("bad control '", text, "': expected a name, gait=G or NAME=W+NAME=W"));
+  }
+  return ControlSpec::Named(std::string(text));
+}
+
+}  // namespace
+
+ControlSpec ControlSpec::Named(std::string name) {
+  ControlSpec c;
+  c.kind = Kind::kNamed;
+  c.name = std::move(name);
+  return c;
+}
+
+ControlSpec ControlSpec::Gait(float g) {
+  ControlSpec c;
+  c.kind = Kind::kGait;
+  c.gait = g;
+  return c;
+}
+
+ControlSpec ControlSpec::Mix(std::vector<std::pair<std::string, float>> weights) {
+  ControlSpec c;
+  c.kind = Kind::kMix;
+  c.mix = std::move(weights);
+  return c;
+}
+
+std::string ControlSpec::ToString() const {
+  switch (kind) {
+    case Kind::kNamed:
+      return name;
+    case Kind::kGait:
+      return absl::StrFormat("gait=%g", gait);
+    case Kind::kMix: {
+      std::string out;
+      for (const auto& [n, w] : mix) {
+        absl::StrAppend(&out, out.empty() ? "" : "+", n, "=", absl::StrFormat("%g", w));
+      }
+      return out;
+    }
+  }
+  return "";
+}
+
+absl::StatusOr<ControlSpec> ParseControlSpec(absl::string_view text) {
+  return ParseSpec(text, "+,");
+}
+
+absl::StatusOr<double> ParseSeconds(absl::string_view text) {
+  text = absl::StripAsciiWhitespace(text);
+  double scale = 1;
+  absl::string_view number = text;
+  if (absl::ConsumeSuffix(&number, "ms")) {
+    scale = 1e-3;
+  } else if (absl::ConsumeSuffix(&number, "s")) {
+    scale = 1;
+  } else if (absl::ConsumeSuffix(&number, "m")) {
+    scale = 60;
+  }
+  double value = 0;
+  if (number.empty() || !absl::SimpleAtod(number, &value) || !std::isfinite(value)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("bad duration '", text, "': expected e.g. 4s, 250ms or 1.5"));
+  }
+  if (value < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("bad duration '", text, "': negative"));
+  }
+  return value * scale;
+}
+
+absl::StatusOr<std::vector<ScheduledControl>> ParseControlSchedule(absl::string_view text) {
+  std::vector<ScheduledControl> schedule;
+  if (absl::StripAsciiWhitespace(text).empty()) return schedule;
+  int position = 0;
+  for (absl::string_view entry : absl::StrSplit(text, ',')) {
+    ++position;
+    std::pair<absl::string_view, absl::string_view> parts =
+        absl::StrSplit(entry, absl::MaxSplits(':', 1));
+    auto context = [&] { return absl::StrCat("schedule entry ", position, " '", entry, "': "); };
+    if (!absl::StrContains(entry, ':')) {
+      return absl::InvalidArgumentError(absl::StrCat(context(), "expected TIME:CONTROL"));
+    }
+    absl::StatusOr<double> at = ParseSeconds(parts.first);
+    if (!at.ok()) return absl::InvalidArgumentError(absl::StrCat(context(), at.status().message()));
+    absl::StatusOr<ControlSpec> control = ParseSpec(parts.second, "+");
+    if (!control.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(context(), control.status().message()));
+    }
+    if (!schedule.empty() && *at <= schedule.back().at_seconds) {
+      return absl::InvalidArgumentError(absl::StrCat(context(), "time does not increase (previous ",
+                                                     schedule.back().at_seconds, "s)"));
+    }
+    schedule.push_back({*at, std::move(*control)});
+  }
+  return schedule;
+}
+
+const ScheduledControl* ControlAt(const std::vector<ScheduledControl>& schedule, double t_seconds) {
+  const ScheduledControl* current = nullptr;
+  for (const ScheduledControl& entry : schedule) {
+    if (entry.at_seconds > t_seconds) break;
+    current = &entry;
+  }
+  return current;
+}
+
+}  // namespace tdbn::client

@@ -1,0 +1,95 @@
+#include "client/control_spec.h"
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+
+namespace tdbn::client {
+namespace {
+
+using ::testing::HasSubstr;
+
+TEST(ParseControlSpecTest, NamedGaitAndMix) {
+  EXPECT_EQ(*ParseControlSpec("walk"), ControlSpec::Named("walk"));
+  EXPECT_EQ(*ParseControlSpec("  run \n"), ControlSpec::Named("run"));
+  EXPECT_EQ(*ParseControlSpec("gait=0.4"), ControlSpec::Gait(0.4f));
+  EXPECT_EQ(*ParseControlSpec("gait 1"), ControlSpec::Gait(1.0f));
+  EXPECT_EQ(*ParseControlSpec("walk=0.7,run=0.3"),
+            ControlSpec::Mix({{"walk", 0.7f}, {"run", 0.3f}}));
+  EXPECT_EQ(*ParseControlSpec("walk=0.7+run=0.3"),
+            ControlSpec::Mix({{"walk", 0.7f}, {"run", 0.3f}}));
+}
+
+TEST(ParseControlSpecTest, ToStringRoundTrips) {
+  for (const char* text : {"walk", "gait=0.25", "walk=0.7+run=0.3", "bend=1"}) {
+    absl::StatusOr<ControlSpec> spec = ParseControlSpec(text);
+    ASSERT_TRUE(spec.ok()) << text << ": " << spec.status();
+    EXPECT_EQ(spec->ToString(), text);
+    EXPECT_EQ(*ParseControlSpec(spec->ToString()), *spec);
+  }
+}
+
+TEST(ParseControlSpecTest, RejectsBadInput) {
+  for (const char* text : {"", "   ", "gait=1.5", "gait=-0.1", "gait=abc", "gait=nan", "walk=-1",
+                           "walk=0.5,walk=0.5", "=0.3", "walk=", "wa lk", "run!"}) {
+    absl::StatusOr<ControlSpec> spec = ParseControlSpec(text);
+    EXPECT_EQ(spec.status().code(), absl::StatusCode::kInvalidArgument) << "'" << text << "'";
+  }
+  EXPECT_THAT(ParseControlSpec("gait=2").status().message(), HasSubstr("outside [0, 1]"));
+}
+
+TEST(ParseSecondsTest, Units) {
+  EXPECT_DOUBLE_EQ(*ParseSeconds("4s"), 4.0);
+  EXPECT_DOUBLE_EQ(*ParseSeconds("250ms"), 0.25);
+  EXPECT_DOUBLE_EQ(*ParseSeconds("1.5"), 1.5);
+  EXPECT_DOUBLE_EQ(*ParseSeconds("2m"), 120.0);
+  for (const char* text : {"", "s", "-1s", "4x", "inf", "abc"}) {
+    EXPECT_FALSE(ParseSeconds(text).ok()) << text;
+  }
+}
+
+TEST(ParseControlScheduleTest, TheIssueExample) {
+  absl::StatusOr<std::vector<ScheduledControl>> schedule =
+      ParseControlSchedule("0s:walk,4s:run,8s:bend");
+  ASSERT_TRUE(schedule.ok()) << schedule.status();
+  ASSERT_EQ(schedule->size(), 3u);
+  EXPECT_EQ((*schedule)[0], (ScheduledControl{0.0, ControlSpec::Named("walk")}));
+  EXPECT_EQ((*schedule)[1], (ScheduledControl{4.0, ControlSpec::Named("run")}));
+  EXPECT_EQ((*schedule)[2], (ScheduledControl{8.0, ControlSpec::Named("bend")}));
+}
+
+TEST(ParseControlScheduleTest, GaitAndMixEntries) {
+  absl::StatusOr<std::vector<ScheduledControl>> schedule =
+      ParseControlSchedule("0:walk, 500ms:gait=0.5 ,1.5s:walk=0.5+run=0.5");
+  ASSERT_TRUE(schedule.ok()) << schedule.status();
+  ASSERT_EQ(schedule->size(), 3u);
+  EXPECT_DOUBLE_EQ((*schedule)[1].at_seconds, 0.5);
+  EXPECT_EQ((*schedule)[1].control, ControlSpec::Gait(0.5f));
+  EXPECT_EQ((*schedule)[2].control, ControlSpec::Mix({{"walk", 0.5f}, {"run", 0.5f}}));
+  EXPECT_TRUE(ParseControlSchedule("").ok());
+  EXPECT_TRUE(ParseControlSchedule("")->empty());
+}
+
+TEST(ParseControlScheduleTest, RejectsBadSchedulesWithPosition) {
+  EXPECT_THAT(ParseControlSchedule("0s:walk,4s:run,2s:bend").status().message(),
+              HasSubstr("entry 3"));
+  EXPECT_THAT(ParseControlSchedule("0s:walk,4s:run,4s:bend").status().message(),
+              HasSubstr("does not increase"));
+  EXPECT_THAT(ParseControlSchedule("0s:walk,run").status().message(), HasSubstr("TIME:CONTROL"));
+  EXPECT_THAT(ParseControlSchedule("xs:walk").status().message(), HasSubstr("entry 1"));
+  EXPECT_THAT(ParseControlSchedule("0s:").status().message(), HasSubstr("empty control"));
+  EXPECT_FALSE(ParseControlSchedule("0s:walk,,4s:run").ok());
+  EXPECT_FALSE(ParseControlSchedule("-1s:walk").ok());
+}
+
+TEST(ControlAtTest, PicksTheEntryInForce) {
+  std::vector<ScheduledControl> schedule = *ParseControlSchedule("1s:walk,4s:run,8s:bend");
+  EXPECT_EQ(ControlAt(schedule, 0.5), nullptr);
+  EXPECT_EQ(ControlAt(schedule, 1.0)->control.name, "walk");
+  EXPECT_EQ(ControlAt(schedule, 3.999)->control.name, "walk");
+  EXPECT_EQ(ControlAt(schedule, 4.0)->control.name, "run");
+  EXPECT_EQ(ControlAt(schedule, 100)->control.name, "bend");
+  EXPECT_EQ(ControlAt({}, 1.0), nullptr);
+}
+
+}  // namespace
+}  // namespace tdbn::client
