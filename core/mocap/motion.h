@@ -10,8 +10,8 @@ namespace tdbn::mocap {
 using FrameMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 struct Motion {
-  double fps = 120.0;       // CMU captures at 120 fps; AMC files do not store it
-  FrameMatrix frames;       // num_frames x Skeleton::NumChannels()
+  double fps = 120.0;  // CMU captures at 120 fps; AMC files do not store it
+  FrameMatrix frames;  // num_frames x Skeleton::NumChannels()
 
   int num_frames() const { return static_cast<int>(frames.rows()); }
 };

@@ -3,11 +3,11 @@
 #ifndef TDBN_CORE_MOCAP_SKELETON_H_
 #define TDBN_CORE_MOCAP_SKELETON_H_
 
+#include <Eigen/Core>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace tdbn::mocap {
 
@@ -19,14 +19,15 @@ bool IsRotation(Dof dof);
 
 struct Bone {
   std::string name;
-  int id = 0;                  // ASF `id` (0 for the root)
-  Eigen::Vector3d direction;   // unit vector, world frame of the rest pose
-  double length = 0;           // in ASF length units (after `:units length` scaling is *not* applied)
-  Eigen::Vector3d axis_deg;    // ASF `axis` angles, degrees
-  std::string axis_order;      // e.g. "XYZ": the local frame C = R(last) * ... * R(first)
-  std::vector<Dof> dofs;       // in ASF order; this order is the AMC value order
-  int parent = -1;             // index into Skeleton::bones, -1 for the root
-  std::vector<int> children;   // indices into Skeleton::bones
+  int id = 0;                 // ASF `id` (0 for the root)
+  Eigen::Vector3d direction;  // unit vector, world frame of the rest pose
+  double length = 0;         // in ASF length units (after `:units length` scaling is *not* applied)
+  Eigen::Vector3d axis_deg;  // ASF `axis` angles, degrees
+  std::string axis_order;    // e.g. "XYZ": the local frame C = R(last) * ... * R(first)
+  std::vector<Dof> dofs;     // in ASF order; this order is the AMC value order
+  std::vector<std::pair<double, double>> limits;  // ASF `limits`, one per dof (may be empty)
+  int parent = -1;                                // index into Skeleton::bones, -1 for the root
+  std::vector<int> children;                      // indices into Skeleton::bones
 };
 
 // A channel is one value per frame: (bone index, dof).
@@ -39,8 +40,8 @@ struct Channel {
 struct Skeleton {
   std::string name;
   double mass = 1.0;
-  double length_unit = 1.0;    // ASF `:units length`
-  bool degrees = true;         // ASF `:units angle deg|rad`
+  double length_unit = 1.0;  // ASF `:units length`
+  bool degrees = true;       // ASF `:units angle deg|rad`
   // bones[0] is the root. Its `dofs` are the root `order` (e.g. TX TY TZ RX RY RZ), its axis the
   // root `axis` order with zero angles, and `root_position` / `root_orientation` its rest values.
   std::vector<Bone> bones;
@@ -52,6 +53,8 @@ struct Skeleton {
   // Every channel in canonical order: bones in ASF order (root first), each bone's dofs in order.
   std::vector<Channel> Channels() const;
   int NumChannels() const;
+  // Index of each bone's first channel in Channels() (bones without dofs get the next index).
+  std::vector<int> ChannelOffsets() const;
 };
 
 }  // namespace tdbn::mocap
