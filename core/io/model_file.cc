@@ -1,0 +1,136 @@
+#include "core/io/model_file.h"
+
+#include <array>
+#include <cstring>
+#include <utility>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "core/io/model_check.h"
+#include "core/io/model_proto.h"
+#include "core/util/file.h"
+#include "core/util/sha256.h"
+#include "google/protobuf/io/coded_stream.h"
+#include "google/protobuf/io/zero_copy_stream_impl_lite.h"
+#include "tdbn/v1/model.pb.h"
+
+namespace tdbn::io {
+namespace {
+
+constexpr size_t kVersionOffset = 8;
+constexpr size_t kLengthOffset = 12;
+constexpr size_t kDigestOffset = 20;
+
+void PutLittleEndian(uint64_t value, int bytes, std::string* out) {
+  for (int i = 0; i < bytes; ++i) out->push_back(static_cast<char>((value >> (8 * i)) & 0xff));
+}
+
+uint64_t GetLittleEndian(std::string_view bytes, size_t offset, int size) {
+  uint64_t value = 0;
+  for (int i = 0; i < size; ++i) {
+    value |= uint64_t{static_cast<uint8_t>(bytes[offset + i])} << (8 * i);
+  }
+  return value;
+}
+
+}  // namespace
+
+absl::StatusOr<std::string> SerializeModelFile(const model::Model& model) {
+  if (absl::Status s = CheckModel(model); !s.ok()) return s;
+  tdbn::v1::Model proto;
+  ModelToProto(model, &proto);
+  // Deterministic (sorted maps) so that the same model always gives the same bytes and digest.
+  std::string payload;
+  {
+    google::protobuf::io::StringOutputStream stream(&payload);
+    google::protobuf::io::CodedOutputStream coded(&stream);
+    coded.SetSerializationDeterministic(true);
+    if (!proto.SerializeToCodedStream(&coded)) {
+      return absl::InternalError("cannot serialize the model payload");
+    }
+  }
+  if (static_cast<int64_t>(payload.size()) > kMaxModelFileBytes - kModelHeaderBytes) {
+    return absl::InvalidArgumentError(absl::StrCat("model payload is ", payload.size(),
+                                                   " bytes, over the limit of ",
+                                                   kMaxModelFileBytes - kModelHeaderBytes));
+  }
+  std::string file;
+  file.reserve(kModelHeaderBytes + payload.size());
+  file.append(kModelFileMagic);
+  PutLittleEndian(kModelFormatVersion, 4, &file);
+  PutLittleEndian(payload.size(), 8, &file);
+  const std::array<uint8_t, 32> digest = util::Sha256Digest(payload);
+  file.append(reinterpret_cast<const char*>(digest.data()), digest.size());
+  file.append(payload);
+  return file;
+}
+
+absl::Status WriteModelFile(const model::Model& model, const std::string& path) {
+  absl::StatusOr<std::string> bytes = SerializeModelFile(model);
+  if (!bytes.ok()) {
+    return absl::Status(bytes.status().code(),
+                        absl::StrCat("cannot write ", path, ": ", bytes.status().message()));
+  }
+  return util::WriteFileAtomically(path, *bytes);
+}
+
+absl::StatusOr<model::Model> ParseModelFile(std::string_view bytes) {
+  if (bytes.empty()) return absl::InvalidArgumentError("empty file: not a tdbn model file");
+  const size_t magic_len = std::min(bytes.size(), kModelFileMagic.size());
+  if (bytes.substr(0, magic_len) != kModelFileMagic.substr(0, magic_len)) {
+    return absl::InvalidArgumentError("not a tdbn model file (unrecognised magic bytes)");
+  }
+  // A file cut inside the header still says which version wrote it, if it got that far.
+  if (bytes.size() >= kLengthOffset) {
+    const uint32_t version = static_cast<uint32_t>(GetLittleEndian(bytes, kVersionOffset, 4));
+    if (version > kModelFormatVersion) {
+      return absl::FailedPreconditionError(absl::StrCat("model format v", version,
+                                                        " is newer than this build supports (v",
+                                                        kModelFormatVersion, ")"));
+    }
+    if (version == 0) return absl::InvalidArgumentError("invalid model format version 0");
+  }
+  if (bytes.size() < static_cast<size_t>(kModelHeaderBytes)) {
+    return absl::DataLossError(absl::StrCat("truncated tdbn model file: ", bytes.size(),
+                                            " bytes, the header alone is ", kModelHeaderBytes));
+  }
+  const uint64_t length = GetLittleEndian(bytes, kLengthOffset, 8);
+  if (length > static_cast<uint64_t>(kMaxModelFileBytes - kModelHeaderBytes)) {
+    return absl::InvalidArgumentError(absl::StrCat("declared payload length ", length,
+                                                   " bytes exceeds the limit of ",
+                                                   kMaxModelFileBytes - kModelHeaderBytes));
+  }
+  const std::string_view payload = bytes.substr(kModelHeaderBytes);
+  if (payload.size() < length) {
+    return absl::DataLossError(absl::StrCat("truncated tdbn model file: header declares ", length,
+                                            " payload bytes, file holds ", payload.size()));
+  }
+  if (payload.size() > length) {
+    return absl::DataLossError(absl::StrCat("tdbn model file has ", payload.size() - length,
+                                            " unexpected bytes after the payload"));
+  }
+  const std::array<uint8_t, 32> digest = util::Sha256Digest(payload);
+  if (std::memcmp(digest.data(), bytes.data() + kDigestOffset, digest.size()) != 0) {
+    return absl::DataLossError("checksum mismatch: the tdbn model file is corrupted");
+  }
+  tdbn::v1::Model proto;
+  if (!proto.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+    return absl::DataLossError("model payload does not parse as tdbn.v1.Model");
+  }
+  absl::StatusOr<model::Model> model = ModelFromProto(proto);
+  if (!model.ok()) return model.status();
+  if (absl::Status s = CheckModel(*model); !s.ok()) return s;
+  return model;
+}
+
+absl::StatusOr<model::Model> ReadModelFile(const std::string& path) {
+  absl::StatusOr<std::string> bytes = util::ReadFile(path, kMaxModelFileBytes);
+  if (!bytes.ok()) return bytes.status();
+  absl::StatusOr<model::Model> model = ParseModelFile(*bytes);
+  if (!model.ok()) {
+    return absl::Status(model.status().code(), absl::StrCat(path, ": ", model.status().message()));
+  }
+  return model;
+}
+
+}  // namespace tdbn::io
