@@ -33,10 +33,9 @@ std::array<double, 3> EulerAngles(const Eigen::Matrix3d& r, const std::array<int
   // Eigen: r = R(a0)(e0) * R(a1)(e1) * R(a2)(e2), so a0 is the axis applied last.
   const Eigen::Vector3d e = r.eulerAngles(axes[2], axes[1], axes[0]) * kRadToDeg;
   std::array<double, 3> first = {e[2], e[1], e[0]};
-  if (!previous) {
-    for (double& a : first) a = WrapDegrees(a);
-    return first;
-  }
+  // Without history, prefer the solution with the smallest angles (Eigen's puts the outer angle
+  // in [0, 180], which would start small negative rotations on the far branch).
+  const std::array<double, 3> reference = previous ? *previous : std::array<double, 3>{0, 0, 0};
   // The other Tait-Bryan solution: (outer + 180, 180 - middle, inner + 180).
   std::array<double, 3> second = {e[2] + 180.0, 180.0 - e[1], e[0] + 180.0};
   double cost[2] = {0, 0};
@@ -44,8 +43,8 @@ std::array<double, 3> EulerAngles(const Eigen::Matrix3d& r, const std::array<int
   for (int c = 0; c < 2; ++c) {
     for (int i = 0; i < 3; ++i) {
       double& a = (*candidates[c])[i];
-      a = UnwrapNear(a, (*previous)[i]);
-      cost[c] += std::abs(a - (*previous)[i]);
+      a = UnwrapNear(a, reference[i]);
+      cost[c] += std::abs(a - reference[i]);
     }
   }
   return cost[1] < cost[0] ? second : first;

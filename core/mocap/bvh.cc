@@ -1,0 +1,287 @@
+#include "core/mocap/bvh.h"
+
+#include <cmath>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/mocap/fk.h"
+#include "core/mocap/rotation.h"
+#include "core/mocap/text_reader.h"
+#include "core/util/file.h"
+
+namespace tdbn::mocap {
+namespace {
+
+constexpr int kMaxBvhFrames = 10'000'000;
+constexpr int kMaxBvhJoints = 10'000;
+// Joint rotations are written as Zrotation Xrotation Yrotation: R = Rz * Rx * Ry, i.e. applied
+// about Y first, then X, then Z.
+constexpr std::array<int, 3> kZxyApplied = {1, 0, 2};
+
+void AppendHierarchy(const Skeleton& skeleton, int bone, int depth, double scale,
+                     std::string* out) {
+  const std::string indent(2 * depth, ' ');
+  const Bone& b = skeleton.bones[bone];
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+  if (b.parent > 0) {
+    const Bone& p = skeleton.bones[b.parent];
+    offset = p.length * scale * p.direction;
+  }
+  absl::StrAppend(out, indent, bone == 0 ? "ROOT " : "JOINT ", b.name, "\n", indent, "{\n");
+  absl::StrAppendFormat(out, "%s  OFFSET %.6f %.6f %.6f\n", indent, offset.x(), offset.y(),
+                        offset.z());
+  absl::StrAppend(out, indent,
+                  bone == 0 ? "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+                              "Yrotation\n"
+                            : "  CHANNELS 3 Zrotation Xrotation Yrotation\n");
+  for (int child : b.children) AppendHierarchy(skeleton, child, depth + 1, scale, out);
+  if (b.children.empty()) {
+    const Eigen::Vector3d end = b.length * scale * b.direction;
+    absl::StrAppendFormat(out, "%s  End Site\n%s  {\n%s    OFFSET %.6f %.6f %.6f\n%s  }\n", indent,
+                          indent, indent, end.x(), end.y(), end.z(), indent);
+  }
+  absl::StrAppend(out, indent, "}\n");
+}
+
+std::optional<BvhChannel> ParseChannel(absl::string_view name) {
+  const std::string n = absl::AsciiStrToLower(name);
+  if (n == "xposition") return BvhChannel::kXposition;
+  if (n == "yposition") return BvhChannel::kYposition;
+  if (n == "zposition") return BvhChannel::kZposition;
+  if (n == "xrotation") return BvhChannel::kXrotation;
+  if (n == "yrotation") return BvhChannel::kYrotation;
+  if (n == "zrotation") return BvhChannel::kZrotation;
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string FormatBvh(const Skeleton& skeleton, const Motion& motion,
+                      const BvhWriteOptions& options) {
+  std::string out = "HIERARCHY\n";
+  AppendHierarchy(skeleton, 0, 0, options.scale, &out);
+  const double frame_time = motion.fps > 0 ? 1.0 / motion.fps : 0.0;
+  absl::StrAppendFormat(&out, "MOTION\nFrames: %d\nFrame Time: %.9g\n", motion.num_frames(),
+                        frame_time);
+  const Kinematics kinematics(skeleton);
+  Pose pose;
+  std::vector<std::optional<std::array<double, 3>>> previous(skeleton.bones.size());
+  for (int f = 0; f < motion.num_frames(); ++f) {
+    kinematics.Compute(motion.frames.row(f).data(), &pose);
+    const Eigen::Vector3d p = pose.start[0] * options.scale;
+    absl::StrAppendFormat(&out, "%.6f %.6f %.6f", p.x(), p.y(), p.z());
+    for (int b : kinematics.order()) {
+      const std::array<double, 3> e = EulerAngles(pose.local[b], kZxyApplied, previous[b]);
+      previous[b] = e;
+      absl::StrAppendFormat(&out, " %.6f %.6f %.6f", e[2], e[1], e[0]);
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filename) {
+  TextReader reader(text, filename);
+  BvhClip clip;
+  struct Token {
+    absl::string_view text;
+    int line;
+  };
+  // The hierarchy is free-form (braces may share lines), so it is read as a token stream.
+  std::vector<Token> tokens;
+  std::vector<absl::string_view> line_tokens;
+  absl::string_view line;
+  bool saw_motion = false;
+  bool any = false;
+  while (reader.Next(&line)) {
+    TokensInto(line, &line_tokens);
+    if (!line_tokens.empty()) any = true;
+    if (!line_tokens.empty() && absl::AsciiStrToUpper(line_tokens[0]) == "MOTION") {
+      saw_motion = true;
+      break;
+    }
+    for (absl::string_view t : line_tokens) tokens.push_back({t, reader.line_number()});
+  }
+  if (!reader.status().ok()) return reader.status();
+  if (!any) return reader.ErrorAt(std::max(1, reader.line_number()), "empty file");
+
+  size_t pos = 0;
+  auto error_at_token = [&](absl::string_view message) {
+    const int l = pos < tokens.size()
+                      ? tokens[pos].line
+                      : (tokens.empty() ? reader.line_number() : tokens.back().line);
+    return reader.ErrorAt(l, message);
+  };
+  auto expect = [&](absl::string_view word) -> absl::Status {
+    if (pos >= tokens.size() || absl::AsciiStrToUpper(tokens[pos].text) != word) {
+      return error_at_token(absl::StrCat("expected '", word, "'"));
+    }
+    ++pos;
+    return absl::OkStatus();
+  };
+  auto read_vec3 = [&](Eigen::Vector3d* v) -> absl::Status {
+    for (int i = 0; i < 3; ++i) {
+      if (pos >= tokens.size() || !ParseNumber(tokens[pos].text, &(*v)[i])) {
+        return error_at_token("OFFSET needs 3 finite numbers");
+      }
+      ++pos;
+    }
+    return absl::OkStatus();
+  };
+
+  if (absl::Status s = expect("HIERARCHY"); !s.ok()) return s;
+  if (absl::Status s = expect("ROOT"); !s.ok()) return s;
+  std::vector<int> stack;  // open joints
+  int num_channels = 0;
+  auto open_joint = [&](int parent) -> absl::Status {
+    if (pos >= tokens.size()) return error_at_token("joint name missing");
+    if (clip.joints.size() >= kMaxBvhJoints) return error_at_token("too many joints");
+    BvhJoint joint;
+    joint.name = std::string(tokens[pos].text);
+    joint.parent = parent;
+    ++pos;
+    if (absl::Status s = expect("{"); !s.ok()) return s;
+    if (absl::Status s = expect("OFFSET"); !s.ok()) return s;
+    if (absl::Status s = read_vec3(&joint.offset); !s.ok()) return s;
+    if (pos < tokens.size() && absl::AsciiStrToUpper(tokens[pos].text) == "CHANNELS") {
+      ++pos;
+      long n = 0;
+      if (pos >= tokens.size() || !ParseInt(tokens[pos].text, 0, 6, &n)) {
+        return error_at_token("CHANNELS needs a count from 0 to 6");
+      }
+      ++pos;
+      for (long k = 0; k < n; ++k) {
+        std::optional<BvhChannel> c =
+            pos < tokens.size() ? ParseChannel(tokens[pos].text) : std::nullopt;
+        if (!c) return error_at_token("expected a channel name (e.g. Zrotation)");
+        joint.channels.push_back(*c);
+        ++pos;
+      }
+    }
+    joint.first_channel = num_channels;
+    num_channels += static_cast<int>(joint.channels.size());
+    stack.push_back(static_cast<int>(clip.joints.size()));
+    clip.joints.push_back(std::move(joint));
+    return absl::OkStatus();
+  };
+  if (absl::Status s = open_joint(-1); !s.ok()) return s;
+  while (!stack.empty()) {
+    if (pos >= tokens.size()) {
+      return error_at_token(saw_motion ? "MOTION before the hierarchy was closed"
+                                       : "file ends inside the hierarchy");
+    }
+    const std::string word = absl::AsciiStrToUpper(tokens[pos].text);
+    if (word == "JOINT") {
+      ++pos;
+      if (absl::Status s = open_joint(stack.back()); !s.ok()) return s;
+    } else if (word == "END") {
+      ++pos;
+      if (absl::Status s = expect("SITE"); !s.ok()) return s;
+      if (absl::Status s = expect("{"); !s.ok()) return s;
+      if (absl::Status s = expect("OFFSET"); !s.ok()) return s;
+      Eigen::Vector3d end;
+      if (absl::Status s = read_vec3(&end); !s.ok()) return s;
+      if (absl::Status s = expect("}"); !s.ok()) return s;
+      BvhJoint& joint = clip.joints[stack.back()];
+      if (joint.end_site) return error_at_token("second End Site in one joint");
+      joint.end_site = end;
+    } else if (word == "}") {
+      ++pos;
+      stack.pop_back();
+    } else {
+      return error_at_token(absl::StrCat("unexpected '", tokens[pos].text, "'"));
+    }
+  }
+  if (pos != tokens.size()) return error_at_token("text after the root joint's closing brace");
+  if (!saw_motion) return reader.ErrorAt(reader.line_number(), "missing MOTION section");
+
+  // Frames: N / Frame Time: t
+  long num_frames = -1;
+  clip.frame_time = -1;
+  while (num_frames < 0 || clip.frame_time < 0) {
+    if (!reader.Next(&line)) {
+      if (!reader.status().ok()) return reader.status();
+      return reader.Error("file ends before 'Frames:' and 'Frame Time:'");
+    }
+    TokensInto(line, &line_tokens);
+    if (line_tokens.empty()) continue;
+    if (line_tokens.size() == 2 && absl::AsciiStrToLower(line_tokens[0]) == "frames:") {
+      if (!ParseInt(line_tokens[1], 0, kMaxBvhFrames, &num_frames)) {
+        return reader.Error(absl::StrCat("bad frame count (0 to ", kMaxBvhFrames, ")"));
+      }
+    } else if (line_tokens.size() == 3 && absl::AsciiStrToLower(line_tokens[0]) == "frame" &&
+               absl::AsciiStrToLower(line_tokens[1]) == "time:") {
+      if (!ParseNumber(line_tokens[2], &clip.frame_time) || clip.frame_time <= 0) {
+        return reader.Error("bad frame time");
+      }
+    } else {
+      return reader.Error("expected 'Frames: N' and 'Frame Time: t'");
+    }
+  }
+  if (static_cast<int64_t>(num_frames) * num_channels * 2 > static_cast<int64_t>(text.size())) {
+    return reader.Error(absl::StrCat("file too short for ", num_frames, " frames"));
+  }
+  clip.frames.resize(num_frames, num_channels);
+  long f = 0;
+  while (reader.Next(&line)) {
+    TokensInto(line, &line_tokens);
+    if (line_tokens.empty()) continue;
+    if (f >= num_frames) return reader.Error(absl::StrCat("more than ", num_frames, " frames"));
+    if (static_cast<int>(line_tokens.size()) != num_channels) {
+      return reader.Error(
+          absl::StrCat("frame has ", line_tokens.size(), " values, expected ", num_channels));
+    }
+    for (int c = 0; c < num_channels; ++c) {
+      if (!ParseNumber(line_tokens[c], &clip.frames(f, c))) {
+        return reader.Error(absl::StrCat("bad value '", line_tokens[c], "'"));
+      }
+    }
+    ++f;
+  }
+  if (!reader.status().ok()) return reader.status();
+  if (f != num_frames) {
+    return reader.Error(absl::StrCat("file has ", f, " frames, header says ", num_frames));
+  }
+  return clip;
+}
+
+absl::StatusOr<BvhClip> ReadBvhFile(const std::string& path) {
+  absl::StatusOr<std::string> text = util::ReadFile(path);
+  if (!text.ok()) return text.status();
+  return ParseBvh(*text, path);
+}
+
+void BvhForwardKinematics(const BvhClip& clip, int frame, std::vector<Eigen::Vector3d>* joints,
+                          std::vector<Eigen::Vector3d>* end_sites) {
+  const size_t n = clip.joints.size();
+  joints->resize(n);
+  end_sites->resize(n);
+  std::vector<Eigen::Matrix3d> world(n);
+  const double* values = clip.frames.row(frame).data();
+  for (size_t j = 0; j < n; ++j) {
+    const BvhJoint& joint = clip.joints[j];
+    Eigen::Vector3d translation = joint.offset;
+    Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+    for (size_t k = 0; k < joint.channels.size(); ++k) {
+      const double v = values[joint.first_channel + k];
+      const int c = static_cast<int>(joint.channels[k]);
+      if (c < 3) {
+        translation[c] += v;
+      } else {
+        rotation = rotation * AxisRotation(c - 3, v);
+      }
+    }
+    if (joint.parent < 0) {
+      (*joints)[j] = translation;
+      world[j] = rotation;
+    } else {
+      (*joints)[j] = (*joints)[joint.parent] + world[joint.parent] * translation;
+      world[j] = world[joint.parent] * rotation;
+    }
+    (*end_sites)[j] = joint.end_site ? Eigen::Vector3d((*joints)[j] + world[j] * *joint.end_site)
+                                     : Eigen::Vector3d::Zero();
+  }
+}
+
+}  // namespace tdbn::mocap
