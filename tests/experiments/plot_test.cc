@@ -1,0 +1,68 @@
+#include "tools/experiments/plot.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "core/util/file.h"
+
+namespace tdbn::experiments {
+namespace {
+
+using ::testing::HasSubstr;
+
+Plot TwoSeries() {
+  Plot p;
+  p.title = "Leg \"sync\"";
+  p.xlabel = "frame";
+  p.ylabel = "degrees";
+  Eigen::MatrixXd a(3, 2), b(2, 2);
+  a << 0, 1, 1, 2, 2, 3;
+  b << 0, -1, 1, -2;
+  p.series.push_back(Lines("walks", {a, b}, "#ff0000", 2));
+  p.series.push_back(Points("ends", {b}, ""));
+  p.vertical_marks = {100};
+  p.mark_labels = {"perturbation"};
+  return p;
+}
+
+TEST(PlotTest, DataHasOneBlockPerCurve) {
+  const std::string data = GnuplotData(TwoSeries());
+  EXPECT_THAT(data, HasSubstr("# block 2: ends"));
+  EXPECT_THAT(data, HasSubstr("2 3\n"));
+  EXPECT_EQ(std::count(data.begin(), data.end(), '#'), 3);
+}
+
+TEST(PlotTest, ScriptTitlesOnlyFirstCurveOfASeries) {
+  const std::string script = GnuplotScript(TwoSeries(), "leg", "pngcairo");
+  EXPECT_THAT(script, HasSubstr("set terminal pngcairo"));
+  EXPECT_THAT(script, HasSubstr("set output \"leg.png\""));
+  EXPECT_THAT(script, HasSubstr("set title \"Leg \\\"sync\\\"\""));
+  EXPECT_THAT(script,
+              HasSubstr("index 0 using 1:2 with lines lw 2 lc rgb \"#ff0000\" title \"walks\""));
+  EXPECT_THAT(script, HasSubstr("index 1 using 1:2 with lines lw 2 lc rgb \"#ff0000\" notitle"));
+  EXPECT_THAT(script, HasSubstr("index 2 using 1:2 with points"));
+  EXPECT_THAT(script, HasSubstr("set arrow from 100"));
+  EXPECT_THAT(script, HasSubstr("set label \"perturbation\""));
+}
+
+TEST(PlotTest, RendersPngWhenGnuplotIsInstalled) {
+  const std::string terminal = DetectTerminal();
+  if (terminal.empty()) GTEST_SKIP() << "gnuplot not installed (scripts/install-deps.sh)";
+  const std::string dir = (std::filesystem::temp_directory_path() / "tdbn_plot_test").string();
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(RenderPlot(TwoSeries(), dir, "two", terminal).ok());
+  auto png = util::ReadFile(dir + "/two.png");
+  ASSERT_TRUE(png.ok());
+  EXPECT_EQ(png->substr(1, 3), "PNG");
+  EXPECT_TRUE(std::filesystem::exists(dir + "/two.gp"));
+  // A broken script is reported, not ignored.
+  Plot bad = TwoSeries();
+  bad.series[0].style = "no_such_style";
+  EXPECT_FALSE(RenderPlot(bad, dir, "bad", terminal).ok());
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace tdbn::experiments

@@ -1,0 +1,152 @@
+#include "tools/experiments/plot.h"
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/util/file.h"
+#include "tools/experiments/report.h"
+
+namespace tdbn::experiments {
+namespace {
+
+std::string Quote(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
+// Single-quotes `s` for /bin/sh.
+std::string ShellQuote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') {
+      out += "'\\''";
+    } else {
+      out += c;
+    }
+  }
+  return out + "'";
+}
+
+}  // namespace
+
+Series Lines(std::string title, std::vector<Eigen::MatrixXd> curves, std::string color,
+             double width) {
+  Series s;
+  s.title = std::move(title);
+  s.curves = std::move(curves);
+  s.color = std::move(color);
+  s.line_width = width;
+  return s;
+}
+
+Series Points(std::string title, std::vector<Eigen::MatrixXd> curves, std::string color,
+              double size) {
+  Series s = Lines(std::move(title), std::move(curves), std::move(color));
+  s.style = "points";
+  s.point_size = size;
+  return s;
+}
+
+std::string GnuplotData(const Plot& plot) {
+  std::string out;
+  int block = 0;
+  for (const Series& s : plot.series) {
+    for (const Eigen::MatrixXd& curve : s.curves) {
+      absl::StrAppend(&out, "# block ", block++, ": ", s.title, "\n");
+      for (Eigen::Index r = 0; r < curve.rows(); ++r) {
+        for (Eigen::Index c = 0; c < curve.cols(); ++c) {
+          absl::StrAppend(&out, c ? " " : "", absl::StrFormat("%.6g", curve(r, c)));
+        }
+        out += "\n";
+      }
+      out += "\n\n";  // two blank lines end a gnuplot index block
+    }
+  }
+  return out;
+}
+
+std::string GnuplotScript(const Plot& plot, const std::string& stem, const std::string& terminal) {
+  std::string out =
+      absl::StrCat("# Rendered by tdbn-experiments; re-run with: gnuplot ", stem, ".gp\n");
+  absl::StrAppend(&out, "set terminal ", terminal, " size ", plot.width, ",", plot.height,
+                  terminal == "pngcairo" ? " enhanced font 'Sans,11'" : "", "\n");
+  absl::StrAppend(&out, "set output ", Quote(stem + ".png"), "\n");
+  absl::StrAppend(&out, "set title ", Quote(plot.title), " noenhanced\n");
+  absl::StrAppend(&out, "set xlabel ", Quote(plot.xlabel), " noenhanced\n");
+  absl::StrAppend(&out, "set ylabel ", Quote(plot.ylabel), " noenhanced\n");
+  if (!plot.y2label.empty()) {
+    absl::StrAppend(&out, "set y2label ", Quote(plot.y2label), " noenhanced\nset y2tics\n");
+  }
+  if (plot.three_d) {
+    absl::StrAppend(&out, "set zlabel ", Quote(plot.zlabel), " noenhanced\nset view 60, 30\n");
+  }
+  absl::StrAppend(&out, "set grid\nset key outside right top box opaque noenhanced\n");
+  for (size_t i = 0; i < plot.vertical_marks.size(); ++i) {
+    const double x = plot.vertical_marks[i];
+    absl::StrAppend(&out, "set arrow from ", x, ", graph 0 to ", x,
+                    ", graph 1 nohead dashtype 2 lc rgb '#555555' lw 1.5\n");
+    if (i < plot.mark_labels.size()) {
+      absl::StrAppend(&out, "set label ", Quote(plot.mark_labels[i]), " at ", x,
+                      ", graph 0.97 offset 0.5,0 left noenhanced\n");
+    }
+  }
+  std::string plots;
+  int block = 0;
+  const std::string using_clause = plot.three_d ? "1:2:3" : "1:2";
+  for (const Series& s : plot.series) {
+    std::string with = absl::StrCat("with ", s.style);
+    if (s.style.find("line") != std::string::npos) absl::StrAppend(&with, " lw ", s.line_width);
+    if (s.style.find("point") != std::string::npos) {
+      absl::StrAppend(&with, " pt ", s.point_type, " ps ", s.point_size);
+    }
+    if (!s.color.empty()) absl::StrAppend(&with, " lc rgb ", Quote(s.color));
+    for (size_t c = 0; c < s.curves.size(); ++c, ++block) {
+      absl::StrAppend(&plots, plots.empty() ? "" : ", \\\n     ", Quote(stem + ".dat"), " index ",
+                      block, " using ", using_clause, s.on_y2 ? " axes x1y2" : "", " ", with,
+                      c == 0 ? absl::StrCat(" title ", Quote(s.title)) : " notitle");
+    }
+  }
+  absl::StrAppend(&out, plot.three_d ? "splot " : "plot ", plots, "\n");
+  return out;
+}
+
+std::string DetectTerminal() {
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) return "";
+  if (std::system("echo 'set terminal pngcairo' | gnuplot >/dev/null 2>&1") == 0) {
+    return "pngcairo";
+  }
+  return "png";
+}
+
+absl::Status RenderPlot(const Plot& plot, const std::string& dir, const std::string& stem,
+                        const std::string& terminal) {
+  const std::string base = (std::filesystem::path(dir) / stem).string();
+  if (auto s = util::WriteFileAtomically(base + ".dat", GnuplotData(plot)); !s.ok()) return s;
+  if (auto s = util::WriteFileAtomically(base + ".gp", GnuplotScript(plot, stem, terminal));
+      !s.ok()) {
+    return s;
+  }
+  if (terminal.empty()) return absl::OkStatus();
+  std::error_code ec;
+  std::filesystem::remove(base + ".png", ec);
+  const std::string command =
+      absl::StrCat("cd ", ShellQuote(dir), " && gnuplot ", ShellQuote(stem + ".gp"), " 2>",
+                   ShellQuote(stem + ".log"));
+  const int rc = std::system(command.c_str());
+  if (rc != 0 || !std::filesystem::exists(base + ".png")) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("gnuplot failed (exit ", rc, ") on ", base, ".gp; see ", base, ".log"));
+  }
+  std::filesystem::remove(base + ".log", ec);
+  return absl::OkStatus();
+}
+
+}  // namespace tdbn::experiments
