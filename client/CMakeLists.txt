@@ -4,3 +4,11 @@ tdbn_strict(tdbn_client_text)
 target_include_directories(tdbn_client_text PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tdbn_client_text PUBLIC absl::status absl::statusor absl::strings
                       absl::str_format)
+
+if(TARGET tdbn_grpc_proto)
+  add_library(tdbn_client STATIC motion_client.cc frame_export.cc)
+  tdbn_strict(tdbn_client)
+  target_include_directories(tdbn_client PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(tdbn_client PUBLIC tdbn_client_text tdbn_grpc_proto tdbn_util gRPC::grpc++
+                        tdbn_mocap absl::synchronization absl::time)
+endif()

@@ -1,0 +1,795 @@
+#include "client/motion_client.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <map>
+#include <mutex>
+#include <thread>
+#include <utility>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "core/util/file.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "tdbn/v1/motion_service.grpc.pb.h"
+
+namespace tdbn {
+namespace {
+
+using StreamRequest = v1::StreamMotionRequest;
+using StreamResponse = v1::StreamMotionResponse;
+
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+absl::Status ToAbsl(const grpc::Status& status, absl::string_view method) {
+  if (status.ok()) return absl::OkStatus();
+  return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
+                      absl::StrCat(method, ": ", status.error_message()));
+}
+
+// A broken connection shows up as UNAVAILABLE, or (depending on where the transport noticed it)
+// as INTERNAL/UNKNOWN naming the reset; anything else is the server's considered answer.
+bool IsTransient(const grpc::Status& status) {
+  if (status.error_code() == grpc::StatusCode::UNAVAILABLE) return true;
+  if (status.error_code() != grpc::StatusCode::INTERNAL &&
+      status.error_code() != grpc::StatusCode::UNKNOWN) {
+    return false;
+  }
+  for (const char* needle :
+       {"Stream removed", "reset", "Socket closed", "RST_STREAM", "GOAWAY", "Broken pipe", "EOF"}) {
+    if (absl::StrContains(status.error_message(), needle)) return true;
+  }
+  return false;
+}
+
+// One thread that runs delayed tasks (stream reconnection backoff) so that gRPC's callback
+// threads never sleep.
+class Timer {
+ public:
+  Timer() : thread_([this] { Run(); }) {}
+  ~Timer() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    if (std::this_thread::get_id() == thread_.get_id()) {
+      thread_.detach();  // the last reference was dropped by one of our own tasks
+    } else {
+      thread_.join();
+    }
+  }
+
+  void After(absl::Duration delay, std::function<void()> task) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      tasks_.emplace(std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(delay),
+                     std::move(task));
+    }
+    cv_.notify_all();
+  }
+
+ private:
+  void Run() {
+    std::unique_lock<std::mutex> lock(mu_);
+    while (!stop_) {
+      if (tasks_.empty()) {
+        cv_.wait(lock);
+        continue;
+      }
+      auto first = tasks_.begin();
+      if (first->first > std::chrono::steady_clock::now()) {
+        cv_.wait_until(lock, first->first);
+        continue;
+      }
+      std::function<void()> task = std::move(first->second);
+      tasks_.erase(first);
+      lock.unlock();
+      task();
+      task = nullptr;  // drop captured references outside the lock
+      lock.lock();
+    }
+  }
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::multimap<std::chrono::steady_clock::time_point, std::function<void()>> tasks_;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+}  // namespace
+
+struct MotionClient::Impl {
+  ClientOptions options;
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<v1::MotionService::Stub> stub;
+  std::unique_ptr<grpc::health::v1::Health::Stub> health;
+  Timer timer;
+
+  void Prepare(grpc::ClientContext* context, bool with_deadline) const {
+    if (with_deadline) {
+      context->set_deadline(std::chrono::system_clock::now() +
+                            absl::ToChronoNanoseconds(options.rpc_timeout));
+    }
+    if (!options.token.empty()) {
+      context->AddMetadata("authorization", absl::StrCat("Bearer ", options.token));
+    }
+  }
+};
+
+// ---------------------------------------------------------------------------------------------
+// Streaming.
+
+class Attempt;
+
+struct MotionStream::State {
+  std::shared_ptr<MotionClient::Impl> client;
+  std::string session_id;
+  StreamOptions options;
+
+  absl::Mutex mu;
+  absl::CondVar cv;
+  Attempt* attempt ABSL_GUARDED_BY(mu) = nullptr;  // null while reconnecting or done
+  bool reconnect_pending ABSL_GUARDED_BY(mu) = false;
+  bool finishing ABSL_GUARDED_BY(mu) = false;  // Finish() or max_frames: cancellation is normal
+  bool done ABSL_GUARDED_BY(mu) = false;
+  absl::Status final_status ABSL_GUARDED_BY(mu);
+  int attempts ABSL_GUARDED_BY(mu) = 0;
+  int consecutive_failures ABSL_GUARDED_BY(mu) = 0;
+  absl::Duration backoff ABSL_GUARDED_BY(mu);
+
+  // Outgoing steering messages not yet acknowledged, in send order (sequence > 0).
+  std::deque<StreamRequest> unacked ABSL_GUARDED_BY(mu);
+  uint64_t next_sequence ABSL_GUARDED_BY(mu) = 1;
+
+  StreamCounters counters ABSL_GUARDED_BY(mu);
+  v1::Attached attached ABSL_GUARDED_BY(mu);
+  int64_t schedule_origin_ns ABSL_GUARDED_BY(mu) = 0;  // when schedule_first was due
+  int64_t schedule_first ABSL_GUARDED_BY(mu) = 0;
+  uint64_t resume_sequence ABSL_GUARDED_BY(mu) = 0;     // Resume re-starts the schedule
+  std::deque<ReceivedFrame> queue ABSL_GUARDED_BY(mu);  // pull mode
+
+  void StartAttempt(std::shared_ptr<State> self);
+  void Enqueue(StreamRequest request);
+  void Finalize(absl::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu);
+};
+
+// One StreamMotion call. Lives until OnDone and until no other thread uses it (in_use == 0).
+// gRPC may run reactions inline from Start*/TryCancel, so those are never called with the
+// stream's mutex held; `in_use` and the hold keep the reactor alive across such calls.
+class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
+ public:
+  // `first_writes` = attach followed by resent messages; constructed with the state's mutex held
+  // so that no steering message can overtake the attach.
+  Attempt(std::shared_ptr<MotionStream::State> state, bool resuming,
+          std::deque<StreamRequest> first_writes)
+      : state_(std::move(state)), resuming_(resuming), to_write_(std::move(first_writes)) {
+    write_ = std::move(to_write_.front());
+    to_write_.pop_front();
+    writing_ = true;
+  }
+
+  // Called with the state's mutex NOT held.
+  void Start() {
+    state_->client->Prepare(&context_, /*with_deadline=*/false);
+    state_->client->stub->async()->StreamMotion(&context_, this);
+    AddHold();
+    StartWrite(&write_);
+    StartRead(&read_);
+    StartCall();
+  }
+
+  // The following are called with the state's mutex held and return what to do after unlocking.
+  struct Action {
+    bool write = false;
+    bool read = false;
+    bool cancel = false;
+    Attempt* attempt = nullptr;
+  };
+  Action QueueWriteLocked(StreamRequest request) ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (closing_) return {};
+    to_write_.push_back(std::move(request));
+    return NextWriteLocked();
+  }
+  Action CancelLocked(bool as_transient) ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (as_transient) break_for_testing_ = true;
+    Action action;
+    action.cancel = true;
+    action.attempt = this;
+    ++in_use_;
+    if (reads_paused_ && !closing_) {  // a read must be outstanding to see the end of the call
+      reads_paused_ = false;
+      action.read = true;
+    }
+    return action;
+  }
+  Action ResumeReadingLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (!reads_paused_ || closing_) return {};
+    reads_paused_ = false;
+    Action action;
+    action.read = true;
+    action.attempt = this;
+    ++in_use_;
+    return action;
+  }
+  // Performs `action` with the mutex released.
+  static void Perform(MotionStream::State* state, const Action& action) {
+    Attempt* a = action.attempt;
+    if (a == nullptr) return;
+    if (action.cancel) a->context_.TryCancel();
+    if (action.write) a->StartWrite(&a->write_);
+    if (action.read) a->StartRead(&a->read_);
+    a->Release(state);
+  }
+
+  void OnWriteDone(bool ok) override {
+    Action action;
+    {
+      absl::MutexLock lock(&state_->mu);
+      writing_ = false;
+      if (ok) action = NextWriteLocked();
+    }
+    Perform(state_.get(), action);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {
+      bool remove_hold = false;
+      {
+        absl::MutexLock lock(&state_->mu);
+        closing_ = true;
+        remove_hold = MaybeRemoveHoldLocked();
+      }
+      if (remove_hold) RemoveHold();
+      return;
+    }
+    std::vector<ReceivedFrame> deliver;
+    bool read_again = false;
+    bool limit_reached = false;
+    {
+      absl::MutexLock lock(&state_->mu);
+      HandleResponseLocked(&deliver, &limit_reached);
+      if (state_->options.on_frame || state_->queue.size() < state_->options.queue_capacity) {
+        read_again = true;
+      } else {
+        reads_paused_ = true;
+      }
+    }
+    if (state_->options.on_frame) {
+      for (const ReceivedFrame& frame : deliver) state_->options.on_frame(frame);
+    }
+    if (limit_reached) context_.TryCancel();
+    if (read_again) StartRead(&read_);
+  }
+
+  void OnDone(const grpc::Status& status) override {
+    std::shared_ptr<MotionStream::State> state = state_;
+    bool delete_now = false;
+    {
+      absl::MutexLock lock(&state->mu);
+      if (state->attempt == this) state->attempt = nullptr;
+      done_ = true;
+      delete_now = in_use_ == 0;
+      if (state->finishing) {
+        state->Finalize(absl::OkStatus());
+      } else if (break_for_testing_ || IsTransient(status)) {
+        if (state->consecutive_failures >= state->client->options.max_reconnect_attempts) {
+          state->Finalize(
+              absl::Status(static_cast<absl::StatusCode>(status.error_code()),
+                           absl::StrCat("StreamMotion: gave up after ", state->consecutive_failures,
+                                        " reconnection attempts: ", status.error_message())));
+        } else {
+          ++state->consecutive_failures;
+          absl::Duration delay = state->backoff;
+          state->backoff =
+              std::min(state->backoff * 2, state->client->options.reconnect_max_backoff);
+          state->reconnect_pending = true;
+          state->client->timer.After(delay, [state] { state->StartAttempt(state); });
+        }
+      } else {
+        state->Finalize(ToAbsl(status, "StreamMotion"));
+      }
+    }
+    if (delete_now) delete this;
+  }
+
+ private:
+  friend struct MotionStream::State;
+
+  Action NextWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (writing_ || closing_ || to_write_.empty()) return {};
+    writing_ = true;
+    write_ = std::move(to_write_.front());
+    to_write_.pop_front();
+    Action action;
+    action.write = true;
+    action.attempt = this;
+    ++in_use_;
+    return action;
+  }
+
+  bool MaybeRemoveHoldLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (!closing_ || hold_removed_ || in_use_ > 0) return false;
+    hold_removed_ = true;
+    return true;
+  }
+
+  void Release(MotionStream::State* state) {
+    bool remove_hold = false;
+    bool delete_now = false;
+    {
+      absl::MutexLock lock(&state->mu);
+      --in_use_;
+      remove_hold = MaybeRemoveHoldLocked();
+      delete_now = done_ && in_use_ == 0;
+    }
+    if (remove_hold) RemoveHold();
+    if (delete_now) delete this;
+  }
+
+  void HandleResponseLocked(std::vector<ReceivedFrame>* deliver, bool* limit_reached)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    MotionStream::State& s = *state_;
+    const int64_t now = SteadyNowNs();
+    switch (read_.kind_case()) {
+      case StreamResponse::kAttached:
+        s.attached = read_.attached();
+        s.schedule_origin_ns = now;
+        s.schedule_first = read_.attached().first_frame();
+        if (resuming_) ++s.counters.reconnects;
+        s.consecutive_failures = 0;
+        s.backoff = s.client->options.reconnect_initial_backoff;
+        break;
+      case StreamResponse::kAck: {
+        const uint64_t sequence = read_.ack().sequence();
+        while (!s.unacked.empty() && s.unacked.front().sequence() <= sequence) {
+          s.unacked.pop_front();
+        }
+        if (sequence != 0 && sequence == s.resume_sequence) {
+          s.schedule_origin_ns = now;
+          s.schedule_first = read_.ack().applies_from_frame();
+        }
+        break;
+      }
+      case StreamResponse::kFrames: {
+        const double fps = s.attached.fps() > 0 ? s.attached.fps() : 40.0;
+        const bool realtime = s.options.pacing != v1::PACING_AS_FAST_AS_READ;
+        for (v1::Frame& frame : *read_.mutable_frames()->mutable_frames()) {
+          if (s.finishing) break;
+          const int64_t index = frame.index();
+          StreamCounters& c = s.counters;
+          if (c.first_frame < 0) {
+            c.first_frame = index;
+            c.next_frame = index;
+          }
+          if (index < c.next_frame) {
+            ++c.repeats;
+            continue;
+          }
+          if (index > c.next_frame) c.gaps += index - c.next_frame;
+          c.next_frame = index + 1;
+          ++c.frames;
+          ReceivedFrame received;
+          received.arrival_ns = now;
+          if (realtime) {
+            const double due_ns = s.schedule_origin_ns + (index - s.schedule_first) / fps * 1e9;
+            received.lateness_ms = (now - due_ns) / 1e6;
+          }
+          received.frame = std::move(frame);
+          if (s.options.on_frame) {
+            deliver->push_back(std::move(received));
+          } else {
+            s.queue.push_back(std::move(received));
+          }
+          if (s.options.max_frames > 0 && c.frames >= s.options.max_frames) {
+            s.finishing = true;
+            *limit_reached = true;
+          }
+        }
+        s.cv.SignalAll();
+        break;
+      }
+      case StreamResponse::KIND_NOT_SET:
+        break;
+    }
+  }
+
+  std::shared_ptr<MotionStream::State> state_;
+  const bool resuming_;
+  grpc::ClientContext context_;
+  // Guarded by state_->mu:
+  std::deque<StreamRequest> to_write_;
+  StreamRequest write_;
+  StreamResponse read_;
+  bool writing_ = false;
+  bool closing_ = false;  // the read side has ended: start nothing more
+  bool reads_paused_ = false;
+  bool hold_removed_ = false;
+  bool done_ = false;
+  bool break_for_testing_ = false;
+  int in_use_ = 0;
+};
+
+void MotionStream::State::StartAttempt(std::shared_ptr<State> self) {
+  std::deque<StreamRequest> first_writes;
+  Attempt* attempt = nullptr;
+  {
+    absl::MutexLock lock(&mu);
+    reconnect_pending = false;
+    if (done) return;
+    if (finishing) {
+      Finalize(absl::OkStatus());
+      return;
+    }
+    StreamRequest attach;
+    v1::Attach* a = attach.mutable_attach();
+    a->set_session_id(session_id);
+    a->set_pacing(options.pacing);
+    a->set_max_frames_per_chunk(options.max_frames_per_chunk);
+    const bool resuming = counters.first_frame >= 0 || attempts > 0;
+    if (counters.first_frame >= 0) {
+      a->set_from_frame(counters.next_frame);
+    } else if (options.from_frame.has_value()) {
+      a->set_from_frame(*options.from_frame);
+    }
+    first_writes.push_back(std::move(attach));
+    for (const StreamRequest& pending : unacked) first_writes.push_back(pending);
+    ++attempts;
+    attempt = new Attempt(self, resuming, std::move(first_writes));
+    this->attempt = attempt;
+  }
+  attempt->Start();
+}
+
+void MotionStream::State::Enqueue(StreamRequest request) {
+  Attempt::Action action;
+  {
+    absl::MutexLock lock(&mu);
+    if (done) return;
+    request.set_sequence(next_sequence++);
+    if (request.has_resume()) resume_sequence = request.sequence();
+    unacked.push_back(request);
+    if (attempt != nullptr) action = attempt->QueueWriteLocked(std::move(request));
+  }
+  Attempt::Perform(this, action);
+}
+
+void MotionStream::State::Finalize(absl::Status status) {
+  if (done) return;
+  done = true;
+  final_status = std::move(status);
+  cv.SignalAll();
+  if (options.on_done) {
+    // Called outside our lock: hand it to the timer thread.
+    std::function<void(const absl::Status&)> on_done = options.on_done;
+    absl::Status copy = final_status;
+    client->timer.After(absl::ZeroDuration(), [on_done, copy] { on_done(copy); });
+  }
+}
+
+MotionStream::~MotionStream() { Finish().IgnoreError(); }
+
+absl::Status MotionStream::SetControl(const v1::Control& control) {
+  if (control.kind_case() == v1::Control::KIND_NOT_SET) {
+    return absl::InvalidArgumentError("SetControl: control has no kind set");
+  }
+  StreamRequest request;
+  *request.mutable_set_control() = control;
+  state_->Enqueue(std::move(request));
+  return absl::OkStatus();
+}
+
+absl::Status MotionStream::SetControl(const client::ControlSpec& control) {
+  return SetControl(ToProto(control));
+}
+
+absl::Status MotionStream::Perturb(v1::BodyPart part, int delay_frames, int duration_frames) {
+  if (part == v1::BODY_PART_UNSPECIFIED) {
+    return absl::InvalidArgumentError("Perturb: body part unspecified");
+  }
+  StreamRequest request;
+  request.mutable_perturb()->set_part(part);
+  request.mutable_perturb()->set_delay_frames(delay_frames);
+  request.mutable_perturb()->set_duration_frames(duration_frames);
+  state_->Enqueue(std::move(request));
+  return absl::OkStatus();
+}
+
+absl::Status MotionStream::Pause() {
+  StreamRequest request;
+  request.mutable_pause();
+  state_->Enqueue(std::move(request));
+  return absl::OkStatus();
+}
+
+absl::Status MotionStream::Resume() {
+  StreamRequest request;
+  request.mutable_resume();
+  state_->Enqueue(std::move(request));
+  return absl::OkStatus();
+}
+
+std::optional<ReceivedFrame> MotionStream::Next(absl::Duration timeout) {
+  State& s = *state_;
+  std::optional<ReceivedFrame> out;
+  Attempt::Action action;
+  {
+    absl::MutexLock lock(&s.mu);
+    const absl::Time deadline = absl::Now() + timeout;
+    while (s.queue.empty() && !s.done) {
+      if (s.cv.WaitWithDeadline(&s.mu, deadline)) break;
+    }
+    if (s.queue.empty()) return std::nullopt;
+    out = std::move(s.queue.front());
+    s.queue.pop_front();
+    if (s.attempt != nullptr && s.queue.size() <= s.options.queue_capacity / 2) {
+      action = s.attempt->ResumeReadingLocked();
+    }
+  }
+  Attempt::Perform(&s, action);
+  return out;
+}
+
+bool MotionStream::Done() const {
+  absl::MutexLock lock(&state_->mu);
+  return state_->done && state_->queue.empty();
+}
+
+absl::Status MotionStream::Finish() {
+  State& s = *state_;
+  Attempt::Action action;
+  {
+    absl::MutexLock lock(&s.mu);
+    if (!s.done) {
+      s.finishing = true;
+      if (s.attempt != nullptr) {
+        action = s.attempt->CancelLocked(/*as_transient=*/false);
+      } else if (s.reconnect_pending) {
+        s.Finalize(absl::OkStatus());
+      }
+    }
+  }
+  Attempt::Perform(&s, action);
+  absl::MutexLock lock(&s.mu);
+  while (!s.done) s.cv.Wait(&s.mu);
+  return s.final_status;
+}
+
+bool MotionStream::WaitDone(absl::Duration timeout) {
+  State& s = *state_;
+  absl::MutexLock lock(&s.mu);
+  const absl::Time deadline = absl::Now() + timeout;
+  while (!s.done) {
+    if (s.cv.WaitWithDeadline(&s.mu, deadline)) break;
+  }
+  return s.done;
+}
+
+StreamCounters MotionStream::counters() const {
+  absl::MutexLock lock(&state_->mu);
+  return state_->counters;
+}
+
+v1::Attached MotionStream::attached() const {
+  absl::MutexLock lock(&state_->mu);
+  return state_->attached;
+}
+
+void MotionStream::BreakConnectionForTesting() {
+  State& s = *state_;
+  Attempt::Action action;
+  {
+    absl::MutexLock lock(&s.mu);
+    if (s.attempt != nullptr && !s.done) action = s.attempt->CancelLocked(/*as_transient=*/true);
+  }
+  Attempt::Perform(&s, action);
+}
+
+// ---------------------------------------------------------------------------------------------
+// MotionClient.
+
+absl::StatusOr<std::unique_ptr<MotionClient>> MotionClient::Connect(const ClientOptions& options) {
+  if (options.target.empty()) return absl::InvalidArgumentError("Connect: empty server address");
+  if (options.rpc_timeout <= absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("Connect: rpc_timeout must be positive");
+  }
+  std::shared_ptr<grpc::ChannelCredentials> credentials;
+  if (options.tls_ca_file.empty()) {
+    credentials = grpc::InsecureChannelCredentials();
+  } else {
+    absl::StatusOr<std::string> ca = util::ReadFile(options.tls_ca_file, int64_t{1} << 20);
+    if (!ca.ok()) {
+      return absl::Status(ca.status().code(),
+                          absl::StrCat("Connect: TLS CA file: ", ca.status().message()));
+    }
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = *ca;
+    credentials = grpc::SslCredentials(ssl);
+  }
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
+  // Each MotionClient gets its own connection (tdbn-load spreads streams over several).
+  static std::atomic<int> instances{0};
+  args.SetInt("tdbn.client_instance", instances.fetch_add(1));
+  auto impl = std::make_shared<Impl>();
+  impl->options = options;
+  impl->channel = grpc::CreateCustomChannel(options.target, credentials, args);
+  impl->stub = v1::MotionService::NewStub(impl->channel);
+  impl->health = grpc::health::v1::Health::NewStub(impl->channel);
+  return std::unique_ptr<MotionClient>(new MotionClient(std::move(impl)));
+}
+
+MotionClient::~MotionClient() = default;
+
+const ClientOptions& MotionClient::options() const { return impl_->options; }
+
+absl::StatusOr<std::vector<v1::ModelInfo>> MotionClient::ListModels() {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  v1::ListModelsResponse response;
+  absl::Status status = ToAbsl(impl_->stub->ListModels(&context, {}, &response), "ListModels");
+  if (!status.ok()) return status;
+  return std::vector<v1::ModelInfo>(response.models().begin(), response.models().end());
+}
+
+absl::StatusOr<v1::ModelInfo> MotionClient::GetModel(const std::string& name) {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  v1::GetModelRequest request;
+  request.set_model(name);
+  v1::GetModelResponse response;
+  absl::Status status = ToAbsl(impl_->stub->GetModel(&context, request, &response), "GetModel");
+  if (!status.ok()) return status;
+  return std::move(*response.mutable_model());
+}
+
+absl::StatusOr<v1::CreateSessionResponse> MotionClient::CreateSession(
+    const v1::CreateSessionRequest& request) {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  v1::CreateSessionResponse response;
+  absl::Status status =
+      ToAbsl(impl_->stub->CreateSession(&context, request, &response), "CreateSession");
+  if (!status.ok()) return status;
+  return response;
+}
+
+absl::StatusOr<v1::SessionInfo> MotionClient::GetSession(const std::string& session_id) {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  v1::GetSessionRequest request;
+  request.set_session_id(session_id);
+  v1::GetSessionResponse response;
+  absl::Status status = ToAbsl(impl_->stub->GetSession(&context, request, &response), "GetSession");
+  if (!status.ok()) return status;
+  return std::move(*response.mutable_session());
+}
+
+absl::StatusOr<int64_t> MotionClient::CloseSession(const std::string& session_id) {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  v1::CloseSessionRequest request;
+  request.set_session_id(session_id);
+  v1::CloseSessionResponse response;
+  absl::Status status =
+      ToAbsl(impl_->stub->CloseSession(&context, request, &response), "CloseSession");
+  if (!status.ok()) return status;
+  return response.frames_generated();
+}
+
+absl::StatusOr<int64_t> MotionClient::UpdateControl(const std::string& session_id,
+                                                    const v1::Control& control) {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  v1::UpdateControlRequest request;
+  request.set_session_id(session_id);
+  *request.mutable_control() = control;
+  v1::UpdateControlResponse response;
+  absl::Status status =
+      ToAbsl(impl_->stub->UpdateControl(&context, request, &response), "UpdateControl");
+  if (!status.ok()) return status;
+  return response.applies_from_frame();
+}
+
+absl::StatusOr<v1::GetStatsResponse> MotionClient::GetStats() {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  v1::GetStatsResponse response;
+  absl::Status status = ToAbsl(impl_->stub->GetStats(&context, {}, &response), "GetStats");
+  if (!status.ok()) return status;
+  return response;
+}
+
+absl::StatusOr<bool> MotionClient::CheckHealth(const std::string& service) {
+  grpc::ClientContext context;
+  impl_->Prepare(&context, true);
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service(service);
+  grpc::health::v1::HealthCheckResponse response;
+  absl::Status status = ToAbsl(impl_->health->Check(&context, request, &response), "Health.Check");
+  if (!status.ok()) return status;
+  return response.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+}
+
+absl::StatusOr<std::unique_ptr<MotionStream>> MotionClient::Stream(const std::string& session_id,
+                                                                   StreamOptions options) {
+  if (session_id.empty()) return absl::InvalidArgumentError("Stream: empty session id");
+  if (options.max_frames < 0) return absl::InvalidArgumentError("Stream: max_frames < 0");
+  if (!options.on_frame && options.queue_capacity < 2) {
+    return absl::InvalidArgumentError("Stream: queue_capacity must be >= 2");
+  }
+  auto state = std::make_shared<MotionStream::State>();
+  state->client = impl_;
+  state->session_id = session_id;
+  state->options = std::move(options);
+  {
+    absl::MutexLock lock(&state->mu);
+    state->backoff = impl_->options.reconnect_initial_backoff;
+  }
+  state->StartAttempt(state);
+  return std::unique_ptr<MotionStream>(new MotionStream(std::move(state)));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Conversions.
+
+v1::Control ToProto(const client::ControlSpec& spec) {
+  v1::Control control;
+  switch (spec.kind) {
+    case client::ControlSpec::Kind::kNamed:
+      control.set_named(spec.name);
+      break;
+    case client::ControlSpec::Kind::kGait:
+      control.set_gait(spec.gait);
+      break;
+    case client::ControlSpec::Kind::kMix:
+      for (const auto& [name, weight] : spec.mix) {
+        v1::ControlWeight* w = control.mutable_mix()->add_weights();
+        w->set_name(name);
+        w->set_weight(weight);
+      }
+      break;
+  }
+  return control;
+}
+
+std::string ControlToString(const v1::Control& control) {
+  switch (control.kind_case()) {
+    case v1::Control::kNamed:
+      return control.named();
+    case v1::Control::kGait:
+      return client::ControlSpec::Gait(control.gait()).ToString();
+    case v1::Control::kMix: {
+      std::vector<std::pair<std::string, float>> weights;
+      for (const v1::ControlWeight& w : control.mix().weights()) {
+        weights.emplace_back(w.name(), w.weight());
+      }
+      return client::ControlSpec::Mix(std::move(weights)).ToString();
+    }
+    case v1::Control::KIND_NOT_SET:
+      break;
+  }
+  return "";
+}
+
+v1::BodyPart BodyPartFromName(const std::string& name) {
+  if (name == "trunk") return v1::BODY_PART_TRUNK;
+  if (name == "left_arm") return v1::BODY_PART_LEFT_ARM;
+  if (name == "right_arm") return v1::BODY_PART_RIGHT_ARM;
+  if (name == "left_leg") return v1::BODY_PART_LEFT_LEG;
+  if (name == "right_leg") return v1::BODY_PART_RIGHT_LEG;
+  return v1::BODY_PART_UNSPECIFIED;
+}
+
+}  // namespace tdbn
