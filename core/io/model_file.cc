@@ -33,10 +33,19 @@ uint64_t GetLittleEndian(std::string_view bytes, size_t offset, int size) {
   return value;
 }
 
+// Both the file-level checks (skeleton, layout) and the model's own (what generation relies on).
+absl::Status CheckAll(const model::Model& model) {
+  if (absl::Status s = CheckModel(model); !s.ok()) return s;
+  if (absl::Status s = model.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("inconsistent model: ", s.message()));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<std::string> SerializeModelFile(const model::Model& model) {
-  if (absl::Status s = CheckModel(model); !s.ok()) return s;
+  if (absl::Status s = CheckAll(model); !s.ok()) return s;
   tdbn::v1::Model proto;
   ModelToProto(model, &proto);
   // Deterministic (sorted maps) so that the same model always gives the same bytes and digest.
@@ -119,7 +128,7 @@ absl::StatusOr<model::Model> ParseModelFile(std::string_view bytes) {
   }
   absl::StatusOr<model::Model> model = ModelFromProto(proto);
   if (!model.ok()) return model.status();
-  if (absl::Status s = CheckModel(*model); !s.ok()) return s;
+  if (absl::Status s = CheckAll(*model); !s.ok()) return s;
   return model;
 }
 

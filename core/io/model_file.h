@@ -22,7 +22,8 @@ inline constexpr uint32_t kModelFormatVersion = 1;
 inline constexpr int64_t kModelHeaderBytes = 8 + 4 + 8 + 32;
 inline constexpr int64_t kMaxModelFileBytes = int64_t{512} << 20;  // 512 MiB
 
-// The whole file's bytes. INVALID_ARGUMENT if the model fails CheckModel or is too large.
+// The whole file's bytes. INVALID_ARGUMENT if the model fails CheckModel or Model::Validate, or
+// is too large.
 absl::StatusOr<std::string> SerializeModelFile(const model::Model& model);
 
 // Writes atomically: on any failure nothing is left at `path` (and a previous file is untouched).

@@ -96,7 +96,7 @@ TEST(ModelFileTest, RoundTripOfAModelWithoutControlUnits) {
   m.crbm.w.resize(m.crbm.w.rows(), 0);
   m.crbm.bp.resize(0, m.crbm.bp.cols());
   m.crbm.c.resize(0);
-  m.controls.clear();
+  m.controls = {{"walk", model::VectorF()}};  // one motion: a control with an empty pattern
   absl::StatusOr<model::Model> read = ParseModelFile(Bytes(m));
   ASSERT_TRUE(read.ok()) << read.status();
   ExpectModelsEqual(m, *read);
@@ -243,16 +243,18 @@ TEST(ModelFileTest, ShapeInconsistentModelsAreRefusedOnLoadAndSave) {
        "cycle"},
       {"crbm order", [](model::Model* m) { m->crbm.order = 0; }, "order 0"},
       {"fps", [](model::Model* m) { m->fps = 0; }, "fps"},
+      {"no seed clips", [](model::Model* m) { m->seed_clips.clear(); }, "no seed clips"},
+      {"seed clip shorter than the order",
+       [](model::Model* m) { m->seed_clips[1].codes.conservativeResize(Eigen::NoChange, 2); },
+       "seed clip 13_29"},
   };
   for (const Case& c : cases) {
     model::Model m = MakeTestModel();
     c.mutate(&m);
-    absl::Status check = CheckModel(m);
-    EXPECT_EQ(check.code(), absl::StatusCode::kInvalidArgument) << c.name;
-    EXPECT_THAT(std::string(check.message()), HasSubstr(c.message)) << c.name;
     absl::StatusOr<model::Model> r = ParseModelFile(Wrap(ProtoPayload(m)));
     EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << c.name;
-    EXPECT_THAT(r.status().message(), HasSubstr("inconsistent model")) << c.name;
+    EXPECT_THAT(std::string(r.status().message()), HasSubstr("inconsistent model")) << c.name;
+    EXPECT_THAT(std::string(r.status().message()), HasSubstr(c.message)) << c.name;
     EXPECT_FALSE(SerializeModelFile(m).ok()) << c.name;
   }
 }
