@@ -1,5 +1,10 @@
-add_library(tdbn_model STATIC model.cc rbm.cc crbm.cc)
+add_library(tdbn_model STATIC model.cc rbm.cc crbm.cc tdbn.cc kernel.cc generator.cc)
 tdbn_strict(tdbn_model)
 target_include_directories(tdbn_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tdbn_model PUBLIC absl::status absl::statusor absl::strings absl::span
                       Eigen3::Eigen)
+# Generation converts features to skeleton channels with the data layer; until tdbn_data exists,
+# only the training half of this library is usable (the generator's objects are not linked in).
+if(TARGET tdbn_data)
+  target_link_libraries(tdbn_model PUBLIC tdbn_data)
+endif()

@@ -7,64 +7,115 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "absl/types/span.h"
 #include "core/data/dataset.h"
 #include "core/model/model.h"
+#include "core/model/random.h"
 
 namespace tdbn::model {
 
 // What the control layer is clamped to: a weighted mix of the model's named controls. Weights need
-// not sum to 1. Build one with the helpers below; a model validates it.
+// not sum to 1. Build one with the helpers below; a model validates it. A name "#i" stands for
+// the model's i-th control.
 struct ControlMix {
   std::vector<std::pair<std::string, float>> weights;  // name -> weight
 };
-ControlMix Named(std::string name);            // {name: 1}
-ControlMix Gait(float g);                       // {first control: 1-g, second control: g}
+ControlMix Named(std::string name);  // {name: 1}
+ControlMix Gait(float g);            // {first control ("#0"): 1-g, second control ("#1"): g}
 // The control-layer pattern for `mix`, or INVALID_ARGUMENT naming the unknown control.
 absl::StatusOr<VectorF> ControlPattern(const Model& model, const ControlMix& mix);
 
 struct GeneratorOptions {
   uint64_t seed = 1;
-  std::string start_clip;      // seed clip name or label; empty = the first clip of the first control
-  int start_frame = 0;         // frame within the seed clip (>= order)
-  float init_noise = 0;        // σ of Gaussian noise added to the seeded past codes
-  float feedback_noise = 0.05f;// σ of Gaussian noise on codes fed back into the past
-  int gibbs_steps = 3;
+  std::string start_clip;  // seed clip name or label; empty = the first clip of the first control
+  int start_frame = 0;     // first generated position in the seed clip; raised to >= order
+  float init_noise = 0;    // σ of Gaussian noise added to the seeded past codes
+  float feedback_noise = 0.05f;  // σ of Gaussian noise on codes fed back into the past
+  int gibbs_steps = 3;           // only matters with free hidden units
 };
 
 struct Frame {
   int64_t index = 0;
   std::vector<float> joint_angles_deg;  // layout.num_joint_channels(), model channel order
-  Eigen::Vector3d root_position = Eigen::Vector3d::Zero();  // world, ASF units (zero if paper-exact)
+  Eigen::Vector3d root_position =
+      Eigen::Vector3d::Zero();  // world, ASF units (zero if paper-exact)
   double root_heading_deg = 0;
   // The skeleton's full canonical channel vector (root translation included), ready for BVH.
+  // Empty when the model carries no skeleton.
   std::vector<double> channels;
 };
 
+namespace internal {
+// Working buffers of one step over n streams (columns).
+struct StepScratch {
+  MatrixF past, dynamic, hidden, visible, part_out, features;
+  int columns = -1;
+  void Resize(const Model& model, int n);
+};
+}  // namespace internal
+
 class Generator {
  public:
+  // `model` must have passed Model::Validate (the trainer and the loader run it).
   static absl::StatusOr<Generator> Create(std::shared_ptr<const Model> model,
                                           const GeneratorOptions& options);
 
-  // Generates the next frame under `control` (a pattern from ControlPattern).
+  // Generates the next frame under `control` (a pattern from ControlPattern). `out`'s vectors are
+  // resized on first use and reused afterwards.
   absl::Status Step(const VectorF& control, Frame* out);
 
   // The paper's perturbation: for `duration` frames, the part's codes are replayed from the seed
   // clip `delay` frames behind the current phase instead of being generated.
   absl::Status Perturb(data::BodyPart part, int delay_frames, int duration_frames);
 
-  int64_t frame_index() const;
-  const Model& model() const;
-  const VectorF& code() const;  // the latest generated code (for analysis)
+  int64_t frame_index() const { return frame_index_; }
+  const Model& model() const { return *model_; }
+  const VectorF& code() const { return code_; }  // the latest generated code (for analysis)
 
-  // ...implementation-defined state (past codes, RNG, root state, override) follows.
+ private:
+  friend class BatchStepper;
+  Generator() = default;
+
+  std::shared_ptr<const Model> model_;
+  GeneratorOptions options_;
+  int seed_clip_ = 0;
+  MatrixF past_;  // code_size x order ring; column head_ receives the next code
+  int head_ = 0;
+  VectorF code_;
+  Rng rng_;
+  data::RootState root_;
+  int64_t frame_index_ = 0;
+  // Active replay of one part's recorded codes (Perturb).
+  int override_part_ = -1;
+  int override_frame_ = 0;
+  int override_remaining_ = 0;
+  internal::StepScratch scratch_;  // for stepping alone, sized once at Create
+};
+
+// Steps many generators of the same Model object with one matrix product per layer for the whole
+// batch, reusing its buffers between calls. Results are bit-identical to Generator::Step.
+class BatchStepper {
+ public:
+  absl::Status Step(absl::Span<Generator* const> generators, absl::Span<const VectorF> controls,
+                    absl::Span<Frame> out);
+
+ private:
+  friend class Generator;
+  // The shared implementation: also what Generator::Step runs, with n = 1.
+  static absl::Status StepWith(absl::Span<Generator* const> generators,
+                               absl::Span<const VectorF> controls, absl::Span<Frame> out,
+                               internal::StepScratch* scratch);
+
+  internal::StepScratch scratch_;
 };
 
 // Steps every generator once; `controls[i]` drives `generators[i]`. Uses one matrix product per
-// layer for the whole batch; results are bit-identical to calling Step on each.
+// layer for the whole batch; results are bit-identical to calling Step on each. Allocates its
+// buffers per call: hold a BatchStepper to avoid that.
 absl::Status StepBatch(absl::Span<Generator* const> generators, absl::Span<const VectorF> controls,
                        absl::Span<Frame> out);
 

@@ -3,12 +3,11 @@
 #ifndef TDBN_CORE_MODEL_MODEL_H_
 #define TDBN_CORE_MODEL_MODEL_H_
 
+#include <Eigen/Core>
 #include <array>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "absl/status/statusor.h"
 #include "core/data/dataset.h"
@@ -32,24 +31,25 @@ struct CrbmParams {
   int order = 3;
   int num_control = 0;
   int num_free_hidden = 0;
-  MatrixF w;  // visible x hidden
-  MatrixF a;  // visible x (order * visible); past column block k-1 holds frame t-k
-  MatrixF bp; // hidden x (order * visible)
-  VectorF b;  // visible bias
-  VectorF c;  // hidden bias
+  MatrixF w;   // visible x hidden
+  MatrixF a;   // visible x (order * visible); past column block k-1 holds frame t-k
+  MatrixF bp;  // hidden x (order * visible)
+  VectorF b;   // visible bias
+  VectorF c;   // hidden bias
 };
 
 // A named motion the control layer was trained on, and its clamped pattern.
 struct ControlDef {
-  std::string name;     // "walk"
-  VectorF pattern;      // num_control values in [0, 1]
+  std::string name;  // "walk"
+  VectorF pattern;   // num_control values in [0, 1]
 };
 
 struct Provenance {
   std::map<std::string, std::string> data_sha256;  // file name -> hex digest
   uint64_t seed = 0;
   std::string library_version;
-  std::string recipe;   // the recipe text the model was trained from
+  std::string recipe;                // the recipe text the model was trained from
+  int64_t created_unix_seconds = 0;  // when training finished (UTC); 0 = unknown
 };
 
 struct Model {
@@ -71,8 +71,8 @@ struct Model {
   std::map<std::string, std::string> hyper_parameters;  // as trained, for the record
   Provenance provenance;
 
-  int code_size() const;                 // Σ part hidden sizes (150)
-  absl::Status Validate() const;         // every shape consistent; run once on load
+  int code_size() const;          // Σ part hidden sizes (150)
+  absl::Status Validate() const;  // every shape consistent; run once on load
 };
 
 }  // namespace tdbn::model

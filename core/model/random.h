@@ -49,6 +49,15 @@ class Rng {
     return static_cast<float>(std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2));
   }
 
+  // Two independent standard normals from one Box-Muller transform (half the cost per value).
+  void NormalPair(float* a, float* b) {
+    const double u1 = (static_cast<double>(Next() >> 11) + 1.0) * (1.0 / 9007199254740992.0);
+    const double u2 = static_cast<double>(Next() >> 11) * (1.0 / 9007199254740992.0);
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    *a = static_cast<float>(r * std::cos(6.283185307179586 * u2));
+    *b = static_cast<float>(r * std::sin(6.283185307179586 * u2));
+  }
+
   friend bool operator==(const Rng&, const Rng&) = default;
 
  private:

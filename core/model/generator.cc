@@ -1,0 +1,358 @@
+#include "core/model/generator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "core/model/kernel.h"
+#include "core/model/math.h"
+
+namespace tdbn::model {
+namespace {
+
+ConstView View(const MatrixF& m) {
+  return {m.data(), static_cast<int>(m.rows()), static_cast<int>(m.cols()),
+          static_cast<int>(m.rows())};
+}
+
+int PartOffset(const Model& model, int part) {
+  int offset = 0;
+  for (int p = 0; p < part; ++p) offset += static_cast<int>(model.parts[p].c.size());
+  return offset;
+}
+
+// Adds σ·N(0, 1) to each of the n values, two at a time.
+void AddNoise(float sigma, int n, float* values, Rng* rng) {
+  for (int i = 0; i + 1 < n; i += 2) {
+    float a, b;
+    rng->NormalPair(&a, &b);
+    values[i] += sigma * a;
+    values[i + 1] += sigma * b;
+  }
+  if (n % 2) {
+    float a, b;
+    rng->NormalPair(&a, &b);
+    values[n - 1] += sigma * a;
+  }
+}
+
+}  // namespace
+
+ControlMix Named(std::string name) { return {{{std::move(name), 1.0f}}}; }
+
+ControlMix Gait(float g) { return {{{"#0", 1.0f - g}, {"#1", g}}}; }
+
+absl::StatusOr<VectorF> ControlPattern(const Model& model, const ControlMix& mix) {
+  VectorF pattern = VectorF::Zero(model.crbm.num_control);
+  for (const auto& [name, weight] : mix.weights) {
+    if (!std::isfinite(weight) || std::abs(weight) > 1e3f) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("control weight for '", name, "' is not a finite number in [-1e3, 1e3]"));
+    }
+    int index = -1;
+    int number = 0;
+    if (absl::StartsWith(name, "#") && absl::SimpleAtoi(name.substr(1), &number)) {
+      if (number >= 0 && number < static_cast<int>(model.controls.size())) index = number;
+    } else {
+      for (size_t i = 0; i < model.controls.size(); ++i) {
+        if (model.controls[i].name == name) index = static_cast<int>(i);
+      }
+    }
+    if (index < 0) {
+      std::string known;
+      for (const ControlDef& c : model.controls)
+        absl::StrAppend(&known, known.empty() ? "" : ", ", c.name);
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown control '", name, "' (the model knows: ", known, ")"));
+    }
+    if (model.controls[index].pattern.size() != pattern.size()) {
+      return absl::FailedPreconditionError("model control pattern has the wrong size");
+    }
+    pattern += weight * model.controls[index].pattern;
+  }
+  return pattern;
+}
+
+void internal::StepScratch::Resize(const Model& model, int n) {
+  if (columns == n) return;
+  const CrbmParams& crbm = model.crbm;
+  const int nv = model.code_size();
+  int max_part = 0;
+  for (const auto& index : model.layout.part_features) {
+    max_part = std::max(max_part, static_cast<int>(index.size()));
+  }
+  past.resize(crbm.order * nv, n);
+  dynamic.resize(nv + crbm.num_free_hidden, n);
+  hidden.resize(crbm.num_control + crbm.num_free_hidden, n);
+  visible.resize(nv, n);
+  part_out.resize(max_part, n);
+  features.resize(model.layout.num_features(), n);
+  columns = n;
+}
+
+absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
+                                            const GeneratorOptions& options) {
+  if (!model) return absl::InvalidArgumentError("generator: no model");
+  const Model& m = *model;
+  const int nv = m.code_size();
+  const int order = m.crbm.order;
+  if (nv < 1 || order < 1 || m.crbm.w.rows() != nv || m.crbm.a.cols() != order * nv ||
+      m.seed_clips.empty() || m.controls.empty() ||
+      m.normalizer.mean.size() != m.layout.num_features()) {
+    return absl::FailedPreconditionError("generator: the model is inconsistent (run Validate)");
+  }
+  if (options.gibbs_steps < 1 || options.gibbs_steps > 1000) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("generator: gibbs_steps ", options.gibbs_steps, " not in [1, 1000]"));
+  }
+  for (float sigma : {options.init_noise, options.feedback_noise}) {
+    if (!(sigma >= 0 && sigma <= 10)) {
+      return absl::InvalidArgumentError("generator: noise σ must be in [0, 10]");
+    }
+  }
+  if (options.start_frame < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("generator: start_frame ", options.start_frame, " is negative"));
+  }
+  int clip = -1;
+  const std::string& wanted = options.start_clip.empty() ? m.controls[0].name : options.start_clip;
+  for (size_t i = 0; i < m.seed_clips.size() && clip < 0; ++i) {
+    if (m.seed_clips[i].name == wanted) clip = static_cast<int>(i);
+  }
+  for (size_t i = 0; i < m.seed_clips.size() && clip < 0; ++i) {
+    if (m.seed_clips[i].label == wanted) clip = static_cast<int>(i);
+  }
+  if (clip < 0) {
+    if (!options.start_clip.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("generator: no seed clip named or labelled '", options.start_clip, "'"));
+    }
+    clip = 0;
+  }
+  const MatrixF& codes = m.seed_clips[clip].codes;
+  const int start = std::max(options.start_frame, order);
+  if (start > codes.cols()) {
+    return absl::InvalidArgumentError(absl::StrCat("generator: start_frame ", start,
+                                                   " is beyond seed clip ", m.seed_clips[clip].name,
+                                                   " (", codes.cols(), " frames)"));
+  }
+
+  Generator g;
+  g.model_ = std::move(model);
+  g.options_ = options;
+  g.seed_clip_ = clip;
+  g.rng_ = Rng(options.seed);
+  g.past_.resize(nv, order);
+  for (int k = 1; k <= order; ++k) {
+    auto column = g.past_.col((order - k) % order);
+    column = codes.col(start - k);
+    if (options.init_noise > 0) AddNoise(options.init_noise, nv, column.data(), &g.rng_);
+  }
+  g.head_ = 0;
+  g.code_ = codes.col(start - 1);
+  g.scratch_.Resize(m, 1);
+  return g;
+}
+
+absl::Status Generator::Step(const VectorF& control, Frame* out) {
+  if (!out) return absl::InvalidArgumentError("generator: no output frame");
+  Generator* self = this;
+  return BatchStepper::StepWith(absl::MakeConstSpan(&self, 1), absl::MakeConstSpan(&control, 1),
+                                absl::MakeSpan(out, 1), &scratch_);
+}
+
+absl::Status Generator::Perturb(data::BodyPart part, int delay_frames, int duration_frames) {
+  const int p = static_cast<int>(part);
+  if (p < 0 || p >= data::kNumBodyParts) return absl::InvalidArgumentError("perturb: bad part");
+  if (delay_frames < 0 || delay_frames > 100000 || duration_frames < 1 ||
+      duration_frames > 100000) {
+    return absl::InvalidArgumentError(absl::StrCat("perturb: delay ", delay_frames, " or duration ",
+                                                   duration_frames, " out of range"));
+  }
+  const Model& m = *model_;
+  const MatrixF& codes = m.seed_clips[seed_clip_].codes;
+  const int frames = static_cast<int>(codes.cols());
+  const int offset = PartOffset(m, p);
+  const int size = static_cast<int>(m.parts[p].c.size());
+  // The matched frame f is the seed-clip frame in phase with the latest code; the replay starts
+  // at f + 1 - delay and must stay inside the clip for `duration` frames.
+  const int lo = std::max(delay_frames - 1, 0);
+  const int hi = std::min(frames - 1, frames - duration_frames + delay_frames - 1);
+  if (lo > hi) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "perturb: seed clip ", m.seed_clips[seed_clip_].name, " (", frames,
+        " frames) is too short for delay ", delay_frames, " and duration ", duration_frames));
+  }
+  int best = lo;
+  float best_distance = std::numeric_limits<float>::infinity();
+  for (int f = lo; f <= hi; ++f) {
+    const float d =
+        (codes.col(f).segment(offset, size) - code_.segment(offset, size)).squaredNorm();
+    if (d < best_distance) {
+      best_distance = d;
+      best = f;
+    }
+  }
+  override_part_ = p;
+  override_frame_ = best + 1 - delay_frames;
+  override_remaining_ = duration_frames;
+  return absl::OkStatus();
+}
+
+absl::Status BatchStepper::Step(absl::Span<Generator* const> generators,
+                                absl::Span<const VectorF> controls, absl::Span<Frame> out) {
+  return StepWith(generators, controls, out, &scratch_);
+}
+
+absl::Status StepBatch(absl::Span<Generator* const> generators, absl::Span<const VectorF> controls,
+                       absl::Span<Frame> out) {
+  BatchStepper stepper;
+  return stepper.Step(generators, controls, out);
+}
+
+absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
+                                    absl::Span<const VectorF> controls, absl::Span<Frame> out,
+                                    internal::StepScratch* s) {
+  const int n = static_cast<int>(generators.size());
+  if (controls.size() != generators.size() || out.size() != generators.size()) {
+    return absl::InvalidArgumentError(absl::StrCat("step: ", n, " generators but ", controls.size(),
+                                                   " controls and ", out.size(), " frames"));
+  }
+  if (n == 0) return absl::OkStatus();
+  for (int j = 0; j < n; ++j) {
+    if (!generators[j] || !generators[j]->model_) {
+      return absl::InvalidArgumentError(absl::StrCat("step: generator ", j, " is null"));
+    }
+  }
+  const Model& m = *generators[0]->model_;
+  const CrbmParams& crbm = m.crbm;
+  const int nv = m.code_size(), order = crbm.order, np = order * nv;
+  const int nc = crbm.num_control, nf = crbm.num_free_hidden, nh = nc + nf;
+  const int gibbs_steps = generators[0]->options_.gibbs_steps;
+  for (int j = 0; j < n; ++j) {
+    if (generators[j]->model_.get() != &m) {
+      return absl::InvalidArgumentError("step: a batch must share one Model object");
+    }
+    if (nf > 0 && generators[j]->options_.gibbs_steps != gibbs_steps) {
+      return absl::InvalidArgumentError("step: a batch must share gibbs_steps");
+    }
+    if (controls[j].size() != nc || !controls[j].allFinite()) {
+      return absl::InvalidArgumentError(absl::StrCat("step: control ", j, " has ",
+                                                     controls[j].size(), " values, expected ", nc,
+                                                     " finite values"));
+    }
+  }
+  s->Resize(m, n);
+
+  // Past codes, newest first, one column per stream.
+  for (int j = 0; j < n; ++j) {
+    const Generator& g = *generators[j];
+    for (int k = 1; k <= order; ++k) {
+      const int column = (g.head_ - k + order) % order;
+      std::copy_n(g.past_.col(column).data(), nv, s->past.col(j).data() + (k - 1) * nv);
+    }
+  }
+  // Dynamic biases b + A past (visible) and c + B past (free hidden units only: the control
+  // units are clamped, so theirs are never needed).
+  const int ld_dynamic = nv + nf;
+  for (int j = 0; j < n; ++j) {
+    s->dynamic.col(j).head(nv) = crbm.b;
+    s->dynamic.col(j).tail(nf) = crbm.c.tail(nf);
+  }
+  AddProducts(View(crbm.a), s->past.data(), np, n, s->dynamic.data(), ld_dynamic);
+  if (nf > 0) {
+    AddProducts({crbm.bp.data() + nc, nf, np, nh}, s->past.data(), np, n, s->dynamic.data() + nv,
+                ld_dynamic);
+  }
+  for (int j = 0; j < n; ++j) s->hidden.col(j).head(nc) = controls[j];
+
+  auto visible_from_hidden = [&] {
+    for (int j = 0; j < n; ++j) s->visible.col(j) = s->dynamic.col(j).head(nv);
+    AddProducts(View(crbm.w), s->hidden.data(), nh, n, s->visible.data(), nv);
+    SigmoidInPlace(&s->visible);
+  };
+  if (nf == 0) {
+    visible_from_hidden();  // a single mean-field step: nothing to alternate with
+  } else {
+    for (int j = 0; j < n; ++j) s->visible.col(j) = s->past.col(j).head(nv);
+    for (int step = 0; step < gibbs_steps; ++step) {
+      for (int j = 0; j < n; ++j) s->hidden.col(j).tail(nf) = s->dynamic.col(j).tail(nf);
+      AddTransposedProducts({crbm.w.data() + static_cast<long>(nc) * nv, nv, nf, nv},
+                            s->visible.data(), nv, n, s->hidden.data() + nc, nh);
+      for (int j = 0; j < n; ++j) {
+        Rng& rng = generators[j]->rng_;
+        float* h = s->hidden.col(j).data() + nc;
+        for (int i = 0; i < nf; ++i) h[i] = rng.Uniform() < Sigmoid(h[i]) ? 1.0f : 0.0f;
+      }
+      visible_from_hidden();
+    }
+  }
+
+  // The new code: mean-field probabilities, one part possibly replayed; fed back with noise.
+  for (int j = 0; j < n; ++j) {
+    Generator& g = *generators[j];
+    auto code = s->visible.col(j);
+    int replay_offset = 0, replay_size = 0;
+    if (g.override_remaining_ > 0) {
+      replay_offset = PartOffset(m, g.override_part_);
+      replay_size = static_cast<int>(m.parts[g.override_part_].c.size());
+      code.segment(replay_offset, replay_size) = m.seed_clips[g.seed_clip_]
+                                                     .codes.col(g.override_frame_)
+                                                     .segment(replay_offset, replay_size);
+      ++g.override_frame_;
+      if (--g.override_remaining_ == 0) g.override_part_ = -1;
+    }
+    g.code_ = code;
+    auto fed = g.past_.col(g.head_);
+    fed = code;
+    if (g.options_.feedback_noise > 0) {
+      const float sigma = g.options_.feedback_noise;
+      AddNoise(sigma, replay_offset, fed.data(), &g.rng_);
+      AddNoise(sigma, nv - replay_offset - replay_size, fed.data() + replay_offset + replay_size,
+               &g.rng_);
+    }
+    g.head_ = (g.head_ + 1) % order;
+  }
+
+  // Decode with the part RBMs' expected values, then destandardise.
+  const int ld_part = static_cast<int>(s->part_out.rows());
+  for (int p = 0, offset = 0; p < data::kNumBodyParts; ++p) {
+    const RbmParams& rbm = m.parts[p];
+    const auto& index = m.layout.part_features[p];
+    const int rows = static_cast<int>(index.size());
+    for (int j = 0; j < n; ++j) s->part_out.col(j).head(rows) = rbm.b;
+    AddProducts(View(rbm.w), s->visible.data() + offset, nv, n, s->part_out.data(), ld_part);
+    for (int j = 0; j < n; ++j) {
+      for (int i = 0; i < rows; ++i) {
+        const int f = index[i];
+        s->features(f, j) = s->part_out(i, j) * m.normalizer.stddev(f) + m.normalizer.mean(f);
+      }
+    }
+    offset += static_cast<int>(rbm.c.size());
+  }
+
+  const int num_joints = m.layout.num_joint_channels();
+  int num_channels = 0;
+  for (const mocap::Bone& bone : m.skeleton.bones)
+    num_channels += static_cast<int>(bone.dofs.size());
+  for (int j = 0; j < n; ++j) {
+    Generator& g = *generators[j];
+    Frame& frame = out[j];
+    frame.index = g.frame_index_++;
+    frame.joint_angles_deg.resize(num_joints);
+    std::copy_n(s->features.col(j).data(), num_joints, frame.joint_angles_deg.data());
+    frame.channels.resize(num_channels);
+    if (num_channels > 0) {
+      data::FeaturesToChannels(m.skeleton, m.layout, s->features.col(j).data(), &g.root_,
+                               frame.channels.data());
+    }
+    frame.root_position = g.root_.position;
+    frame.root_heading_deg = g.root_.heading_deg;
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace tdbn::model

@@ -1,0 +1,64 @@
+#include "core/model/kernel.h"
+
+#include <algorithm>
+
+namespace tdbn::model {
+namespace {
+
+constexpr int kColumnBlock = 8;  // output columns sharing one pass over a's columns
+
+// o += a0*x0 + a1*x1 + a2*x2 + a3*x3, evaluated left to right (no reassociation), vectorised over
+// rows.
+inline void Axpy4(int rows, const float* __restrict a0, const float* __restrict a1,
+                  const float* __restrict a2, const float* __restrict a3, float x0, float x1,
+                  float x2, float x3, float* __restrict o) {
+  for (int r = 0; r < rows; ++r) o[r] = o[r] + a0[r] * x0 + a1[r] * x1 + a2[r] * x2 + a3[r] * x3;
+}
+
+inline void Axpy1(int rows, const float* __restrict a0, float x0, float* __restrict o) {
+  for (int r = 0; r < rows; ++r) o[r] = o[r] + a0[r] * x0;
+}
+
+}  // namespace
+
+void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
+  const int k4 = a.cols - a.cols % 4;
+  for (int j0 = 0; j0 < n; j0 += kColumnBlock) {
+    const int jn = std::min(kColumnBlock, n - j0);
+    for (int k = 0; k < k4; k += 4) {
+      const float* a0 = a.data + static_cast<long>(k) * a.stride;
+      const float* a1 = a0 + a.stride;
+      const float* a2 = a1 + a.stride;
+      const float* a3 = a2 + a.stride;
+      for (int j = j0; j < j0 + jn; ++j) {
+        const float* xj = x + static_cast<long>(j) * ldx + k;
+        Axpy4(a.rows, a0, a1, a2, a3, xj[0], xj[1], xj[2], xj[3], out + static_cast<long>(j) * ldo);
+      }
+    }
+    for (int k = k4; k < a.cols; ++k) {
+      const float* a0 = a.data + static_cast<long>(k) * a.stride;
+      for (int j = j0; j < j0 + jn; ++j) {
+        Axpy1(a.rows, a0, x[static_cast<long>(j) * ldx + k], out + static_cast<long>(j) * ldo);
+      }
+    }
+  }
+}
+
+void AddTransposedProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
+  const int r8 = a.rows - a.rows % 8;
+  for (int j = 0; j < n; ++j) {
+    const float* xj = x + static_cast<long>(j) * ldx;
+    for (int i = 0; i < a.cols; ++i) {
+      const float* ai = a.data + static_cast<long>(i) * a.stride;
+      float s[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      for (int r = 0; r < r8; r += 8) {
+        for (int l = 0; l < 8; ++l) s[l] += ai[r + l] * xj[r + l];
+      }
+      float total = ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]));
+      for (int r = r8; r < a.rows; ++r) total += ai[r] * xj[r];
+      out[static_cast<long>(j) * ldo + i] += total;
+    }
+  }
+}
+
+}  // namespace tdbn::model

@@ -1,0 +1,28 @@
+// The matrix kernels the generator steps with. Each output column is computed by the same
+// instruction sequence whatever the number of columns, so one stream stepped alone and the same
+// stream stepped inside a batch get bit-identical results (Eigen's GEMV and GEMM sum in
+// different orders; mixing them would not).
+#ifndef TDBN_CORE_MODEL_KERNEL_H_
+#define TDBN_CORE_MODEL_KERNEL_H_
+
+namespace tdbn::model {
+
+// A column-major matrix view: element (r, c) at data[r + c * stride].
+struct ConstView {
+  const float* data;
+  int rows;
+  int cols;
+  int stride;
+};
+
+// out[:, j] += Σ_k a[:, k] * x[k, j] for j < n, k ascending (x: a.cols x n, column stride ldx;
+// out: a.rows x n, column stride ldo).
+void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo);
+
+// out[i, j] += Σ_r a[r, i] * x[r, j] (aᵀ x) for j < n, with 8 interleaved partial sums over r
+// combined in a fixed order.
+void AddTransposedProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo);
+
+}  // namespace tdbn::model
+
+#endif  // TDBN_CORE_MODEL_KERNEL_H_

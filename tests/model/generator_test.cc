@@ -1,0 +1,216 @@
+// Generator: determinism per seed, batched stepping bit-identical to stepping alone, control
+// mixes and switching, the part-replay perturbation, and argument errors.
+#include "core/model/generator.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "core/model/tdbn.h"
+#include "tests/model/synthetic.h"
+
+namespace tdbn::model {
+namespace {
+
+std::shared_ptr<const Model> TrainedModel(int num_free_hidden) {
+  TrainingConfig config = testing::SmallConfig(30);
+  config.num_free_hidden = num_free_hidden;
+  absl::StatusOr<Model> model = TrainTdbn(testing::PeriodicDataset({20, 12}), config);
+  EXPECT_TRUE(model.ok()) << model.status();
+  return std::make_shared<const Model>(*std::move(model));
+}
+
+const std::shared_ptr<const Model>& ControlOnly() {
+  static const auto* model = new std::shared_ptr<const Model>(TrainedModel(0));
+  return *model;
+}
+const std::shared_ptr<const Model>& WithFreeHidden() {
+  static const auto* model = new std::shared_ptr<const Model>(TrainedModel(6));
+  return *model;
+}
+
+std::vector<std::vector<float>> Generate(const std::shared_ptr<const Model>& model,
+                                    const GeneratorOptions& options, const VectorF& control,
+                                    int frames) {
+  absl::StatusOr<Generator> g = Generator::Create(model, options);
+  EXPECT_TRUE(g.ok()) << g.status();
+  std::vector<std::vector<float>> out;
+  Frame frame;
+  for (int t = 0; t < frames; ++t) {
+    EXPECT_TRUE(g->Step(control, &frame).ok());
+    EXPECT_EQ(frame.index, t);
+    out.push_back(frame.joint_angles_deg);
+  }
+  return out;
+}
+
+bool BitEqual(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+TEST(GeneratorTest, SameSeedSameFramesDifferentSeedDifferentFrames) {
+  for (const auto* model : {&ControlOnly(), &WithFreeHidden()}) {
+    const VectorF walk = *ControlPattern(**model, Named("walk"));
+    GeneratorOptions options;
+    options.seed = 7;
+    options.init_noise = 0.1f;
+    const auto a = Generate(*model, options, walk, 50);
+    const auto b = Generate(*model, options, walk, 50);
+    options.seed = 8;
+    const auto c = Generate(*model, options, walk, 50);
+    ASSERT_EQ(a.size(), 50u);
+    EXPECT_EQ(a[0].size(), 20u);
+    for (int t = 0; t < 50; ++t) EXPECT_TRUE(BitEqual(a[t], b[t])) << "frame " << t;
+    int differing = 0;
+    for (int t = 0; t < 50; ++t) differing += !BitEqual(a[t], c[t]);
+    EXPECT_GT(differing, 45);
+  }
+}
+
+TEST(GeneratorTest, NoNoiseIsDeterministicAcrossSeedsWithoutFreeHiddenUnits) {
+  // With only control units and no noise, generation is a deterministic mean-field map.
+  const VectorF walk = *ControlPattern(*ControlOnly(), Named("walk"));
+  GeneratorOptions options;
+  options.feedback_noise = 0;
+  const auto a = Generate(ControlOnly(), options, walk, 20);
+  options.seed = 99;
+  const auto b = Generate(ControlOnly(), options, walk, 20);
+  for (int t = 0; t < 20; ++t) EXPECT_TRUE(BitEqual(a[t], b[t]));
+}
+
+TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
+  for (const auto* model : {&ControlOnly(), &WithFreeHidden()}) {
+    for (int n : {1, 3, 64}) {
+      std::vector<Generator> alone, batched;
+      std::vector<VectorF> controls;
+      for (int i = 0; i < n; ++i) {
+        GeneratorOptions options;
+        options.seed = 100 + i;
+        options.start_clip = i % 2 ? "run" : "walk";
+        options.start_frame = 3 + i % 17;
+        options.init_noise = 0.05f * (i % 3);
+        alone.push_back(*Generator::Create(*model, options));
+        controls.push_back(*ControlPattern(**model, Gait(static_cast<float>(i % 5) / 4)));
+        if (i % 4 == 1) {
+          ASSERT_TRUE(alone.back().Perturb(data::BodyPart::kLeftLeg, 5, 10).ok());
+        }
+      }
+      batched = alone;
+      std::vector<Generator*> pointers;
+      for (Generator& g : batched) pointers.push_back(&g);
+      std::vector<Frame> batch_frames(n);
+      BatchStepper stepper;
+      Frame frame;
+      for (int t = 0; t < 25; ++t) {
+        if (t == 12) controls[0] = *ControlPattern(**model, Gait(1 - controls[0](0)));
+        ASSERT_TRUE(stepper.Step(pointers, controls, absl::MakeSpan(batch_frames)).ok());
+        for (int i = 0; i < n; ++i) {
+          ASSERT_TRUE(alone[i].Step(controls[i], &frame).ok());
+          ASSERT_TRUE(BitEqual(frame.joint_angles_deg, batch_frames[i].joint_angles_deg))
+              << "n " << n << " stream " << i << " frame " << t;
+          ASSERT_EQ(frame.index, batch_frames[i].index);
+          ASSERT_EQ(alone[i].code(), batched[i].code());
+        }
+      }
+    }
+  }
+}
+
+TEST(GeneratorTest, ControlMixesAndSwitchingChangeTheOutput) {
+  const Model& model = *ControlOnly();
+  const VectorF walk = *ControlPattern(model, Named("walk"));
+  const VectorF run = *ControlPattern(model, Named("run"));
+  const VectorF mix = *ControlPattern(model, Gait(0.3f));
+  EXPECT_TRUE(mix.isApprox(0.7f * walk + 0.3f * run));
+  EXPECT_TRUE(ControlPattern(model, {{{"walk", 0.7f}, {"run", 0.3f}}})->isApprox(mix));
+  GeneratorOptions options;
+  options.feedback_noise = 0;
+  const auto walking = Generate(ControlOnly(), options, walk, 40);
+  const auto running = Generate(ControlOnly(), options, run, 40);
+  // Same start, different control: the frames part from the first step on.
+  double difference = 0;
+  for (int t = 0; t < 40; ++t) {
+    for (size_t f = 0; f < walking[t].size(); ++f) {
+      difference += std::abs(walking[t][f] - running[t][f]);
+    }
+  }
+  EXPECT_GT(difference / (40 * 20), 0.05);
+}
+
+TEST(GeneratorTest, PerturbReplaysThePartsRecordedCodes) {
+  auto model = ControlOnly();
+  GeneratorOptions options;
+  options.start_clip = "walk_0";
+  options.start_frame = 40;
+  absl::StatusOr<Generator> g = Generator::Create(model, options);
+  ASSERT_TRUE(g.ok());
+  const VectorF walk = *ControlPattern(*model, Named("walk"));
+  Frame frame;
+  for (int t = 0; t < 5; ++t) ASSERT_TRUE(g->Step(walk, &frame).ok());
+  ASSERT_TRUE(g->Perturb(data::BodyPart::kLeftLeg, 10, 6).ok());
+  const MatrixF& codes = model->seed_clips[0].codes;
+  const int offset = 30, size = 10;  // left leg: after trunk and two arms of 10 units
+  std::vector<VectorF> replayed;
+  for (int t = 0; t < 7; ++t) {
+    ASSERT_TRUE(g->Step(walk, &frame).ok());
+    replayed.push_back(g->code().segment(offset, size));
+  }
+  // Six consecutive recorded frames, then generation again.
+  int first = -1;
+  for (int f = 0; f < codes.cols(); ++f) {
+    if (codes.col(f).segment(offset, size) == replayed[0]) first = f;
+  }
+  ASSERT_GE(first, 0) << "the first replayed code is a recorded one";
+  for (int t = 1; t < 6; ++t) EXPECT_EQ(replayed[t], codes.col(first + t).segment(offset, size));
+  EXPECT_NE(replayed[6], codes.col(first + 6).segment(offset, size));
+}
+
+TEST(GeneratorTest, RejectsBadArguments) {
+  auto model = ControlOnly();
+  EXPECT_EQ(ControlPattern(*model, Named("fly")).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ControlPattern(*model, {{{"walk", std::nanf("")}}}).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  GeneratorOptions options;
+  options.start_clip = "nope";
+  EXPECT_EQ(Generator::Create(model, options).status().code(), absl::StatusCode::kInvalidArgument);
+  options = {};
+  options.start_frame = 100000;
+  EXPECT_EQ(Generator::Create(model, options).status().code(), absl::StatusCode::kInvalidArgument);
+  options = {};
+  options.gibbs_steps = 0;
+  EXPECT_EQ(Generator::Create(model, options).status().code(), absl::StatusCode::kInvalidArgument);
+  options = {};
+  options.feedback_noise = -1;
+  EXPECT_EQ(Generator::Create(model, options).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Generator::Create(nullptr, {}).status().code(), absl::StatusCode::kInvalidArgument);
+
+  absl::StatusOr<Generator> g = Generator::Create(model, {});
+  ASSERT_TRUE(g.ok());
+  Frame frame;
+  EXPECT_EQ(g->Step(VectorF::Zero(3), &frame).code(), absl::StatusCode::kInvalidArgument);
+  VectorF nan = VectorF::Zero(model->crbm.num_control);
+  nan(0) = std::nanf("");
+  EXPECT_EQ(g->Step(nan, &frame).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(g->frame_index(), 0) << "a rejected step does not advance";
+  EXPECT_EQ(g->Perturb(data::BodyPart::kLeftLeg, 0, 100000).code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(g->Perturb(data::BodyPart::kLeftLeg, -1, 5).code(), absl::StatusCode::kInvalidArgument);
+
+  // A batch mixing models is refused.
+  absl::StatusOr<Generator> other = Generator::Create(WithFreeHidden(), {});
+  ASSERT_TRUE(other.ok());
+  std::vector<Generator*> pointers = {&*g, &*other};
+  std::vector<VectorF> controls(2, VectorF::Zero(model->crbm.num_control));
+  std::vector<Frame> frames(2);
+  EXPECT_EQ(StepBatch(pointers, controls, absl::MakeSpan(frames)).code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(
+      StepBatch(pointers, absl::MakeConstSpan(controls.data(), 1), absl::MakeSpan(frames)).code(),
+      absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace tdbn::model
