@@ -21,11 +21,17 @@ const char* BodyPartName(BodyPart part);  // "trunk", "left_arm", ...
 // ground-plane velocity in the body's heading frame (forward, lateral; length units per frame),
 // heading rate (degrees per frame) and root height. In this mode the root's rotation channels are
 // stored relative to the heading, so the heading itself is carried only by its rate.
-enum class RootFeature { kForwardVelocity = 0, kLateralVelocity = 1, kHeadingRate = 2, kHeight = 3 };
+enum class RootFeature {
+  kForwardVelocity = 0,
+  kLateralVelocity = 1,
+  kHeadingRate = 2,
+  kHeight = 3
+};
 inline constexpr int kNumRootFeatures = 4;
 
 struct ChannelLayout {
   std::vector<mocap::Channel> joint_channels;  // canonical order, root translation removed (59)
+  std::vector<int> channel_index;              // per joint channel: its index in Channels()
   std::vector<std::string> feature_names;      // "lfemur.rx", ..., "root.forward_velocity"
   bool root_motion = false;
   // Indices into the feature vector per BodyPart; root-motion features belong to the trunk.

@@ -1,5 +1,7 @@
 #include "core/mocap/bvh.h"
 
+#include <cstdio>
+
 #include "absl/strings/str_replace.h"
 #include "core/mocap/amc.h"
 #include "core/mocap/asf.h"
@@ -60,7 +62,8 @@ TEST_F(BvhTest, RoundTripOf35_01MatchesAmcPosesFrameByFrame) {
   for (const BvhJoint& j : clip->joints) end_sites += j.end_site ? 1 : 0;
   EXPECT_EQ(end_sites, 7);  // toes, fingers and thumbs on each side, and the head
   const double err = MaxPoseError(*clip, 1.0);
-  EXPECT_LT(err, 1e-3) << "max joint position error " << err;
+  std::printf("35_01 AMC vs BVH: max joint position error %.2e units\n", err);
+  EXPECT_LT(err, 1e-3);
 }
 
 TEST_F(BvhTest, ScaleMultipliesAllPositions) {
