@@ -1,0 +1,18 @@
+# The gRPC edge. tdbn_server: session logic (plain classes) plus the callback service; the binary
+# adds flags, model-file loading and signal handling.
+add_library(tdbn_server STATIC convert.cc session.cc session_registry.cc model_repository.cc
+            pacing_loop.cc motion_service.cc server.cc)
+tdbn_strict(tdbn_server)
+target_include_directories(tdbn_server PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(tdbn_server PUBLIC tdbn_grpc_proto tdbn_model gRPC::grpc++
+                      gRPC::grpc++_reflection absl::status absl::statusor absl::strings
+                      absl::synchronization absl::random_random absl::time Threads::Threads)
+
+# The binary links the generator (core/model) and the model file reader (core/io).
+if(NOT TARGET tdbn_io OR NOT EXISTS ${PROJECT_SOURCE_DIR}/core/model/generator.cc)
+  return()
+endif()
+add_executable(tdbn-server server_main.cc)
+tdbn_strict(tdbn-server)
+target_link_libraries(tdbn-server PRIVATE tdbn_server tdbn_io tdbn_util absl::flags
+                      absl::flags_parse absl::flags_usage)

@@ -1,0 +1,403 @@
+#include "server/motion_service.h"
+
+#include <deque>
+#include <utility>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "server/convert.h"
+
+namespace tdbn::server {
+namespace {
+
+using StreamReactorBase =
+    grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>;
+
+grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const grpc::Status& status) {
+  grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  reactor->Finish(status);
+  return reactor;
+}
+
+grpc::Status Invalid(const std::string& field, const std::string& what) {
+  return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, absl::StrCat(field, ": ", what));
+}
+
+}  // namespace
+
+grpc::Status ToGrpcStatus(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+class StreamReactor;
+
+// What the session and the pacing loop hold of a stream; outlives the reactor, so a late
+// notification after the call is done is harmless.
+class StreamHandle final : public StreamSink {
+ public:
+  explicit StreamHandle(StreamReactor* reactor) : reactor_(reactor) {}
+  void OnFramesReady() override;
+  void OnSessionEnded(const absl::Status& status) override;
+  void Release() {
+    absl::MutexLock lock(&mu_);
+    reactor_ = nullptr;
+  }
+
+ private:
+  absl::Mutex mu_;
+  StreamReactor* reactor_ ABSL_GUARDED_BY(mu_);
+};
+
+class StreamReactor final : public StreamReactorBase {
+ public:
+  StreamReactor(MotionServiceImpl* service, grpc::CallbackServerContext* ctx)
+      : service_(service), handle_(std::make_shared<StreamHandle>(this)) {
+    grpc::Status status = service_->CheckCall(ctx);
+    if (status.ok() && !service_->Register(handle_)) {
+      status = grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down");
+    }
+    registered_ = status.ok();
+    if (!status.ok()) {
+      absl::MutexLock lock(&mu_);
+      FinishLocked(status);
+      return;
+    }
+    StartRead(&request_);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) return;  // half-close: no more control messages; frames keep flowing until cancel
+    grpc::Status status = session_ == nullptr ? HandleAttach() : HandleControl();
+    absl::MutexLock lock(&mu_);
+    if (!status.ok()) {
+      FinishLocked(status);
+      return;
+    }
+    if (finished_) return;
+    TryWriteLocked();
+    StartRead(&request_);
+  }
+
+  void OnWriteDone(bool ok) override {
+    absl::MutexLock lock(&mu_);
+    writing_ = false;
+    if (!ok) {
+      FinishLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE, "write failed"));
+      return;
+    }
+    if (pending_finish_.has_value()) {
+      Finish(*pending_finish_);
+      pending_finish_.reset();
+      return;
+    }
+    TryWriteLocked();
+  }
+
+  void OnDone() override {
+    handle_->Release();
+    if (session_ != nullptr) {
+      const bool was_attached = session_->attached();
+      session_->Detach(handle_.get(), MonotonicNowNs());
+      if (was_attached && !session_->closed()) {
+        service_->registry()->LogEvent(*session_, "detach",
+                                       absl::StrCat("next_frame=", session_->Info(0).next_frame()));
+      }
+    }
+    if (registered_) service_->Unregister(handle_);
+    delete this;
+  }
+
+  // From the handle (any thread).
+  void FramesReady() {
+    absl::MutexLock lock(&mu_);
+    TryWriteLocked();
+  }
+  void End(const grpc::Status& status) {
+    absl::MutexLock lock(&mu_);
+    FinishLocked(status);
+  }
+
+ private:
+  grpc::Status HandleAttach() {
+    if (request_.kind_case() != v1::StreamMotionRequest::kAttach) {
+      return Invalid("attach", "the first message must be attach");
+    }
+    const v1::Attach& attach = request_.attach();
+    if (attach.session_id().empty()) return Invalid("attach.session_id", "required");
+    if (attach.pacing() != v1::PACING_UNSPECIFIED && attach.pacing() != v1::PACING_REALTIME &&
+        attach.pacing() != v1::PACING_AS_FAST_AS_READ) {
+      return Invalid("attach.pacing", absl::StrCat("unknown pacing ", attach.pacing()));
+    }
+    absl::StatusOr<std::shared_ptr<Session>> session =
+        service_->registry()->Get(attach.session_id());
+    if (!session.ok()) return ToGrpcStatus(session.status());
+    Session::AttachOptions options;
+    if (attach.has_from_frame()) options.from_frame = attach.from_frame();
+    options.pacing = attach.pacing();
+    options.max_frames_per_chunk =
+        static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
+    absl::StatusOr<Session::Attachment> attachment =
+        (*session)->Attach(handle_, options, MonotonicNowNs());
+    if (!attachment.ok()) return ToGrpcStatus(attachment.status());
+    session_ = *std::move(session);
+    chunk_ = attachment->max_frames_per_chunk;
+    v1::StreamMotionResponse response;
+    v1::Attached* a = response.mutable_attached();
+    *a->mutable_session() = attachment->info;
+    a->set_first_frame(attachment->first_frame);
+    a->set_max_frames_per_chunk(chunk_);
+    a->set_fps(session_->model().fps);
+    {
+      absl::MutexLock lock(&mu_);
+      pending_.push_back(std::move(response));
+    }
+    service_->registry()->LogEvent(*session_, "attach",
+                                   absl::StrCat("from_frame=", attachment->first_frame, " pacing=",
+                                                v1::Pacing_Name(session_->Info(0).pacing())));
+    service_->loop()->Wake();
+    return grpc::Status::OK;
+  }
+
+  grpc::Status HandleControl() {
+    const int64_t now = MonotonicNowNs();
+    absl::StatusOr<int64_t> applies;
+    switch (request_.kind_case()) {
+      case v1::StreamMotionRequest::kSetControl:
+        applies = session_->SetControl(request_.set_control(), "set_control", now);
+        break;
+      case v1::StreamMotionRequest::kPerturb:
+        applies = session_->Perturb(request_.perturb(), "perturb", now);
+        break;
+      case v1::StreamMotionRequest::kPause:
+        applies = session_->Pause(now);
+        break;
+      case v1::StreamMotionRequest::kResume:
+        applies = session_->Resume(now);
+        service_->loop()->Wake();
+        break;
+      case v1::StreamMotionRequest::kAttach:
+        return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, "attach: already attached");
+      default:
+        return Invalid("kind", "one of set_control, perturb, pause, resume is required");
+    }
+    if (!applies.ok()) return ToGrpcStatus(applies.status());
+    if (request_.sequence() != 0) {
+      v1::StreamMotionResponse response;
+      response.mutable_ack()->set_sequence(request_.sequence());
+      response.mutable_ack()->set_applies_from_frame(*applies);
+      absl::MutexLock lock(&mu_);
+      pending_.push_back(std::move(response));
+    }
+    return grpc::Status::OK;
+  }
+
+  void TryWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (writing_ || finished_) return;
+    if (!pending_.empty()) {
+      response_ = std::move(pending_.front());
+      pending_.pop_front();
+    } else {
+      if (session_ == nullptr) return;
+      std::vector<SharedFrame> frames = session_->TakeFrames(handle_.get(), chunk_);
+      if (frames.empty()) return;
+      response_.Clear();
+      v1::FrameChunk* chunk = response_.mutable_frames();
+      for (const SharedFrame& f : frames) *chunk->add_frames() = *f;
+      v1::Pacing pacing;
+      if (auto c = session_->stream_counters(&pacing)) chunk->set_lag_ms(c->lag_ms);
+      service_->loop()->Wake();  // the outbox has room again
+    }
+    writing_ = true;
+    StartWrite(&response_);
+  }
+
+  void FinishLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (finished_) return;
+    finished_ = true;
+    if (writing_) {
+      pending_finish_ = status;
+    } else {
+      Finish(status);
+    }
+  }
+
+  MotionServiceImpl* const service_;
+  const std::shared_ptr<StreamHandle> handle_;
+  bool registered_ = false;
+  v1::StreamMotionRequest request_;   // reads are sequential: one outstanding
+  std::shared_ptr<Session> session_;  // set once, by the first read
+  int chunk_ = 1;
+
+  absl::Mutex mu_;
+  v1::StreamMotionResponse response_ ABSL_GUARDED_BY(mu_);             // the one write outstanding
+  std::deque<v1::StreamMotionResponse> pending_ ABSL_GUARDED_BY(mu_);  // attached, acks
+  bool writing_ ABSL_GUARDED_BY(mu_) = false;
+  bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  std::optional<grpc::Status> pending_finish_ ABSL_GUARDED_BY(mu_);
+};
+
+void StreamHandle::OnFramesReady() {
+  absl::MutexLock lock(&mu_);
+  if (reactor_ != nullptr) reactor_->FramesReady();
+}
+
+void StreamHandle::OnSessionEnded(const absl::Status& status) {
+  absl::MutexLock lock(&mu_);
+  if (reactor_ != nullptr) reactor_->End(ToGrpcStatus(status));
+}
+
+MotionServiceImpl::MotionServiceImpl(const ModelRepository* models, SessionRegistry* registry,
+                                     PacingLoop* loop, std::string auth_token)
+    : models_(models),
+      registry_(registry),
+      loop_(loop),
+      auth_token_(std::move(auth_token)),
+      start_ns_(MonotonicNowNs()) {}
+
+grpc::Status MotionServiceImpl::CheckCall(grpc::CallbackServerContext* ctx) const {
+  {
+    absl::MutexLock lock(&mu_);
+    if (shutting_down_) return grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down");
+  }
+  if (auth_token_.empty()) return grpc::Status::OK;
+  const auto& md = ctx->client_metadata();
+  auto it = md.find("authorization");
+  if (it == md.end()) {
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "missing authorization metadata");
+  }
+  const std::string expected = absl::StrCat("Bearer ", auth_token_);
+  const absl::string_view got(it->second.data(), it->second.size());
+  // Constant-time comparison: the token must not leak through timing.
+  unsigned diff = got.size() != expected.size();
+  for (size_t i = 0; i < expected.size(); ++i) {
+    diff |= static_cast<unsigned>(expected[i]) ^ static_cast<unsigned>(i < got.size() ? got[i] : 0);
+  }
+  if (diff != 0) return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "invalid bearer token");
+  return grpc::Status::OK;
+}
+
+bool MotionServiceImpl::Register(const std::shared_ptr<StreamHandle>& handle) {
+  absl::MutexLock lock(&mu_);
+  if (shutting_down_) return false;
+  streams_.insert(handle);
+  return true;
+}
+
+void MotionServiceImpl::Unregister(const std::shared_ptr<StreamHandle>& handle) {
+  absl::MutexLock lock(&mu_);
+  streams_.erase(handle);
+}
+
+void MotionServiceImpl::BeginShutdown() {
+  std::set<std::shared_ptr<StreamHandle>> streams;
+  {
+    absl::MutexLock lock(&mu_);
+    shutting_down_ = true;
+    streams = streams_;
+  }
+  const absl::Status status = absl::UnavailableError("server shutting down");
+  registry_->Shutdown(status);
+  for (const auto& h : streams) h->OnSessionEnded(status);  // also streams not yet attached
+}
+
+grpc::ServerUnaryReactor* MotionServiceImpl::ListModels(grpc::CallbackServerContext* ctx,
+                                                        const v1::ListModelsRequest*,
+                                                        v1::ListModelsResponse* resp) {
+  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+  for (const std::string& name : models_->Names()) {
+    *resp->add_models() = ToModelInfo(name, **models_->Get(name));
+  }
+  return Done(ctx, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MotionServiceImpl::GetModel(grpc::CallbackServerContext* ctx,
+                                                      const v1::GetModelRequest* req,
+                                                      v1::GetModelResponse* resp) {
+  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+  absl::StatusOr<std::shared_ptr<const model::Model>> m = models_->Get(req->model());
+  if (!m.ok()) return Done(ctx, ToGrpcStatus(m.status()));
+  *resp->mutable_model() = ToModelInfo(req->model(), **m);
+  return Done(ctx, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MotionServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
+                                                           const v1::CreateSessionRequest* req,
+                                                           v1::CreateSessionResponse* resp) {
+  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+  const int64_t now = MonotonicNowNs();
+  absl::StatusOr<std::shared_ptr<Session>> session = registry_->Create(*req, now);
+  if (!session.ok()) return Done(ctx, ToGrpcStatus(session.status()));
+  resp->set_session_id((*session)->id());
+  *resp->mutable_session() = (*session)->Info(now);
+  return Done(ctx, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MotionServiceImpl::GetSession(grpc::CallbackServerContext* ctx,
+                                                        const v1::GetSessionRequest* req,
+                                                        v1::GetSessionResponse* resp) {
+  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+  absl::StatusOr<std::shared_ptr<Session>> session = registry_->Get(req->session_id());
+  if (!session.ok()) return Done(ctx, ToGrpcStatus(session.status()));
+  *resp->mutable_session() = (*session)->Info(MonotonicNowNs());
+  return Done(ctx, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MotionServiceImpl::CloseSession(grpc::CallbackServerContext* ctx,
+                                                          const v1::CloseSessionRequest* req,
+                                                          v1::CloseSessionResponse* resp) {
+  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+  absl::StatusOr<int64_t> frames = registry_->Close(req->session_id());
+  if (!frames.ok()) return Done(ctx, ToGrpcStatus(frames.status()));
+  resp->set_frames_generated(*frames);
+  return Done(ctx, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MotionServiceImpl::UpdateControl(grpc::CallbackServerContext* ctx,
+                                                           const v1::UpdateControlRequest* req,
+                                                           v1::UpdateControlResponse* resp) {
+  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+  absl::StatusOr<std::shared_ptr<Session>> session = registry_->Get(req->session_id());
+  if (!session.ok()) return Done(ctx, ToGrpcStatus(session.status()));
+  if (!req->has_control()) return Done(ctx, Invalid("control", "required"));
+  absl::StatusOr<int64_t> applies =
+      (*session)->SetControl(req->control(), "control", MonotonicNowNs());
+  if (!applies.ok()) return Done(ctx, ToGrpcStatus(applies.status()));
+  resp->set_applies_from_frame(*applies);
+  return Done(ctx, grpc::Status::OK);
+}
+
+grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>*
+MotionServiceImpl::StreamMotion(grpc::CallbackServerContext* ctx) {
+  return new StreamReactor(this, ctx);
+}
+
+grpc::ServerUnaryReactor* MotionServiceImpl::GetStats(grpc::CallbackServerContext* ctx,
+                                                      const v1::GetStatsRequest*,
+                                                      v1::GetStatsResponse* resp) {
+  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+  const SessionRegistry::Totals t = registry_->totals();
+  resp->set_sessions(t.sessions);
+  resp->set_attached_sessions(t.attached);
+  resp->set_sessions_created(t.created);
+  resp->set_sessions_evicted(t.evicted);
+  resp->set_frames_sent(t.frames_sent);
+  resp->set_late_frames(t.late_frames);
+  for (const auto& s : registry_->Snapshot()) {
+    v1::Pacing pacing;
+    std::optional<StreamCounters> c = s->stream_counters(&pacing);
+    if (!c) continue;
+    v1::StreamStats* st = resp->add_streams();
+    st->set_session_id(s->id());
+    st->set_model(s->model_name());
+    st->set_pacing(pacing);
+    st->set_frames_sent(c->frames_sent);
+    st->set_late_frames(c->late_frames);
+    st->set_lag_ms(c->lag_ms);
+    st->set_max_lag_ms(c->max_lag_ms);
+  }
+  resp->set_uptime_seconds((MonotonicNowNs() - start_ns_) / 1e9);
+  return Done(ctx, grpc::Status::OK);
+}
+
+}  // namespace tdbn::server

@@ -1,0 +1,76 @@
+// The gRPC edge: tdbn.v1.MotionService on the callback API. Handlers only translate between the
+// wire and SessionRegistry / Session; one ServerBidiReactor per StreamMotion call.
+#ifndef TDBN_SERVER_MOTION_SERVICE_H_
+#define TDBN_SERVER_MOTION_SERVICE_H_
+
+#include <memory>
+#include <set>
+#include <string>
+
+#include "absl/synchronization/mutex.h"
+#include "server/model_repository.h"
+#include "server/pacing_loop.h"
+#include "server/session_registry.h"
+#include "tdbn/v1/motion_service.grpc.pb.h"
+
+namespace tdbn::server {
+
+class StreamHandle;
+
+class MotionServiceImpl final : public v1::MotionService::CallbackService {
+ public:
+  // `auth_token` empty = no authentication.
+  MotionServiceImpl(const ModelRepository* models, SessionRegistry* registry, PacingLoop* loop,
+                    std::string auth_token);
+
+  // Refuses new calls with UNAVAILABLE and ends every open stream with UNAVAILABLE
+  // "server shutting down".
+  void BeginShutdown();
+
+  grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* ctx,
+                                       const v1::ListModelsRequest* req,
+                                       v1::ListModelsResponse* resp) override;
+  grpc::ServerUnaryReactor* GetModel(grpc::CallbackServerContext* ctx,
+                                     const v1::GetModelRequest* req,
+                                     v1::GetModelResponse* resp) override;
+  grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx,
+                                          const v1::CreateSessionRequest* req,
+                                          v1::CreateSessionResponse* resp) override;
+  grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* ctx,
+                                       const v1::GetSessionRequest* req,
+                                       v1::GetSessionResponse* resp) override;
+  grpc::ServerUnaryReactor* CloseSession(grpc::CallbackServerContext* ctx,
+                                         const v1::CloseSessionRequest* req,
+                                         v1::CloseSessionResponse* resp) override;
+  grpc::ServerUnaryReactor* UpdateControl(grpc::CallbackServerContext* ctx,
+                                          const v1::UpdateControlRequest* req,
+                                          v1::UpdateControlResponse* resp) override;
+  grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>* StreamMotion(
+      grpc::CallbackServerContext* ctx) override;
+  grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx,
+                                     const v1::GetStatsRequest* req,
+                                     v1::GetStatsResponse* resp) override;
+
+  // For reactors.
+  grpc::Status CheckCall(grpc::CallbackServerContext* ctx) const;
+  SessionRegistry* registry() { return registry_; }
+  PacingLoop* loop() { return loop_; }
+  bool Register(const std::shared_ptr<StreamHandle>& handle);
+  void Unregister(const std::shared_ptr<StreamHandle>& handle);
+
+ private:
+  const ModelRepository* const models_;
+  SessionRegistry* const registry_;
+  PacingLoop* const loop_;
+  const std::string auth_token_;
+  const int64_t start_ns_;
+  mutable absl::Mutex mu_;
+  bool shutting_down_ ABSL_GUARDED_BY(mu_) = false;
+  std::set<std::shared_ptr<StreamHandle>> streams_ ABSL_GUARDED_BY(mu_);
+};
+
+grpc::Status ToGrpcStatus(const absl::Status& status);
+
+}  // namespace tdbn::server
+
+#endif  // TDBN_SERVER_MOTION_SERVICE_H_

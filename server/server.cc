@@ -1,0 +1,80 @@
+#include "server/server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+
+#include <chrono>
+
+#include "absl/strings/str_cat.h"
+
+namespace tdbn::server {
+
+absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
+    std::unique_ptr<ModelRepository> models, const ServerOptions& options) {
+  if (options.max_sessions < 1) return absl::InvalidArgumentError("max_sessions must be >= 1");
+  if (options.idle_ttl <= absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("idle_ttl must be > 0");
+  }
+  if (options.max_frames_per_chunk < 1 || options.max_frames_per_chunk > 4096) {
+    return absl::InvalidArgumentError("max_frames_per_chunk must be in [1, 4096]");
+  }
+  if (options.tls_cert_pem.empty() != options.tls_key_pem.empty()) {
+    return absl::InvalidArgumentError("tls_cert and tls_key must be given together");
+  }
+  std::unique_ptr<TdbnServer> s(new TdbnServer);
+  s->models_ = std::move(models);
+  RegistryOptions ro;
+  ro.max_sessions = options.max_sessions;
+  ro.idle_ttl_ns = absl::ToInt64Nanoseconds(options.idle_ttl);
+  ro.limits.max_frames_per_chunk = options.max_frames_per_chunk;
+  ro.limits.retained_frames = std::max(options.retained_frames, 1);
+  s->registry_ = std::make_unique<SessionRegistry>(s->models_.get(), ro, options.log);
+  s->loop_ = std::make_unique<PacingLoop>(s->registry_.get());
+  s->service_ = std::make_unique<MotionServiceImpl>(s->models_.get(), s->registry_.get(),
+                                                    s->loop_.get(), options.auth_token);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  std::shared_ptr<grpc::ServerCredentials> creds;
+  if (!options.tls_cert_pem.empty()) {
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({options.tls_key_pem, options.tls_cert_pem});
+    creds = grpc::SslServerCredentials(ssl);
+  } else {
+    creds = grpc::InsecureServerCredentials();
+  }
+  builder.AddListeningPort(options.listen, creds, &s->port_);
+  builder.RegisterService(s->service_.get());
+  s->server_ = builder.BuildAndStart();
+  if (s->server_ == nullptr || s->port_ == 0) {
+    return absl::UnavailableError(absl::StrCat("cannot listen on ", options.listen));
+  }
+  s->server_->GetHealthCheckService()->SetServingStatus(true);
+  s->server_->GetHealthCheckService()->SetServingStatus("tdbn.v1.MotionService", true);
+  s->loop_->Start();
+  return s;
+}
+
+TdbnServer::~TdbnServer() { Shutdown(absl::Seconds(1)); }
+
+void TdbnServer::Shutdown(absl::Duration deadline) {
+  if (shut_down_) return;
+  shut_down_ = true;
+  if (server_ != nullptr) {
+    server_->GetHealthCheckService()->SetServingStatus(false);
+  }
+  service_->BeginShutdown();
+  if (server_ != nullptr) {
+    server_->Shutdown(std::chrono::system_clock::now() +
+                      std::chrono::milliseconds(absl::ToInt64Milliseconds(deadline)));
+  }
+  loop_->Stop();
+}
+
+void TdbnServer::Wait() {
+  if (server_ != nullptr) server_->Wait();
+}
+
+}  // namespace tdbn::server

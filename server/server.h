@@ -1,0 +1,61 @@
+// A running tdbn server: models, session registry, pacing loop, the gRPC service with health
+// checks and reflection. Used by the tdbn-server binary and by tests (port 0 = pick a free port).
+#ifndef TDBN_SERVER_SERVER_H_
+#define TDBN_SERVER_SERVER_H_
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "server/model_repository.h"
+#include "server/motion_service.h"
+#include "server/pacing_loop.h"
+#include "server/session_registry.h"
+
+namespace grpc {
+class Server;
+}
+
+namespace tdbn::server {
+
+struct ServerOptions {
+  std::string listen = "0.0.0.0:50051";
+  int max_sessions = 1000;
+  absl::Duration idle_ttl = absl::Minutes(5);
+  int max_frames_per_chunk = 64;
+  int retained_frames = 256;
+  std::string tls_cert_pem;  // both empty = plaintext
+  std::string tls_key_pem;
+  std::string auth_token;  // empty = no authentication
+  EventLog log;            // session events; null = silent
+};
+
+class TdbnServer {
+ public:
+  static absl::StatusOr<std::unique_ptr<TdbnServer>> Start(std::unique_ptr<ModelRepository> models,
+                                                           const ServerOptions& options);
+  ~TdbnServer();
+
+  int port() const { return port_; }
+  // Stops accepting, ends open streams with UNAVAILABLE "server shutting down", waits for calls
+  // to finish up to `deadline`, then cancels what is left. Idempotent.
+  void Shutdown(absl::Duration deadline);
+  void Wait();
+
+  SessionRegistry* registry() { return registry_.get(); }
+
+ private:
+  TdbnServer() = default;
+  std::unique_ptr<ModelRepository> models_;
+  std::unique_ptr<SessionRegistry> registry_;
+  std::unique_ptr<PacingLoop> loop_;
+  std::unique_ptr<MotionServiceImpl> service_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+  bool shut_down_ = false;
+};
+
+}  // namespace tdbn::server
+
+#endif  // TDBN_SERVER_SERVER_H_

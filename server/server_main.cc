@@ -1,0 +1,101 @@
+// tdbn-server: hosts every .tdbn model in --models and serves tdbn.v1.MotionService.
+#include <pthread.h>
+
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/strings/str_cat.h"
+#include "absl/time/time.h"
+#include "core/io/model_file.h"
+#include "core/util/file.h"
+#include "server/server.h"
+
+ABSL_FLAG(std::string, models, "models", "Directory of .tdbn model files (name = file stem)");
+ABSL_FLAG(std::string, listen, "0.0.0.0:50051", "Address to listen on (port 0 = any free port)");
+ABSL_FLAG(int, max_sessions, 1000,
+          "Open sessions at most; CreateSession beyond is RESOURCE_EXHAUSTED");
+ABSL_FLAG(absl::Duration, idle_ttl, absl::Minutes(5), "Detached sessions are evicted after this");
+ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ message");
+ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
+ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain file (with --tls_key: TLS)");
+ABSL_FLAG(std::string, tls_key, "", "PEM private key file");
+ABSL_FLAG(std::string, auth_token, "",
+          "Require 'authorization: Bearer <token>' (default: env TDBN_AUTH_TOKEN; empty = none)");
+ABSL_FLAG(absl::Duration, shutdown_deadline, absl::Seconds(5),
+          "On SIGINT/SIGTERM, open calls are cancelled after this");
+
+namespace {
+
+void Log(const std::string& line) {
+  const std::string out = absl::StrCat(
+      absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::Now(), absl::UTCTimeZone()), " ", line, "\n");
+  std::fputs(out.c_str(), stderr);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage("tdbn-server --models DIR [--listen 0.0.0.0:50051] ...");
+  absl::ParseCommandLine(argc, argv);
+
+  // Signals are taken synchronously by this thread (sigwait); every other thread blocks them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  tdbn::server::ServerOptions options;
+  options.listen = absl::GetFlag(FLAGS_listen);
+  options.max_sessions = absl::GetFlag(FLAGS_max_sessions);
+  options.idle_ttl = absl::GetFlag(FLAGS_idle_ttl);
+  options.max_frames_per_chunk = absl::GetFlag(FLAGS_max_frames_per_chunk);
+  options.retained_frames = absl::GetFlag(FLAGS_retained_frames);
+  options.auth_token = absl::GetFlag(FLAGS_auth_token);
+  if (options.auth_token.empty()) {
+    if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.auth_token = env;
+  }
+  options.log = Log;
+  const std::string cert = absl::GetFlag(FLAGS_tls_cert), key = absl::GetFlag(FLAGS_tls_key);
+  if (!cert.empty() || !key.empty()) {
+    auto c = tdbn::util::ReadFile(cert, 1 << 20);
+    auto k = tdbn::util::ReadFile(key, 1 << 20);
+    if (!c.ok() || !k.ok()) {
+      Log(absl::StrCat("error: TLS: ", (!c.ok() ? c.status() : k.status()).ToString()));
+      return 2;
+    }
+    options.tls_cert_pem = *c;
+    options.tls_key_pem = *k;
+  }
+
+  auto models = std::make_unique<tdbn::server::ModelRepository>();
+  std::vector<std::string> errors;
+  const std::string dir = absl::GetFlag(FLAGS_models);
+  if (absl::Status s = models->LoadDirectory(dir, tdbn::io::ReadModelFile, &errors); !s.ok()) {
+    Log(absl::StrCat("error: ", s.ToString()));
+    return 2;
+  }
+  for (const std::string& e : errors) Log(absl::StrCat("skipped model ", e));
+  for (const std::string& name : models->Names()) Log(absl::StrCat("loaded model ", name));
+  if (models->size() == 0) Log(absl::StrCat("warning: no models loaded from ", dir));
+
+  auto server = tdbn::server::TdbnServer::Start(std::move(models), options);
+  if (!server.ok()) {
+    Log(absl::StrCat("error: ", server.status().ToString()));
+    return 2;
+  }
+  Log(absl::StrCat("listening on port ", (*server)->port(),
+                   options.tls_cert_pem.empty() ? "" : " (TLS)",
+                   options.auth_token.empty() ? "" : " (token auth)"));
+
+  int sig = 0;
+  sigwait(&signals, &sig);
+  Log(absl::StrCat("signal ", sig, ": shutting down"));
+  (*server)->Shutdown(absl::GetFlag(FLAGS_shutdown_deadline));
+  Log("stopped");
+  return 0;
+}

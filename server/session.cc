@@ -1,0 +1,324 @@
+#include "server/session.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+
+namespace tdbn::server {
+namespace {
+
+constexpr int64_t kNever = std::numeric_limits<int64_t>::max();
+
+absl::Status Invalid(absl::string_view field, absl::string_view what) {
+  return absl::InvalidArgumentError(absl::StrCat(field, ": ", what));
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::string model_name,
+                                                         std::shared_ptr<const model::Model> model,
+                                                         const v1::CreateSessionRequest& request,
+                                                         uint64_t seed, const SessionLimits& limits,
+                                                         int64_t now_ns) {
+  absl::StatusOr<ResolvedControl> control =
+      request.has_initial_control()
+          ? ResolveControl(request.initial_control(), *model, "initial_control")
+          : DefaultControl(*model);
+  if (!control.ok()) return control.status();
+  if (!std::isfinite(request.init_noise()) || request.init_noise() < 0) {
+    return Invalid("init_noise", "must be finite and >= 0");
+  }
+  if (request.has_feedback_noise() &&
+      (!std::isfinite(request.feedback_noise()) || request.feedback_noise() < 0)) {
+    return Invalid("feedback_noise", "must be finite and >= 0");
+  }
+  if (request.start_frame() < 0) return Invalid("start_frame", "must be >= 0");
+  if (!request.start_clip().empty()) {
+    bool found = false;
+    for (const auto& clip : model->seed_clips) {
+      found = found || clip.name == request.start_clip() || clip.label == request.start_clip();
+    }
+    if (!found) {
+      return Invalid("start_clip",
+                     absl::StrCat("no seed clip or label \"", request.start_clip(), "\""));
+    }
+  }
+  model::GeneratorOptions options;
+  options.seed = seed;
+  options.start_clip = request.start_clip();
+  options.start_frame = std::max(request.start_frame(), model->crbm.order);
+  options.init_noise = request.init_noise();
+  if (request.has_feedback_noise()) options.feedback_noise = request.feedback_noise();
+  absl::StatusOr<model::Generator> generator = model::Generator::Create(model, options);
+  if (!generator.ok()) {
+    return Invalid("start_clip/start_frame", generator.status().message());
+  }
+  return std::unique_ptr<Session>(new Session(std::move(id), std::move(model_name),
+                                              std::move(model), *std::move(generator),
+                                              *std::move(control), seed, limits, now_ns));
+}
+
+Session::Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
+                 model::Generator generator, ResolvedControl control, uint64_t seed,
+                 const SessionLimits& limits, int64_t now_ns)
+    : id_(std::move(id)),
+      model_name_(std::move(model_name)),
+      model_(std::move(model)),
+      seed_(seed),
+      limits_(limits),
+      fps_(model_->fps > 0 ? model_->fps : 40.0),
+      generator_(std::move(generator)),
+      control_(std::make_shared<const ResolvedControl>(std::move(control))),
+      last_touched_ns_(now_ns) {}
+
+absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::string_view field,
+                                            int64_t now_ns) {
+  absl::StatusOr<ResolvedControl> resolved = ResolveControl(control, *model_, field);
+  if (!resolved.ok()) return resolved.status();
+  auto shared = std::make_shared<const ResolvedControl>(*std::move(resolved));
+  absl::MutexLock lock(&mu_);
+  control_ = std::move(shared);
+  last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  return next_frame_;
+}
+
+absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::string_view field,
+                                         int64_t now_ns) {
+  absl::StatusOr<data::BodyPart> part = ToBodyPart(perturb.part(), absl::StrCat(field, ".part"));
+  if (!part.ok()) return part.status();
+  if (perturb.delay_frames() < 1 || perturb.delay_frames() > 10000) {
+    return Invalid(absl::StrCat(field, ".delay_frames"), "must be in [1, 10000]");
+  }
+  if (perturb.duration_frames() < 1 || perturb.duration_frames() > 100000) {
+    return Invalid(absl::StrCat(field, ".duration_frames"), "must be in [1, 100000]");
+  }
+  absl::MutexLock lock(&mu_);
+  pending_perturbs_.push_back({*part, perturb.delay_frames(), perturb.duration_frames()});
+  last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  return next_frame_;
+}
+
+int64_t Session::Pause(int64_t now_ns) {
+  absl::MutexLock lock(&mu_);
+  paused_ = true;
+  last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  return next_frame_;
+}
+
+int64_t Session::Resume(int64_t now_ns) {
+  absl::MutexLock lock(&mu_);
+  if (paused_) {
+    paused_ = false;
+    schedule_start_ns_ = now_ns;  // the realtime schedule restarts: no burst of "missed" frames
+    schedule_first_ = next_frame_;
+  }
+  last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  return next_frame_;
+}
+
+int64_t Session::RetainedFromLocked() const {
+  return retained_.empty() ? next_frame_ : retained_.front()->index();
+}
+
+absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> sink,
+                                                    const AttachOptions& options, int64_t now_ns) {
+  absl::MutexLock lock(&mu_);
+  if (closed_) return absl::NotFoundError(absl::StrCat("session ", id_, " is closed"));
+  if (sink_ != nullptr) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("session ", id_, " already has a stream attached"));
+  }
+  const int64_t retained_from = RetainedFromLocked();
+  const int64_t first = options.from_frame.value_or(next_frame_);
+  if (first < retained_from || first > next_frame_) {
+    return absl::OutOfRangeError(absl::StrCat("attach.from_frame ", first,
+                                              " is outside the retained window [", retained_from,
+                                              ", ", next_frame_, "]"));
+  }
+  if (options.max_frames_per_chunk < 0) {
+    return Invalid("attach.max_frames_per_chunk", "must be >= 0");
+  }
+  sink_ = std::move(sink);
+  pacing_ = options.pacing == v1::PACING_UNSPECIFIED ? v1::PACING_REALTIME : options.pacing;
+  chunk_ = options.max_frames_per_chunk == 0
+               ? limits_.max_frames_per_chunk
+               : std::min(options.max_frames_per_chunk, limits_.max_frames_per_chunk);
+  chunk_ = std::max(chunk_, 1);
+  outbox_.clear();
+  for (const SharedFrame& f : retained_) {
+    if (f->index() >= first) outbox_.push_back(f);
+  }
+  schedule_start_ns_ = now_ns;
+  schedule_first_ = next_frame_;
+  counters_ = StreamCounters{};
+  last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  Attachment a;
+  a.first_frame = first;
+  a.max_frames_per_chunk = chunk_;
+  a.info = InfoLocked(now_ns);
+  return a;
+}
+
+void Session::Detach(const StreamSink* sink, int64_t now_ns) {
+  absl::MutexLock lock(&mu_);
+  if (sink_.get() != sink || sink == nullptr) return;
+  sink_.reset();
+  outbox_.clear();
+  pacing_ = v1::PACING_UNSPECIFIED;
+  last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+}
+
+std::shared_ptr<StreamSink> Session::Close() {
+  absl::MutexLock lock(&mu_);
+  closed_ = true;
+  outbox_.clear();
+  return std::exchange(sink_, nullptr);
+}
+
+std::vector<SharedFrame> Session::TakeFrames(const StreamSink* sink, int max) {
+  std::vector<SharedFrame> out;
+  absl::MutexLock lock(&mu_);
+  if (sink_.get() != sink || sink == nullptr) return out;
+  const int n = std::min<int>(max, static_cast<int>(outbox_.size()));
+  out.reserve(n);
+  for (int i = 0; i < n; ++i) {
+    out.push_back(std::move(outbox_.front()));
+    outbox_.pop_front();
+  }
+  counters_.frames_sent += n;
+  unreported_sent_ += n;
+  return out;
+}
+
+int64_t Session::ScheduleNs(int64_t index) const {
+  return schedule_start_ns_ +
+         static_cast<int64_t>(std::llround((index - schedule_first_) * 1e9 / fps_));
+}
+
+int Session::FramesWantedLocked(int64_t now_ns, int64_t* next_due_ns) const {
+  *next_due_ns = kNever;
+  if (sink_ == nullptr || paused_ || closed_) return 0;
+  if (pacing_ == v1::PACING_AS_FAST_AS_READ) {
+    const int room = 2 * chunk_ - static_cast<int>(outbox_.size());
+    return std::max(room, 0);
+  }
+  const int room = limits_.realtime_outbox - static_cast<int>(outbox_.size());
+  if (room <= 0) return 0;  // the reader is behind: wait for it, the schedule stays anchored
+  const int64_t due_at = ScheduleNs(next_frame_);
+  if (due_at > now_ns) {
+    *next_due_ns = due_at;
+    return 0;
+  }
+  // Frames whose schedule has passed: n with start + (n - first)/fps <= now.
+  const int64_t last_due =
+      schedule_first_ +
+      static_cast<int64_t>(std::floor((now_ns - schedule_start_ns_) * fps_ / 1e9));
+  const int64_t due = std::max<int64_t>(last_due - next_frame_ + 1, 1);
+  return static_cast<int>(std::min<int64_t>(due, room));
+}
+
+int Session::FramesWanted(int64_t now_ns, int64_t* next_due_ns) const {
+  absl::MutexLock lock(&mu_);
+  return FramesWantedLocked(now_ns, next_due_ns);
+}
+
+bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
+                        const model::VectorF** control) {
+  mu_.Lock();
+  int64_t next_due;
+  if (FramesWantedLocked(now_ns, &next_due) <= 0) {
+    mu_.Unlock();
+    return false;
+  }
+  for (const PendingPerturb& p : pending_perturbs_) {
+    // Validated on arrival; a failure here means the model cannot replay that part: the request
+    // was acknowledged already, so the perturbation is dropped rather than the stream broken.
+    if (generator_.Perturb(p.part, p.delay, p.duration).ok()) {
+      perturbed_until_ = std::max(perturbed_until_, next_frame_ + p.duration);
+    }
+  }
+  pending_perturbs_.clear();
+  *generator = &generator_;
+  *control = &control_->pattern;
+  return true;
+}
+
+std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t now_ns,
+                                             int64_t wall_unix_ns) {
+  auto proto = std::make_shared<v1::Frame>();
+  model::Frame indexed = frame;
+  indexed.index = next_frame_;
+  ToProtoFrame(indexed, *control_, fps_, model_->layout.root_motion, wall_unix_ns, proto.get());
+  proto->set_perturbed(next_frame_ < perturbed_until_);
+  if (pacing_ == v1::PACING_REALTIME) {
+    const double lag_ms = std::max<double>(0, (now_ns - ScheduleNs(next_frame_)) / 1e6);
+    counters_.lag_ms = lag_ms;
+    counters_.max_lag_ms = std::max(counters_.max_lag_ms, lag_ms);
+    if (lag_ms > 1e3 / fps_) {
+      ++counters_.late_frames;
+      ++unreported_late_;
+    }
+  }
+  SharedFrame shared = std::move(proto);
+  retained_.push_back(shared);
+  while (static_cast<int>(retained_.size()) > limits_.retained_frames) retained_.pop_front();
+  outbox_.push_back(std::move(shared));
+  ++next_frame_;
+  std::shared_ptr<StreamSink> sink = sink_;
+  mu_.Unlock();
+  return sink;
+}
+
+v1::SessionInfo Session::InfoLocked(int64_t now_ns) const {
+  v1::SessionInfo info;
+  info.set_session_id(id_);
+  info.set_model(model_name_);
+  info.set_next_frame(next_frame_);
+  *info.mutable_control() = control_->proto;
+  info.set_attached(sink_ != nullptr);
+  info.set_paused(paused_);
+  info.set_seed(seed_);
+  info.set_pacing(pacing_);
+  info.set_retained_from(RetainedFromLocked());
+  info.set_idle_seconds(sink_ != nullptr ? 0
+                                         : std::max<int64_t>(0, now_ns - last_touched_ns_) / 1e9);
+  return info;
+}
+
+v1::SessionInfo Session::Info(int64_t now_ns) const {
+  absl::MutexLock lock(&mu_);
+  return InfoLocked(now_ns);
+}
+
+bool Session::attached() const {
+  absl::MutexLock lock(&mu_);
+  return sink_ != nullptr;
+}
+
+bool Session::closed() const {
+  absl::MutexLock lock(&mu_);
+  return closed_;
+}
+
+bool Session::IdleSince(int64_t since_ns) const {
+  absl::MutexLock lock(&mu_);
+  return sink_ == nullptr && last_touched_ns_ <= since_ns;
+}
+
+std::optional<StreamCounters> Session::stream_counters(v1::Pacing* pacing) const {
+  absl::MutexLock lock(&mu_);
+  if (sink_ == nullptr) return std::nullopt;
+  *pacing = pacing_;
+  return counters_;
+}
+
+void Session::TakeCounterDeltas(int64_t* frames_sent, int64_t* late_frames) {
+  absl::MutexLock lock(&mu_);
+  *frames_sent += std::exchange(unreported_sent_, 0);
+  *late_frames += std::exchange(unreported_late_, 0);
+}
+
+}  // namespace tdbn::server

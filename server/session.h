@@ -1,0 +1,159 @@
+// One generation session: a model Generator, the control in force, a small window of retained
+// frames for resumption, and the outbox of the (at most one) attached stream. Plain, thread-safe,
+// knows nothing of gRPC; time is passed in (monotonic nanoseconds) so tests control it.
+#ifndef TDBN_SERVER_SESSION_H_
+#define TDBN_SERVER_SESSION_H_
+
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "core/model/generator.h"
+#include "server/convert.h"
+#include "tdbn/v1/motion_service.pb.h"
+
+namespace tdbn::server {
+
+// The attached stream, as the session sees it. Called without the session's lock held.
+class StreamSink {
+ public:
+  virtual ~StreamSink() = default;
+  virtual void OnFramesReady() = 0;
+  // The session is gone (closed, shut down); the stream should end with `status`.
+  virtual void OnSessionEnded(const absl::Status& status) = 0;
+};
+
+struct SessionLimits {
+  int retained_frames = 256;      // resume window
+  int realtime_outbox = 8;        // frames generated but not yet written, REALTIME
+  int max_frames_per_chunk = 64;  // server cap for AS_FAST_AS_READ chunks
+};
+
+struct StreamCounters {
+  int64_t frames_sent = 0;
+  int64_t late_frames = 0;
+  double lag_ms = 0;
+  double max_lag_ms = 0;
+};
+
+using SharedFrame = std::shared_ptr<const v1::Frame>;
+
+class Session {
+ public:
+  // Validates the request against the model (INVALID_ARGUMENT naming the field).
+  static absl::StatusOr<std::unique_ptr<Session>> Create(std::string id, std::string model_name,
+                                                         std::shared_ptr<const model::Model> model,
+                                                         const v1::CreateSessionRequest& request,
+                                                         uint64_t seed, const SessionLimits& limits,
+                                                         int64_t now_ns);
+
+  const std::string& id() const { return id_; }
+  const std::string& model_name() const { return model_name_; }
+  const model::Model& model() const { return *model_; }
+
+  // Control: each returns the index of the first frame generated with the change in effect.
+  absl::StatusOr<int64_t> SetControl(const v1::Control& control, absl::string_view field,
+                                     int64_t now_ns);
+  absl::StatusOr<int64_t> Perturb(const v1::Perturb& perturb, absl::string_view field,
+                                  int64_t now_ns);
+  int64_t Pause(int64_t now_ns);
+  int64_t Resume(int64_t now_ns);
+
+  // Attaches a stream. FAILED_PRECONDITION if one is attached, OUT_OF_RANGE if `from_frame` is
+  // neither retained nor the next frame. Returns the first frame index the stream will get.
+  struct AttachOptions {
+    std::optional<int64_t> from_frame;
+    v1::Pacing pacing = v1::PACING_REALTIME;
+    int max_frames_per_chunk = 0;  // 0 = limits.max_frames_per_chunk
+  };
+  struct Attachment {
+    int64_t first_frame = 0;
+    int max_frames_per_chunk = 0;
+    v1::SessionInfo info;
+  };
+  absl::StatusOr<Attachment> Attach(std::shared_ptr<StreamSink> sink, const AttachOptions& options,
+                                    int64_t now_ns);
+  // Detaches `sink` if it is the attached one; unsent frames stay retained for resumption.
+  void Detach(const StreamSink* sink, int64_t now_ns);
+  // Ends the session: returns the attached sink (if any) so the caller can tell it, unlocked.
+  std::shared_ptr<StreamSink> Close();
+
+  // Up to `max` frames for the attached `sink`, oldest first; counts them as sent.
+  std::vector<SharedFrame> TakeFrames(const StreamSink* sink, int max);
+
+  // --- Pacing loop side. ---
+  // How many frames may be generated now (0 if detached, paused, closed or the outbox is full),
+  // and when the next one is due (INT64_MAX if not time-driven, e.g. waiting for the reader).
+  int FramesWanted(int64_t now_ns, int64_t* next_due_ns) const;
+  // Locks the session for a step: applies pending perturbations and hands out the generator and
+  // its control. Returns false (and stays unlocked) if no frame is wanted. Every true must be
+  // followed by EndStep (which unlocks).
+  bool BeginStep(int64_t now_ns, model::Generator** generator, const model::VectorF** control);
+  // Appends the generated frame; returns the sink to notify (unlocked) or null.
+  std::shared_ptr<StreamSink> EndStep(const model::Frame& frame, int64_t now_ns,
+                                      int64_t wall_unix_ns);
+
+  v1::SessionInfo Info(int64_t now_ns) const;
+  bool attached() const;
+  bool closed() const;
+  // Idle: detached (or never attached) and untouched since `since_ns`.
+  bool IdleSince(int64_t since_ns) const;
+  std::optional<StreamCounters> stream_counters(v1::Pacing* pacing) const;
+  // Frames sent and late frames not yet reported through TakeCounterDeltas (for server totals).
+  void TakeCounterDeltas(int64_t* frames_sent, int64_t* late_frames);
+
+ private:
+  Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
+          model::Generator generator, ResolvedControl control, uint64_t seed,
+          const SessionLimits& limits, int64_t now_ns);
+
+  v1::SessionInfo InfoLocked(int64_t now_ns) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
+  int FramesWantedLocked(int64_t now_ns, int64_t* next_due_ns) const
+      ABSL_SHARED_LOCKS_REQUIRED(mu_);
+  int64_t ScheduleNs(int64_t index) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
+  int64_t RetainedFromLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_);
+
+  const std::string id_;
+  const std::string model_name_;
+  const std::shared_ptr<const model::Model> model_;
+  const uint64_t seed_;
+  const SessionLimits limits_;
+  const double fps_;
+
+  mutable absl::Mutex mu_;
+  model::Generator generator_ ABSL_GUARDED_BY(mu_);
+  std::shared_ptr<const ResolvedControl> control_ ABSL_GUARDED_BY(mu_);
+  struct PendingPerturb {
+    data::BodyPart part;
+    int delay;
+    int duration;
+  };
+  std::vector<PendingPerturb> pending_perturbs_ ABSL_GUARDED_BY(mu_);
+  int64_t perturbed_until_ ABSL_GUARDED_BY(mu_) = -1;  // exclusive frame index
+  int64_t next_frame_ ABSL_GUARDED_BY(mu_) = 0;
+  bool paused_ ABSL_GUARDED_BY(mu_) = false;
+  bool closed_ ABSL_GUARDED_BY(mu_) = false;
+  int64_t last_touched_ns_ ABSL_GUARDED_BY(mu_);
+  std::deque<SharedFrame> retained_ ABSL_GUARDED_BY(mu_);  // contiguous, ends at next_frame_ - 1
+
+  // The attached stream.
+  std::shared_ptr<StreamSink> sink_ ABSL_GUARDED_BY(mu_);
+  v1::Pacing pacing_ ABSL_GUARDED_BY(mu_) = v1::PACING_UNSPECIFIED;
+  int chunk_ ABSL_GUARDED_BY(mu_) = 1;
+  std::deque<SharedFrame> outbox_ ABSL_GUARDED_BY(mu_);
+  int64_t schedule_start_ns_ ABSL_GUARDED_BY(mu_) = 0;  // REALTIME: frame schedule_first_ due
+  int64_t schedule_first_ ABSL_GUARDED_BY(mu_) = 0;
+  StreamCounters counters_ ABSL_GUARDED_BY(mu_);
+  int64_t unreported_sent_ ABSL_GUARDED_BY(mu_) = 0;
+  int64_t unreported_late_ ABSL_GUARDED_BY(mu_) = 0;
+};
+
+}  // namespace tdbn::server
+
+#endif  // TDBN_SERVER_SESSION_H_

@@ -1,0 +1,473 @@
+// The real server in-process on 127.0.0.1 (picked port), driven through real gRPC stubs.
+#include "server/server.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "gmock/gmock.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "gtest/gtest.h"
+#include "tdbn/v1/motion_service.grpc.pb.h"
+#include "tests/server/test_model.h"
+
+namespace tdbn::server {
+namespace {
+
+using ::testing::HasSubstr;
+using Stream = grpc::ClientReaderWriter<v1::StreamMotionRequest, v1::StreamMotionResponse>;
+
+std::unique_ptr<TdbnServer> StartServer(ServerOptions options = {}) {
+  auto models = std::make_unique<ModelRepository>();
+  EXPECT_TRUE(models->Add("walkrun", testing::WalkRunModel()).ok());
+  options.listen = "127.0.0.1:0";
+  auto server = TdbnServer::Start(std::move(models), options);
+  EXPECT_TRUE(server.ok()) << server.status();
+  return server.ok() ? *std::move(server) : nullptr;
+}
+
+std::unique_ptr<v1::MotionService::Stub> Connect(int port) {
+  return v1::MotionService::NewStub(
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
+}
+
+void SetDeadline(grpc::ClientContext* ctx, int seconds = 20) {
+  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(seconds));
+}
+
+std::string CreateSession(v1::MotionService::Stub* stub, uint64_t seed = 11) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  req.set_seed(seed);
+  req.mutable_initial_control()->set_named("walk");
+  v1::CreateSessionResponse resp;
+  grpc::Status s = stub->CreateSession(&ctx, req, &resp);
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  return resp.session_id();
+}
+
+bool Attach(Stream* stream, const std::string& id, v1::Pacing pacing,
+            std::optional<int64_t> from = std::nullopt, v1::Attached* attached = nullptr) {
+  v1::StreamMotionRequest req;
+  req.mutable_attach()->set_session_id(id);
+  req.mutable_attach()->set_pacing(pacing);
+  if (from) req.mutable_attach()->set_from_frame(*from);
+  if (!stream->Write(req)) return false;
+  v1::StreamMotionResponse resp;
+  if (!stream->Read(&resp) || !resp.has_attached()) return false;
+  if (attached) *attached = resp.attached();
+  return true;
+}
+
+// Reads until `n` frames arrived; acks go to `acks`.
+std::vector<v1::Frame> ReadFrames(Stream* stream, int n, std::vector<v1::Ack>* acks = nullptr) {
+  std::vector<v1::Frame> out;
+  v1::StreamMotionResponse resp;
+  while (static_cast<int>(out.size()) < n && stream->Read(&resp)) {
+    if (resp.has_ack() && acks) acks->push_back(resp.ack());
+    for (const auto& f : resp.frames().frames()) out.push_back(f);
+  }
+  return out;
+}
+
+// Mean absolute frame-to-frame change of a channel over frames [begin, end).
+double MeanSpeed(const std::vector<v1::Frame>& frames, int channel, size_t begin, size_t end) {
+  double sum = 0;
+  for (size_t i = begin + 1; i < end; ++i) {
+    sum += std::abs(frames[i].joint_angles_deg(channel) - frames[i - 1].joint_angles_deg(channel));
+  }
+  return sum / (end - begin - 1);
+}
+
+class ServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    server_ = StartServer();
+    ASSERT_NE(server_, nullptr);
+    stub_ = Connect(server_->port());
+  }
+  std::unique_ptr<TdbnServer> server_;
+  std::unique_ptr<v1::MotionService::Stub> stub_;
+};
+
+TEST_F(ServerTest, DescribesTheModel) {
+  grpc::ClientContext ctx;
+  v1::ListModelsResponse list;
+  ASSERT_TRUE(stub_->ListModels(&ctx, {}, &list).ok());
+  ASSERT_EQ(list.models_size(), 1);
+  const v1::ModelInfo& m = list.models(0);
+  EXPECT_EQ(m.name(), "walkrun");
+  EXPECT_EQ(m.fps(), 40);
+  EXPECT_EQ(m.joint_channels_size(), 59);
+  EXPECT_EQ(m.body_parts_size(), 5);
+  EXPECT_TRUE(m.root_motion());
+  ASSERT_EQ(m.controls_size(), 2);
+  EXPECT_EQ(m.controls(0).name(), "walk");
+  EXPECT_EQ(m.controls(1).name(), "run");
+  EXPECT_EQ(m.skeleton().bones(0).name(), "root");
+  EXPECT_EQ(m.skeleton().bones(0).parent(), -1);
+  int total = 0;
+  for (const auto& p : m.body_parts()) total += p.channel_indices_size();
+  EXPECT_EQ(total, 59);
+  grpc::ClientContext ctx2;
+  v1::GetModelRequest req;
+  req.set_model("nope");
+  v1::GetModelResponse resp;
+  EXPECT_EQ(stub_->GetModel(&ctx2, req, &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+TEST_F(ServerTest, ControlChangeMidStreamChangesTheMotion) {
+  const std::string id = CreateSession(stub_.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
+  std::vector<v1::Frame> frames = ReadFrames(stream.get(), 200);
+  v1::StreamMotionRequest set;
+  set.mutable_set_control()->set_named("run");
+  set.set_sequence(7);
+  ASSERT_TRUE(stream->Write(set));
+  std::vector<v1::Ack> acks;
+  std::vector<v1::Frame> more = ReadFrames(stream.get(), 300, &acks);
+  frames.insert(frames.end(), more.begin(), more.end());
+  ASSERT_EQ(acks.size(), 1u);
+  EXPECT_EQ(acks[0].sequence(), 7u);
+  const int64_t switch_at = acks[0].applies_from_frame();
+  ASSERT_GE(switch_at, 200);
+  ASSERT_LT(switch_at + 250, static_cast<int64_t>(frames.size()));
+  for (size_t i = 0; i < frames.size(); ++i) {
+    ASSERT_EQ(frames[i].index(), static_cast<int64_t>(i));
+    EXPECT_EQ(frames[i].control().named(), static_cast<int64_t>(i) < switch_at ? "walk" : "run");
+    ASSERT_EQ(frames[i].joint_angles_deg_size(), 59);
+    EXPECT_TRUE(frames[i].has_root());
+  }
+  // Measured on the joint angles: knee and hip move faster when running (shorter cycle, deeper
+  // flexion). Walk: the 160 frames before the switch; run: after a 40-frame transition.
+  const auto model = testing::WalkRunModel();
+  for (const char* name : {"rtibia.rx", "rfemur.rx", "ltibia.rx"}) {
+    const int ch = testing::ChannelIndex(*model, name);
+    ASSERT_GE(ch, 0) << name;
+    const double walk = MeanSpeed(frames, ch, switch_at - 160, switch_at);
+    const double run = MeanSpeed(frames, ch, switch_at + 40, switch_at + 200);
+    std::printf("%s mean |d angle|/frame: walk %.3f deg, run %.3f deg\n", name, walk, run);
+    EXPECT_GT(run, 1.15 * walk) << name;
+  }
+  ctx.TryCancel();
+}
+
+TEST_F(ServerTest, RemoteUpdateControlSteersAnotherConnectionsStream) {
+  const std::string id = CreateSession(stub_.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
+  ReadFrames(stream.get(), 20);
+  auto other = Connect(server_->port());  // a separate channel
+  grpc::ClientContext uctx;
+  v1::UpdateControlRequest up;
+  up.set_session_id(id);
+  up.mutable_control()->set_gait(1.0f);
+  v1::UpdateControlResponse ur;
+  ASSERT_TRUE(other->UpdateControl(&uctx, up, &ur).ok());
+  std::vector<v1::Frame> frames = ReadFrames(stream.get(), 300);
+  bool saw_gait = false;
+  for (const auto& f : frames) {
+    if (f.index() >= ur.applies_from_frame()) {
+      ASSERT_EQ(f.control().kind_case(), v1::Control::kGait) << f.index();
+      saw_gait = true;
+      ASSERT_EQ(f.control_weights_size(), 2);
+      EXPECT_EQ(f.control_weights(1).weight(), 1.0f);
+    } else {
+      EXPECT_EQ(f.control().named(), "walk");
+    }
+  }
+  EXPECT_TRUE(saw_gait);
+  grpc::ClientContext gctx;
+  v1::GetSessionRequest gr;
+  gr.set_session_id(id);
+  v1::GetSessionResponse gs;
+  ASSERT_TRUE(other->GetSession(&gctx, gr, &gs).ok());
+  EXPECT_TRUE(gs.session().attached());
+  EXPECT_EQ(gs.session().control().gait(), 1.0f);
+  ctx.TryCancel();
+}
+
+TEST_F(ServerTest, DisconnectAndResumeFromFrameNWithoutGapOrRepeat) {
+  const std::string id = CreateSession(stub_.get());
+  std::vector<v1::Frame> first;
+  {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    auto stream = stub_->StreamMotion(&ctx);
+    ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
+    first = ReadFrames(stream.get(), 30);
+    ctx.TryCancel();  // the client vanishes mid-stream
+    v1::StreamMotionResponse r;
+    while (stream->Read(&r)) {
+    }
+    stream->Finish();
+  }
+  ASSERT_EQ(first.size(), 30u);
+  // Detach is asynchronous (OnDone): wait for it.
+  v1::GetSessionResponse gs;
+  for (int i = 0; i < 200; ++i) {
+    grpc::ClientContext gctx;
+    v1::GetSessionRequest gr;
+    gr.set_session_id(id);
+    ASSERT_TRUE(stub_->GetSession(&gctx, gr, &gs).ok());
+    if (!gs.session().attached()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_FALSE(gs.session().attached());
+  ASSERT_LE(gs.session().retained_from(), 20);
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  v1::Attached attached;
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ, 20, &attached));
+  EXPECT_EQ(attached.first_frame(), 20);
+  std::vector<v1::Frame> resumed = ReadFrames(stream.get(), 100);
+  ASSERT_GE(resumed.size(), 100u);
+  for (size_t i = 0; i < resumed.size(); ++i) {
+    ASSERT_EQ(resumed[i].index(), static_cast<int64_t>(20 + i));
+  }
+  for (int i = 20; i < 30; ++i) {
+    EXPECT_EQ(resumed[i - 20].joint_angles_deg(10), first[i].joint_angles_deg(10)) << i;
+  }
+  ctx.TryCancel();
+}
+
+TEST_F(ServerTest, ErrorCodes) {
+  const std::string id = CreateSession(stub_.get());
+  {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_model("missing");
+    v1::CreateSessionResponse resp;
+    EXPECT_EQ(stub_->CreateSession(&ctx, req, &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+  }
+  {
+    grpc::ClientContext ctx;
+    v1::GetSessionRequest req;
+    req.set_session_id("nope");
+    v1::GetSessionResponse resp;
+    EXPECT_EQ(stub_->GetSession(&ctx, req, &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+  }
+  {
+    grpc::ClientContext ctx;
+    v1::UpdateControlRequest req;
+    req.set_session_id(id);
+    req.mutable_control()->set_gait(2.0f);
+    v1::UpdateControlResponse resp;
+    grpc::Status s = stub_->UpdateControl(&ctx, req, &resp);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("control.gait"));
+  }
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME));
+  {
+    grpc::ClientContext ctx2;
+    SetDeadline(&ctx2);
+    auto second = stub_->StreamMotion(&ctx2);
+    EXPECT_FALSE(Attach(second.get(), id, v1::PACING_REALTIME));
+    EXPECT_EQ(second->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  }
+  {
+    grpc::ClientContext ctx3;
+    SetDeadline(&ctx3);
+    auto third = stub_->StreamMotion(&ctx3);
+    EXPECT_FALSE(Attach(third.get(), "no-such-session", v1::PACING_REALTIME));
+    EXPECT_EQ(third->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+  }
+  {
+    const std::string id2 = CreateSession(stub_.get());
+    grpc::ClientContext ctx4;
+    SetDeadline(&ctx4);
+    auto fourth = stub_->StreamMotion(&ctx4);
+    EXPECT_FALSE(Attach(fourth.get(), id2, v1::PACING_REALTIME, 5));  // nothing generated yet
+    EXPECT_EQ(fourth->Finish().error_code(), grpc::StatusCode::OUT_OF_RANGE);
+  }
+  // A bad control mid-stream ends that stream with INVALID_ARGUMENT naming the field.
+  v1::StreamMotionRequest bad;
+  bad.mutable_set_control()->set_named("fly");
+  ASSERT_TRUE(stream->Write(bad));
+  v1::StreamMotionResponse r;
+  while (stream->Read(&r)) {
+  }
+  grpc::Status s = stream->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("set_control.named"));
+}
+
+TEST_F(ServerTest, RealtimePacingDeliversFramesAtTheModelRate) {
+  const std::string id = CreateSession(stub_.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME));
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<v1::Frame> frames = ReadFrames(stream.get(), 41);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(frames.size(), 41u);
+  std::printf("41 realtime frames in %.3f s (ideal 1.000)\n", seconds);
+  EXPECT_GT(seconds, 0.95);
+  EXPECT_LT(seconds, 1.3);
+  EXPECT_EQ(frames[40].timestamp_ns(), 1000000000);
+  grpc::ClientContext sctx;
+  v1::GetStatsResponse stats;
+  ASSERT_TRUE(stub_->GetStats(&sctx, {}, &stats).ok());
+  EXPECT_EQ(stats.attached_sessions(), 1);
+  ASSERT_EQ(stats.streams_size(), 1);
+  EXPECT_GE(stats.streams(0).frames_sent(), 41);
+  EXPECT_GE(stats.frames_sent(), 41);
+  ctx.TryCancel();
+}
+
+TEST(ServerLimitsTest, SessionLimitAndIdleEviction) {
+  ServerOptions options;
+  options.max_sessions = 2;
+  options.idle_ttl = absl::Milliseconds(300);
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  auto stub = Connect(server->port());
+  const std::string a = CreateSession(stub.get());
+  CreateSession(stub.get());
+  {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_model("walkrun");
+    v1::CreateSessionResponse resp;
+    EXPECT_EQ(stub->CreateSession(&ctx, req, &resp).error_code(),
+              grpc::StatusCode::RESOURCE_EXHAUSTED);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  grpc::ClientContext ctx;
+  v1::GetSessionRequest req;
+  req.set_session_id(a);
+  v1::GetSessionResponse resp;
+  EXPECT_EQ(stub->GetSession(&ctx, req, &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+  grpc::ClientContext sctx;
+  v1::GetStatsResponse stats;
+  ASSERT_TRUE(stub->GetStats(&sctx, {}, &stats).ok());
+  EXPECT_EQ(stats.sessions(), 0);
+  EXPECT_EQ(stats.sessions_evicted(), 2);
+  CreateSession(stub.get());  // room again
+}
+
+TEST(ServerShutdownTest, OpenStreamsEndWithUnavailable) {
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  auto stub = Connect(server->port());
+  const std::string id = CreateSession(stub.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME));
+  ReadFrames(stream.get(), 3);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::thread stopper([&] { server->Shutdown(absl::Seconds(5)); });
+  v1::StreamMotionResponse r;
+  while (stream->Read(&r)) {
+  }
+  grpc::Status s = stream->Finish();
+  stopper.join();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_THAT(s.error_message(), HasSubstr("server shutting down"));
+  EXPECT_LT(seconds, 5.5);
+  std::printf("shutdown with an open stream took %.3f s\n", seconds);
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+TEST(ServerSecurityTest, TlsAndBearerToken) {
+  if (std::system("openssl version > /dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "openssl not found: cannot generate a test certificate";
+  }
+  const std::string dir = ::testing::TempDir() + "/tdbn_tls_" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  const std::string cmd =
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
+      dir + "/key.pem -out " + dir + "/cert.pem > /dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  ServerOptions options;
+  options.tls_cert_pem = ReadAll(dir + "/cert.pem");
+  options.tls_key_pem = ReadAll(dir + "/key.pem");
+  options.auth_token = "s3cret";
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  grpc::SslCredentialsOptions ssl;
+  ssl.pem_root_certs = options.tls_cert_pem;
+  grpc::ChannelArguments args;
+  args.SetSslTargetNameOverride("localhost");
+  auto channel = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(server->port()),
+                                           grpc::SslCredentials(ssl), args);
+  auto stub = v1::MotionService::NewStub(channel);
+  {
+    grpc::ClientContext ctx;
+    v1::ListModelsResponse resp;
+    EXPECT_EQ(stub->ListModels(&ctx, {}, &resp).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  }
+  {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", "Bearer wrong");
+    v1::ListModelsResponse resp;
+    EXPECT_EQ(stub->ListModels(&ctx, {}, &resp).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  }
+  {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    auto stream = stub->StreamMotion(&ctx);
+    v1::StreamMotionResponse r;
+    EXPECT_FALSE(stream->Read(&r));
+    EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  }
+  {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", "Bearer s3cret");
+    v1::ListModelsResponse resp;
+    ASSERT_TRUE(stub->ListModels(&ctx, {}, &resp).ok());
+    EXPECT_EQ(resp.models_size(), 1);
+  }
+  {  // Health checks need no token.
+    auto health = grpc::health::v1::Health::NewStub(channel);
+    grpc::ClientContext ctx;
+    grpc::health::v1::HealthCheckRequest req;
+    grpc::health::v1::HealthCheckResponse resp;
+    ASSERT_TRUE(health->Check(&ctx, req, &resp).ok());
+    EXPECT_EQ(resp.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  }
+  {  // Plaintext to a TLS port fails.
+    auto plain = Connect(server->port());
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 2);
+    v1::ListModelsResponse resp;
+    EXPECT_FALSE(plain->ListModels(&ctx, {}, &resp).ok());
+  }
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace tdbn::server

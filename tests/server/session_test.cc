@@ -1,0 +1,276 @@
+// Session, registry and pacing-loop logic without gRPC, on a model trained from real clips, with
+// time driven by the test.
+#include "server/session.h"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "server/model_repository.h"
+#include "server/pacing_loop.h"
+#include "server/session_registry.h"
+#include "tests/server/test_model.h"
+
+namespace tdbn::server {
+namespace {
+
+constexpr int64_t kSec = 1000000000;
+
+class FakeSink : public StreamSink {
+ public:
+  void OnFramesReady() override { ++ready; }
+  void OnSessionEnded(const absl::Status& s) override { ended = s; }
+  int ready = 0;
+  absl::Status ended;
+};
+
+class SessionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(models_.Add("walkrun", testing::WalkRunModel()).ok());
+    RegistryOptions ro;
+    ro.max_sessions = 3;
+    ro.idle_ttl_ns = 10 * kSec;
+    ro.limits.retained_frames = 50;
+    ro.limits.max_frames_per_chunk = 8;
+    registry_ = std::make_unique<SessionRegistry>(
+        &models_, ro, [this](const std::string& l) { log_.push_back(l); });
+    loop_ = std::make_unique<PacingLoop>(registry_.get());
+  }
+
+  std::shared_ptr<Session> NewSession(uint64_t seed = 5) {
+    v1::CreateSessionRequest req;
+    req.set_model("walkrun");
+    req.set_seed(seed);
+    auto s = registry_->Create(req, now_);
+    EXPECT_TRUE(s.ok()) << s.status();
+    return s.ok() ? *s : nullptr;
+  }
+
+  // Drains everything the sink has, returns frame indices.
+  std::vector<int64_t> Drain(Session& s, FakeSink* sink,
+                             std::vector<SharedFrame>* frames = nullptr) {
+    std::vector<int64_t> out;
+    for (const auto& f : s.TakeFrames(sink, 1000)) {
+      out.push_back(f->index());
+      if (frames) frames->push_back(f);
+    }
+    return out;
+  }
+
+  ModelRepository models_;
+  std::unique_ptr<SessionRegistry> registry_;
+  std::unique_ptr<PacingLoop> loop_;
+  std::vector<std::string> log_;
+  int64_t now_ = 1000 * kSec;
+};
+
+TEST_F(SessionTest, RealtimeScheduleIsStartPlusNOverFpsWithoutDrift) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  Session::AttachOptions opts;
+  opts.pacing = v1::PACING_REALTIME;
+  ASSERT_TRUE(s->Attach(sink, opts, now_).ok());
+  const double fps = s->model().fps;
+  ASSERT_EQ(fps, 40.0);
+  std::vector<int64_t> got;
+  // Tick at irregular times over 60 s; frames due by t must be exactly floor(t*fps)+1.
+  int64_t t = now_;
+  for (int i = 0; i < 400; ++i) {
+    t += (i % 7 + 1) * 21000000;  // 21..147 ms steps
+    loop_->RunOnce(t);
+    for (int64_t idx : Drain(*s, sink.get())) got.push_back(idx);
+    const int64_t expected = (t - now_) * 40 / kSec + 1;
+    ASSERT_EQ(static_cast<int64_t>(got.size()), expected) << "at tick " << i;
+  }
+  for (size_t i = 0; i < got.size(); ++i) ASSERT_EQ(got[i], static_cast<int64_t>(i));
+  EXPECT_GT(sink->ready, 0);
+}
+
+TEST_F(SessionTest, SlowReaderBoundsOutboxAndReportsLag) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(s->Attach(sink, {}, now_).ok());
+  loop_->RunOnce(now_ + 10 * kSec);  // 401 frames due, nobody reads
+  int64_t next_due;
+  EXPECT_EQ(s->FramesWanted(now_ + 10 * kSec, &next_due), 0);
+  std::vector<int64_t> first = Drain(*s, sink.get());
+  EXPECT_EQ(first.size(), 8u);  // SessionLimits::realtime_outbox
+  loop_->RunOnce(now_ + 10 * kSec + 1);
+  std::vector<int64_t> second = Drain(*s, sink.get());
+  ASSERT_FALSE(second.empty());
+  EXPECT_EQ(second.front(), first.back() + 1);  // contiguous: no frame skipped
+  v1::Pacing pacing;
+  auto counters = s->stream_counters(&pacing);
+  ASSERT_TRUE(counters.has_value());
+  EXPECT_GT(counters->lag_ms, 9000);
+  EXPECT_GT(counters->late_frames, 0);
+}
+
+TEST_F(SessionTest, AsFastAsReadIsFlowControlled) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  Session::AttachOptions opts;
+  opts.pacing = v1::PACING_AS_FAST_AS_READ;
+  opts.max_frames_per_chunk = 100;  // capped by the server's 8
+  auto a = s->Attach(sink, opts, now_);
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ(a->max_frames_per_chunk, 8);
+  loop_->RunOnce(now_);
+  int64_t next_due;
+  EXPECT_EQ(s->FramesWanted(now_, &next_due), 0);  // 2 chunks buffered, then waits for the reader
+  EXPECT_EQ(s->TakeFrames(sink.get(), 8).size(), 8u);
+  EXPECT_EQ(s->FramesWanted(now_, &next_due), 8);
+}
+
+TEST_F(SessionTest, ResumeFromRetainedFrameHasNoGapOrRepeat) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(s->Attach(sink, {}, now_).ok());
+  loop_->RunOnce(now_ + kSec / 4);
+  std::vector<SharedFrame> before;
+  std::vector<int64_t> seen = Drain(*s, sink.get(), &before);
+  ASSERT_GE(seen.size(), 5u);
+  // The client received only the first 3 of these before the connection broke.
+  s->Detach(sink.get(), now_ + kSec / 4);
+  auto sink2 = std::make_shared<FakeSink>();
+  Session::AttachOptions opts;
+  opts.from_frame = 3;
+  auto a = s->Attach(sink2, opts, now_ + kSec);
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_EQ(a->first_frame, 3);
+  loop_->RunOnce(now_ + kSec);
+  std::vector<SharedFrame> after;
+  std::vector<int64_t> resumed = Drain(*s, sink2.get(), &after);
+  ASSERT_GT(resumed.size(), seen.size() - 3);
+  for (size_t i = 0; i < resumed.size(); ++i) EXPECT_EQ(resumed[i], static_cast<int64_t>(3 + i));
+  // Re-sent frames are the same frames, not regenerated ones.
+  for (size_t i = 3; i < before.size(); ++i) {
+    EXPECT_EQ(after[i - 3]->joint_angles_deg(0), before[i]->joint_angles_deg(0));
+  }
+}
+
+TEST_F(SessionTest, AttachErrors) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(s->Attach(sink, {}, now_).ok());
+  auto second = s->Attach(std::make_shared<FakeSink>(), {}, now_);
+  EXPECT_EQ(second.status().code(), absl::StatusCode::kFailedPrecondition);
+  loop_->RunOnce(now_ + 2 * kSec);  // 81 frames due, outbox holds 8
+  while (!Drain(*s, sink.get()).empty()) loop_->RunOnce(now_ + 2 * kSec);
+  s->Detach(sink.get(), now_ + 2 * kSec);
+  const int64_t next = s->Info(now_).next_frame();
+  ASSERT_GT(next, 60);  // more than the 50 retained
+  Session::AttachOptions opts;
+  opts.from_frame = 0;  // fell out of the window
+  EXPECT_EQ(s->Attach(sink, opts, now_).status().code(), absl::StatusCode::kOutOfRange);
+  opts.from_frame = next + 1;  // the future
+  EXPECT_EQ(s->Attach(sink, opts, now_).status().code(), absl::StatusCode::kOutOfRange);
+  opts.from_frame = next - 50;  // oldest retained
+  EXPECT_TRUE(s->Attach(sink, opts, now_).ok());
+}
+
+TEST_F(SessionTest, ControlAppliesFromTheNextGeneratedFrame) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(s->Attach(sink, {}, now_).ok());
+  loop_->RunOnce(now_ + kSec / 10);  // frames 0..4
+  v1::Control run;
+  run.set_named("run");
+  auto applies = s->SetControl(run, "set_control", now_);
+  ASSERT_TRUE(applies.ok());
+  EXPECT_EQ(*applies, 5);
+  loop_->RunOnce(now_ + kSec / 5);
+  for (const auto& f : s->TakeFrames(sink.get(), 100)) {
+    EXPECT_EQ(f->control().named(), f->index() < 5 ? "walk" : "run") << f->index();
+    ASSERT_EQ(f->control_weights_size(), 1);
+  }
+  v1::Control bad;
+  bad.set_named("fly");
+  EXPECT_THAT(s->SetControl(bad, "set_control", now_).status().message(),
+              ::testing::HasSubstr("set_control.named"));
+  bad.set_gait(1.5f);
+  EXPECT_EQ(s->SetControl(bad, "set_control", now_).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(s->SetControl(v1::Control(), "set_control", now_).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(SessionTest, PauseStopsGenerationAndResumeRestartsTheSchedule) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(s->Attach(sink, {}, now_).ok());
+  loop_->RunOnce(now_);
+  Drain(*s, sink.get());
+  s->Pause(now_);
+  loop_->RunOnce(now_ + 5 * kSec);
+  EXPECT_TRUE(Drain(*s, sink.get()).empty());
+  s->Resume(now_ + 5 * kSec);
+  loop_->RunOnce(now_ + 5 * kSec);
+  EXPECT_EQ(Drain(*s, sink.get()).size(), 1u);  // no burst for the paused time
+}
+
+TEST_F(SessionTest, RegistryLimitsEvictionAndShutdown) {
+  auto a = NewSession(1);
+  auto b = NewSession(2);
+  auto c = NewSession(3);
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  EXPECT_EQ(registry_->Create(req, now_).status().code(), absl::StatusCode::kResourceExhausted);
+  req.set_model("nope");
+  EXPECT_EQ(registry_->Create(req, now_).status().code(), absl::StatusCode::kNotFound);
+  req.set_model("../etc/passwd");
+  EXPECT_EQ(registry_->Create(req, now_).status().code(), absl::StatusCode::kInvalidArgument);
+  req.set_model("walkrun");
+  req.set_start_clip("no-such-clip");
+  EXPECT_EQ(registry_->Create(req, now_).status().code(), absl::StatusCode::kResourceExhausted);
+
+  auto sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(a->Attach(sink, {}, now_).ok());
+  EXPECT_EQ(registry_->EvictIdle(now_ + 5 * kSec), 0);
+  EXPECT_EQ(registry_->EvictIdle(now_ + 11 * kSec), 2);  // b, c; a is attached
+  EXPECT_EQ(registry_->Get(b->id()).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_TRUE(registry_->Get(a->id()).ok());
+  ASSERT_TRUE(registry_->Close(a->id()).ok());
+  EXPECT_EQ(sink->ended.code(), absl::StatusCode::kCancelled);
+
+  auto d = NewSession(4);
+  auto sink2 = std::make_shared<FakeSink>();
+  ASSERT_TRUE(d->Attach(sink2, {}, now_).ok());
+  registry_->Shutdown(absl::UnavailableError("server shutting down"));
+  EXPECT_EQ(sink2->ended.code(), absl::StatusCode::kUnavailable);
+  req.set_start_clip("");
+  EXPECT_EQ(registry_->Create(req, now_).status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(log_, ::testing::Contains(::testing::HasSubstr("evict")));
+  EXPECT_THAT(log_, ::testing::Contains(::testing::HasSubstr("create")));
+}
+
+TEST_F(SessionTest, CreateValidatesFields) {
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  req.set_start_clip("no-such-clip");
+  EXPECT_THAT(registry_->Create(req, now_).status().message(), ::testing::HasSubstr("start_clip"));
+  req.clear_start_clip();
+  req.set_init_noise(-1);
+  EXPECT_THAT(registry_->Create(req, now_).status().message(), ::testing::HasSubstr("init_noise"));
+  req.set_init_noise(0);
+  req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
+  req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
+  EXPECT_THAT(registry_->Create(req, now_).status().message(),
+              ::testing::HasSubstr("initial_control.mix.weights"));
+}
+
+TEST(ModelNameTest, RejectsAnythingThatCouldLeaveTheDirectory) {
+  for (const char* bad :
+       {"", "..", "../x", "a/b", "/abs", ".hidden", "a..b", "a\\b", "a b", "a\nb"}) {
+    EXPECT_FALSE(ValidateModelName(bad).ok()) << bad;
+  }
+  for (const char* good : {"walkrun", "default-v1.2", "m_3"}) {
+    EXPECT_TRUE(ValidateModelName(good).ok()) << good;
+  }
+}
+
+}  // namespace
+}  // namespace tdbn::server
