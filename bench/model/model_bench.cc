@@ -1,0 +1,166 @@
+// Speed of the model: one generator step, batched steps at 1 / 64 / 1024 streams, and training
+// on a default-sized dataset. Random weights of the default shapes (150 visible, order 3 → 450
+// past, 30 control units; parts of 25/12/12/7/7 features → 30 hidden each).
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <vector>
+
+#include "core/model/generator.h"
+#include "core/model/random.h"
+#include "core/model/tdbn.h"
+
+namespace tdbn::model {
+namespace {
+
+constexpr int kPartFeatures[data::kNumBodyParts] = {25, 12, 12, 7, 7};
+constexpr int kHidden = 30, kOrder = 3, kControl = 30;
+
+MatrixF Random(int rows, int cols, float sigma, Rng* rng) {
+  MatrixF m(rows, cols);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = sigma * rng->Normal();
+  return m;
+}
+
+data::ChannelLayout DefaultLayout() {
+  data::ChannelLayout layout;
+  int f = 0;
+  for (int p = 0; p < data::kNumBodyParts; ++p) {
+    for (int i = 0; i < kPartFeatures[p]; ++i) layout.part_features[p].push_back(f++);
+  }
+  layout.root_motion = true;  // 59 joint channels + 4 root features = 63
+  for (int i = 0; i < f - data::kNumRootFeatures; ++i) {
+    layout.joint_channels.push_back({1 + i / 3, mocap::Dof::kRx});
+  }
+  return layout;
+}
+
+std::shared_ptr<const Model> RandomModel(int num_free_hidden) {
+  Rng rng(1);
+  Model m;
+  m.layout = DefaultLayout();
+  const int nf = m.layout.num_features();
+  m.normalizer.mean = VectorF::Zero(nf);
+  m.normalizer.stddev = VectorF::Ones(nf);
+  for (int p = 0; p < data::kNumBodyParts; ++p) {
+    m.parts[p] = {Random(kPartFeatures[p], kHidden, 0.1f, &rng), VectorF::Zero(kPartFeatures[p]),
+                  VectorF::Zero(kHidden)};
+  }
+  const int nv = data::kNumBodyParts * kHidden, nh = kControl + num_free_hidden;
+  m.crbm.order = kOrder;
+  m.crbm.num_control = kControl;
+  m.crbm.num_free_hidden = num_free_hidden;
+  m.crbm.w = Random(nv, nh, 0.05f, &rng);
+  m.crbm.a = Random(nv, kOrder * nv, 0.05f, &rng);
+  m.crbm.bp = Random(nh, kOrder * nv, 0.05f, &rng);
+  m.crbm.b = VectorF::Zero(nv);
+  m.crbm.c = VectorF::Zero(nh);
+  m.controls = {{"walk", VectorF::Zero(kControl)}, {"run", VectorF::Ones(kControl)}};
+  MatrixF codes(nv, 100);
+  for (Eigen::Index i = 0; i < codes.size(); ++i) codes.data()[i] = rng.Uniform();
+  m.seed_clips = {{"walk_0", "walk", codes}};
+  if (absl::Status s = m.Validate(); !s.ok()) std::fprintf(stderr, "%s\n", s.ToString().c_str());
+  return std::make_shared<const Model>(std::move(m));
+}
+
+// Multiply-accumulates per generated frame: A past (nv x np), the control or Gibbs products, and
+// the part decoders.
+double MacsPerStep(const Model& m, int gibbs_steps) {
+  const double nv = m.code_size(), np = m.crbm.order * nv, nc = m.crbm.num_control,
+               nf = m.crbm.num_free_hidden;
+  double macs = nv * np + nf * np;
+  macs += nf == 0 ? nv * nc : gibbs_steps * (2 * nv * nf + nv * nc);
+  for (const RbmParams& part : m.parts) macs += static_cast<double>(part.w.size());
+  return macs;
+}
+
+void BM_Step(benchmark::State& state) {
+  auto model = RandomModel(static_cast<int>(state.range(0)));
+  Generator g = *Generator::Create(model, {});
+  const VectorF control = *ControlPattern(*model, Gait(0.3f));
+  Frame frame;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(g.Step(control, &frame));
+    benchmark::ClobberMemory();
+  }
+  const double macs = MacsPerStep(*model, 3);
+  state.counters["MACs/step"] = macs;
+  state.counters["GMAC/s"] =
+      benchmark::Counter(macs * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_Step)->Arg(0)->Arg(10)->ArgName("free_hidden");
+
+void BM_StepBatch(benchmark::State& state) {
+  auto model = RandomModel(0);
+  const int n = static_cast<int>(state.range(0));
+  std::vector<Generator> generators;
+  std::vector<Generator*> pointers;
+  std::vector<VectorF> controls;
+  for (int i = 0; i < n; ++i) {
+    GeneratorOptions options;
+    options.seed = i + 1;
+    generators.push_back(*Generator::Create(model, options));
+    controls.push_back(*ControlPattern(*model, Gait(static_cast<float>(i % 11) / 10)));
+  }
+  for (Generator& g : generators) pointers.push_back(&g);
+  std::vector<Frame> frames(n);
+  BatchStepper stepper;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(stepper.Step(pointers, controls, absl::MakeSpan(frames)));
+    benchmark::ClobberMemory();
+  }
+  const double macs = MacsPerStep(*model, 3);
+  state.counters["GMAC/s"] =
+      benchmark::Counter(macs * n * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.SetItemsProcessed(state.iterations() * n);  // frames
+}
+BENCHMARK(BM_StepBatch)->Arg(1)->Arg(64)->Arg(1024)->ArgName("sessions");
+
+// A default-sized dataset: 5,000 frames in 20 clips of 3 labels, 63 correlated features.
+data::Dataset DefaultDataset() {
+  data::Dataset d;
+  d.layout = DefaultLayout();
+  const int nf = d.layout.num_features();
+  d.normalizer.mean = VectorF::Zero(nf);
+  d.normalizer.stddev = VectorF::Ones(nf);
+  d.labels = {"walk", "run", "bend"};
+  Rng rng(3);
+  for (int c = 0; c < 20; ++c) {
+    data::Clip clip;
+    clip.label_index = c % 3;
+    clip.label = d.labels[clip.label_index];
+    clip.name = clip.label + std::to_string(c);
+    clip.features.resize(250, nf);
+    const float period = 44.0f - 8 * clip.label_index;
+    for (int t = 0; t < 250; ++t) {
+      for (int f = 0; f < nf; ++f) {
+        clip.features(t, f) = std::sin(6.2831853f * t / period + 0.4f * f) + 0.1f * rng.Normal();
+      }
+    }
+    d.clips.push_back(std::move(clip));
+  }
+  return d;
+}
+
+void BM_TrainDefault(benchmark::State& state) {
+  const data::Dataset dataset = DefaultDataset();
+  TrainingConfig config;
+  config.part_rbm.epochs = static_cast<int>(state.range(0));
+  config.crbm.epochs = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    absl::StatusOr<Model> model = TrainTdbn(dataset, config);
+    benchmark::DoNotOptimize(model.ok());
+  }
+  double frames = 0;
+  for (const data::Clip& clip : dataset.clips) frames += static_cast<double>(clip.features.rows());
+  state.counters["frames"] = frames;
+}
+BENCHMARK(BM_TrainDefault)->Arg(30)->ArgName("epochs")->Unit(benchmark::kSecond)->Iterations(1);
+
+}  // namespace
+}  // namespace tdbn::model
+
+BENCHMARK_MAIN();
