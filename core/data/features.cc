@@ -44,6 +44,21 @@ Eigen::Matrix3d RootRotation(const RootChannels& r, const double* channels) {
   return mocap::EulerRotation(r.axes.data(), deg, r.num_rotations);
 }
 
+// Index of joint channel i in Skeleton::Channels(). Layouts rebuilt from a model file may lack
+// the channel_index cache, so it is recomputed from (bone, dof) then, without allocating.
+int ChannelIndex(const mocap::Skeleton& skeleton, const ChannelLayout& layout, int i) {
+  if (layout.channel_index.size() == layout.joint_channels.size()) return layout.channel_index[i];
+  const mocap::Channel& c = layout.joint_channels[i];
+  if (c.bone < 0 || c.bone >= static_cast<int>(skeleton.bones.size())) return -1;
+  int index = 0;
+  for (int b = 0; b < c.bone; ++b) index += static_cast<int>(skeleton.bones[b].dofs.size());
+  const std::vector<mocap::Dof>& dofs = skeleton.bones[c.bone].dofs;
+  for (size_t k = 0; k < dofs.size(); ++k) {
+    if (dofs[k] == c.dof) return index + static_cast<int>(k);
+  }
+  return -1;
+}
+
 }  // namespace
 
 double HeadingDeg(const Eigen::Matrix3d& root_rotation) {
@@ -71,10 +86,18 @@ absl::StatusOr<FeatureMatrix> MotionToFeatures(const mocap::Skeleton& skeleton,
                                                    " channels, skeleton ", skeleton.NumChannels()));
   }
   const int n = motion.num_frames();
+  std::vector<int> index(layout.num_joint_channels());
+  for (int i = 0; i < layout.num_joint_channels(); ++i) {
+    index[i] = ChannelIndex(skeleton, layout, i);
+    if (index[i] < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("layout channel ", i, " is not in the skeleton"));
+    }
+  }
   FeatureMatrix features(n, layout.num_features());
   for (int f = 0; f < n; ++f) {
     for (int i = 0; i < layout.num_joint_channels(); ++i) {
-      features(f, i) = static_cast<float>(motion.frames(f, layout.channel_index[i]));
+      features(f, i) = static_cast<float>(motion.frames(f, index[i]));
     }
   }
   if (!layout.root_motion || n == 0) return features;
@@ -84,7 +107,13 @@ absl::StatusOr<FeatureMatrix> MotionToFeatures(const mocap::Skeleton& skeleton,
   std::array<int, 3> rotation_feature = {-1, -1, -1};
   for (int i = 0; i < layout.num_joint_channels(); ++i) {
     for (int k = 0; k < 3; ++k) {
-      if (layout.channel_index[i] == r.rotation[k]) rotation_feature[k] = i;
+      if (index[i] == r.rotation[k]) rotation_feature[k] = i;
+    }
+  }
+  for (int k = 0; k < 3; ++k) {
+    if (rotation_feature[k] < 0 || r.translation[k] < 0) {
+      return absl::InvalidArgumentError(
+          "root motion needs the root's tx, ty, tz and three rotations in the layout");
     }
   }
   const int base = layout.num_joint_channels();
@@ -122,10 +151,13 @@ absl::StatusOr<FeatureMatrix> MotionToFeatures(const mocap::Skeleton& skeleton,
 void FeaturesToChannels(const mocap::Skeleton& skeleton, const ChannelLayout& layout,
                         const float* features, RootState* root, double* channels) {
   for (int i = 0; i < layout.num_joint_channels(); ++i) {
-    channels[layout.channel_index[i]] = features[i];
+    const int index = ChannelIndex(skeleton, layout, i);
+    if (index >= 0) channels[index] = features[i];
   }
   const RootChannels r = GetRootChannels(skeleton);
-  if (layout.root_motion) {
+  const bool has_root_motion = r.num_rotations == 3 && r.translation[0] >= 0 &&
+                               r.translation[1] >= 0 && r.translation[2] >= 0;
+  if (layout.root_motion && has_root_motion) {
     const int base = layout.num_joint_channels();
     const double forward = features[base + static_cast<int>(RootFeature::kForwardVelocity)];
     const double lateral = features[base + static_cast<int>(RootFeature::kLateralVelocity)];

@@ -31,8 +31,10 @@ inline constexpr int kNumRootFeatures = 4;
 
 struct ChannelLayout {
   std::vector<mocap::Channel> joint_channels;  // canonical order, root translation removed (59)
-  std::vector<int> channel_index;              // per joint channel: its index in Channels()
-  std::vector<std::string> feature_names;      // "lfemur.rx", ..., "root.forward_velocity"
+  // Cache: per joint channel, its index in Skeleton::Channels() (MakeLayout fills it; when empty,
+  // e.g. in a layout read back from a model file, users recompute it from joint_channels).
+  std::vector<int> channel_index;
+  std::vector<std::string> feature_names;  // "lfemur.rx", ..., "root.forward_velocity"
   bool root_motion = false;
   // Indices into the feature vector per BodyPart; root-motion features belong to the trunk.
   std::array<std::vector<int>, kNumBodyParts> part_features;

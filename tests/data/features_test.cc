@@ -40,6 +40,12 @@ void ExpectInverse(const Loaded& l, bool root_motion) {
   absl::StatusOr<FeatureMatrix> features = MotionToFeatures(l.skeleton, *layout, l.motion);
   ASSERT_TRUE(features.ok()) << features.status();
   ASSERT_EQ(features->cols(), layout->num_features());
+  // A layout read back from a model file has no channel_index cache: same result.
+  ChannelLayout uncached = *layout;
+  uncached.channel_index.clear();
+  absl::StatusOr<FeatureMatrix> again = MotionToFeatures(l.skeleton, uncached, l.motion);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, *features);
   mocap::Kinematics fk(l.skeleton);
   mocap::Pose want, got;
   RootState state = RootStateAt(l.skeleton, l.motion.frames.row(0).data());
@@ -49,7 +55,8 @@ void ExpectInverse(const Loaded& l, bool root_motion) {
     if (!root_motion) {  // the paper's layout carries no trajectory: place the root as captured
       state.position = l.motion.frames.row(f).head<3>().transpose();
     }
-    FeaturesToChannels(l.skeleton, *layout, features->row(f).data(), &state, channels.data());
+    FeaturesToChannels(l.skeleton, f % 2 ? *layout : uncached, features->row(f).data(), &state,
+                       channels.data());
     fk.Compute(l.motion.frames.row(f).data(), &want);
     fk.Compute(channels.data(), &got);
     worst_root = std::max(worst_root, (want.start[0] - got.start[0]).norm());
