@@ -197,3 +197,46 @@ TEST_F(AmcTest, RealClipCutAnywhereFailsOrIsAPrefix) {
 
 }  // namespace
 }  // namespace tdbn::mocap
+
+namespace tdbn::mocap {
+namespace {
+
+// Random byte edits of real files: the parsers must return (a value or INVALID_ARGUMENT with
+// "file:line:"), never crash or hang.
+TEST(MutationTest, RandomEditsNeverCrash) {
+  const std::string asf = ReadData("35.asf");
+  const std::string amc = ReadData("35_01.amc").substr(0, 20000);
+  absl::StatusOr<Skeleton> skeleton = ParseAsf(asf, "35.asf");
+  ASSERT_TRUE(skeleton.ok());
+  uint32_t seed = 12345;
+  auto next = [&seed]() {
+    seed = seed * 1664525u + 1013904223u;
+    return seed >> 8;
+  };
+  const char alphabet[] = "0123456789 -.:e\n\r(abcxyz#";
+  int asf_errors = 0, amc_errors = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    std::string a = asf, m = amc;
+    for (int k = 0; k < 1 + static_cast<int>(next() % 4); ++k) {
+      a[next() % a.size()] = alphabet[next() % (sizeof(alphabet) - 1)];
+      m[next() % m.size()] = alphabet[next() % (sizeof(alphabet) - 1)];
+    }
+    absl::StatusOr<Skeleton> s = ParseAsf(a, "m.asf");
+    if (!s.ok()) {
+      ++asf_errors;
+      EXPECT_EQ(s.status().code(), absl::StatusCode::kInvalidArgument);
+      EXPECT_EQ(std::string(s.status().message()).rfind("m.asf:", 0), 0u) << s.status();
+    }
+    absl::StatusOr<Motion> motion = ParseAmc(m, *skeleton, "m.amc");
+    if (!motion.ok()) {
+      ++amc_errors;
+      EXPECT_EQ(std::string(motion.status().message()).rfind("m.amc:", 0), 0u) << motion.status();
+    }
+  }
+  // Most edits hit numbers or names and are caught.
+  EXPECT_GT(asf_errors, 30);
+  EXPECT_GT(amc_errors, 30);
+}
+
+}  // namespace
+}  // namespace tdbn::mocap
