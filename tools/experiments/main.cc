@@ -1,0 +1,75 @@
+// tdbn-experiments: runs the paper's experiments (§4) on a trained model, prints one row per check,
+// writes DIR/summary.json and one picture per experiment, and exits non-zero if any check fails.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/strings/str_format.h"
+#include "core/io/model_file.h"
+#include "core/util/file.h"
+#include "tools/experiments/experiments.h"
+#include "tools/experiments/plot.h"
+#include "tools/experiments/report.h"
+
+ABSL_FLAG(std::string, model, "", "trained model file (.tdbn)");
+ABSL_FLAG(std::string, out, "", "output directory for summary.json and the pictures");
+ABSL_FLAG(std::string, data, "data/cmu", "directory of the CMU clips (held-out quality figures)");
+ABSL_FLAG(bool, quick, false, "fewer and shorter runs (for CI)");
+ABSL_FLAG(uint64_t, seed, 1, "base seed of every generator");
+ABSL_FLAG(bool, plots, true, "render PNGs with gnuplot (scripts and data are always written)");
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage(
+      "tdbn-experiments --model M.tdbn --out DIR [--quick] [--seed N] [--data data/cmu]");
+  absl::ParseCommandLine(argc, argv);
+  const std::string model_path = absl::GetFlag(FLAGS_model);
+  const std::string out_dir = absl::GetFlag(FLAGS_out);
+  if (model_path.empty() || out_dir.empty()) {
+    absl::FPrintF(stderr, "usage: %s\n", absl::ProgramUsageMessage());
+    return 2;
+  }
+  auto model = tdbn::io::ReadModelFile(model_path);
+  if (!model.ok()) {
+    absl::FPrintF(stderr, "tdbn-experiments: %s\n", model.status().ToString());
+    return 2;
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(out_dir, ec);
+  if (ec) {
+    absl::FPrintF(stderr, "tdbn-experiments: cannot create %s: %s\n", out_dir, ec.message());
+    return 2;
+  }
+  tdbn::experiments::Options options;
+  options.out_dir = out_dir;
+  options.data_dir = absl::GetFlag(FLAGS_data);
+  options.quick = absl::GetFlag(FLAGS_quick);
+  options.seed = absl::GetFlag(FLAGS_seed);
+  if (absl::GetFlag(FLAGS_plots)) {
+    options.terminal = tdbn::experiments::DetectTerminal();
+    if (options.terminal.empty()) {
+      absl::FPrintF(stderr,
+                    "warning: gnuplot not found (apt-get install gnuplot-nox); writing plot "
+                    "scripts only\n");
+    }
+  }
+  const auto results = tdbn::experiments::RunAll(
+      std::make_shared<const tdbn::model::Model>(std::move(*model)), options);
+  absl::PrintF("%s", tdbn::experiments::FormatTable(results));
+  const std::string summary = (std::filesystem::path(out_dir) / "summary.json").string();
+  if (auto s = tdbn::util::WriteFileAtomically(
+          summary,
+          tdbn::experiments::SummaryJson(results, model_path, options.quick, options.seed));
+      !s.ok()) {
+    absl::FPrintF(stderr, "tdbn-experiments: %s\n", s.ToString());
+    return 2;
+  }
+  bool all = true;
+  for (const auto& r : results) all = all && r.passed;
+  absl::PrintF("%s: %s\n", all ? "ALL PASSED" : "SOME CHECKS FAILED", summary);
+  return all ? 0 : 1;
+}
