@@ -20,7 +20,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-struct Run {
+struct ToolRun {
   int exit_code = -1;
   std::string out;
   std::string err;
@@ -43,11 +43,11 @@ class TrainCliTest : public ::testing::Test {
 
   std::string Path(const std::string& name) const { return dir_ + "/" + name; }
 
-  Run Train(const std::string& args) const {
+  ToolRun Train(const std::string& args) const {
     const std::string cmd =
         absl::StrCat(tool_, " ", args, " >", Path("stdout"), " 2>", Path("stderr"));
     const int status = std::system(cmd.c_str());
-    Run run;
+    ToolRun run;
     run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     run.out = util::ReadFile(Path("stdout")).value_or("");
     run.err = util::ReadFile(Path("stderr")).value_or("");
@@ -66,26 +66,22 @@ class TrainCliTest : public ::testing::Test {
 // Absolute paths: the recipe lives in a temp dir, the data in the source tree.
 std::string TinyRecipe() {
   const std::string data = fs::absolute("data/cmu").string();
-  return absl::StrCat(R"pb(
-                        name: "tiny"
-                        clips { skeleton: ")pb",
-                      data, R"pb(/35.asf " motion: ")pb", data, R"pb(/35_01.amc " label: " walk " }
-                                                                     clips { skeleton: ")pb",
-                      data, R"pb(/35.asf " motion: ")pb", data,
-                      R"pb(/35_17.amc " label: " run " }
-                           layers { part_hidden: 8 order: 3 }
-                           control { gait_units: 4 }
-                           part_rbm { epochs: 40 batch_size: 50 }
-                           crbm { epochs: 40 batch_size: 50 }
-                           seed: 5
-                      )pb");
+  return absl::StrCat(  //
+      "name: \"tiny\"\n", "clips { skeleton: \"", data, "/35.asf\" motion: \"", data,
+      "/35_01.amc\" label: \"walk\" }\n", "clips { skeleton: \"", data, "/35.asf\" motion: \"",
+      data, "/35_17.amc\" label: \"run\" }\n",
+      "layers { part_hidden: 8 order: 3 }\n",  //
+      "control { gait_units: 4 }\n",           //
+      "part_rbm { epochs: 40 batch_size: 50 }\n",
+      "crbm { epochs: 40 batch_size: 50 }\n",  //
+      "seed: 5\n");
 }
 
 TEST_F(TrainCliTest, TrainsATinyRecipeAndTheModelReadsBack) {
   const std::string recipe_text = TinyRecipe();
   const std::string recipe = WriteRecipe("tiny.recipe", recipe_text);
   const std::string out = Path("tiny.tdbn");
-  Run run = Train(absl::StrCat("--recipe ", recipe, " --out ", out, " --epochs-scale 0.1"));
+  ToolRun run = Train(absl::StrCat("--recipe ", recipe, " --out ", out, " --epochs-scale 0.1"));
   ASSERT_EQ(run.exit_code, 0) << run.err;
   EXPECT_THAT(run.out, HasSubstr("wrote " + out));
   // Not a TTY: plain progress lines, every ~10% per layer, for all six layers.
@@ -142,7 +138,7 @@ TEST_F(TrainCliTest, TrainsATinyRecipeAndTheModelReadsBack) {
   EXPECT_NE(m3->crbm.w, m->crbm.w);
 }
 
-void ExpectOneLineError(const Run& run, const std::string& fragment) {
+void ExpectOneLineError(const ToolRun& run, const std::string& fragment) {
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_THAT(run.err, HasSubstr(fragment));
   EXPECT_THAT(run.err, ::testing::StartsWith("tdbn-train: "));

@@ -5,10 +5,13 @@
 // so a failed or interrupted run never leaves a partial model.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
@@ -43,7 +46,17 @@ int Fail(const absl::Status& status) {
 int main(int argc, char** argv) {
   absl::SetProgramUsageMessage(
       "trains a Temporal DBN: tdbn-train --recipe R --out M.tdbn [--seed N] [--epochs-scale F]");
-  std::vector<char*> positional = absl::ParseCommandLine(argc, argv);
+  // Accept --epochs-scale as well as absl's --epochs_scale spelling.
+  std::vector<std::string> args(argv, argv + argc);
+  std::vector<char*> arg_ptrs;
+  for (std::string& arg : args) {
+    if (arg.size() > 2 && arg.compare(0, 2, "--") == 0) {
+      std::replace(arg.begin() + 2, std::find(arg.begin(), arg.end(), '='), '-', '_');
+    }
+    arg_ptrs.push_back(arg.data());
+  }
+  std::vector<char*> positional =
+      absl::ParseCommandLine(static_cast<int>(arg_ptrs.size()), arg_ptrs.data());
   if (positional.size() > 1) {
     return Fail(absl::InvalidArgumentError(absl::StrCat("unexpected argument ", positional[1])));
   }
@@ -51,6 +64,22 @@ int main(int argc, char** argv) {
   const std::string out_path = absl::GetFlag(FLAGS_out);
   if (recipe_path.empty()) return Fail(absl::InvalidArgumentError("--recipe is required"));
   if (out_path.empty()) return Fail(absl::InvalidArgumentError("--out is required"));
+
+  // Fail before minutes of training, not after, when the model could not be written anyway.
+  {
+    std::filesystem::path parent = std::filesystem::path(out_path).parent_path();
+    if (parent.empty()) parent = std::filesystem::current_path();
+    const std::string dir = parent.string();
+    std::error_code ec;
+    if (!std::filesystem::is_directory(dir, ec)) {
+      return Fail(absl::NotFoundError(
+          absl::StrCat("cannot write ", out_path, ": directory ", dir, " does not exist")));
+    }
+    if (access(dir.c_str(), W_OK) != 0) {
+      return Fail(absl::PermissionDeniedError(
+          absl::StrCat("cannot write ", out_path, ": directory ", dir, " is not writable")));
+    }
+  }
 
   const auto start = std::chrono::steady_clock::now();
   absl::StatusOr<tdbn::io::Recipe> recipe =
