@@ -536,7 +536,9 @@ CheckResult GaitTransition(const Lab& lab, double training_jump) {
   if (!trace.ok()) return Failed(c, trace.status());
   const std::vector<int> labels = lab.Classify(trace->angles);
   const int detected = FirstSettled(labels, lab.run_label(), switch_at, frames - kStayFrames);
-  const int walking_before = FirstSettled(labels, lab.walk_label(), 0, switch_at) >= 0;
+  // Walking just before the switch (windows that do not reach past it), so latency is real.
+  const int walking_before =
+      FirstSettled(labels, lab.walk_label(), switch_at - 30, switch_at - 29) == switch_at - 30;
   c.value = detected < 0 ? std::numeric_limits<double>::infinity() : detected - switch_at;
   const MatrixXd body = lab.Body(trace->angles);
   const double jump = analysis::MaxFrameJump(body.middleRows(switch_at - 20, 100));

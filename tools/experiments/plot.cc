@@ -94,8 +94,9 @@ std::string GnuplotScript(const Plot& plot, const std::string& stem, const std::
     absl::StrAppend(&out, "set arrow from ", x, ", graph 0 to ", x,
                     ", graph 1 nohead dashtype 2 lc rgb '#555555' lw 1.5\n");
     if (i < plot.mark_labels.size()) {
-      absl::StrAppend(&out, "set label ", Quote(plot.mark_labels[i]), " at ", x,
-                      ", graph 0.97 offset 0.5,0 left noenhanced\n");
+      // Staggered heights so labels of nearby marks do not overlap.
+      absl::StrAppend(&out, "set label ", Quote(plot.mark_labels[i]), " at ", x, ", graph ",
+                      0.97 - 0.05 * static_cast<double>(i % 3), " offset 0.5,0 left noenhanced\n");
     }
   }
   std::string plots;
