@@ -1,12 +1,12 @@
 // Behaviour: the default recipe's model shows the paper's results. Trains the model with
 // tdbn-train (cached in the build dir, retrained when the recipe is newer) and runs
 // `tdbn-experiments --quick`; fails if any check fails, printing the table.
+#include <gtest/gtest.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "core/util/file.h"
 
