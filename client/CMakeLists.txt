@@ -12,3 +12,14 @@ if(TARGET tdbn_grpc_proto)
   target_link_libraries(tdbn_client PUBLIC tdbn_client_text tdbn_grpc_proto tdbn_util gRPC::grpc++
                         tdbn_mocap absl::synchronization absl::time)
 endif()
+
+if(TARGET tdbn_client)
+  add_executable(tdbn-client tdbn_client_main.cc)
+  tdbn_strict(tdbn-client)
+  target_link_libraries(tdbn-client PRIVATE tdbn_client tdbn_mocap tdbn_util absl::flags
+                        absl::flags_parse absl::flags_usage)
+  add_executable(tdbn-load tdbn_load_main.cc)
+  tdbn_strict(tdbn-load)
+  target_link_libraries(tdbn-load PRIVATE tdbn_client absl::flags absl::flags_parse
+                        absl::flags_usage Threads::Threads)
+endif()

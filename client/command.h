@@ -16,8 +16,8 @@ struct Command {
   Kind kind = Kind::kNone;
   ControlSpec control;      // kControl
   std::string part;         // kPerturb: "trunk", "left_arm", "right_arm", "left_leg", "right_leg"
-  int delay_frames = 0;     // kPerturb; 0 = the server's default (half a cycle)
-  int duration_frames = 0;  // kPerturb; 0 = the server's default
+  int delay_frames = 0;     // kPerturb; 0 = not given (the CLI uses half a walking cycle)
+  int duration_frames = 0;  // kPerturb; 0 = not given (the CLI uses one second)
 };
 
 // One line of input. Blank lines and '#' comments are kNone. Anything that is not a keyword is a

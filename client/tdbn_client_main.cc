@@ -1,0 +1,378 @@
+// tdbn-client: list models, check health, and stream a session to BVH/CSV while steering it from a
+// schedule or interactively from stdin.
+#include <poll.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <deque>
+#include <iostream>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "absl/time/time.h"
+#include "client/command.h"
+#include "client/control_spec.h"
+#include "client/frame_export.h"
+#include "client/motion_client.h"
+#include "client/stats.h"
+#include "core/mocap/bvh.h"
+#include "core/util/file.h"
+
+ABSL_FLAG(std::string, server, "localhost:50051", "Server address host:port");
+ABSL_FLAG(std::string, token, "", "Bearer token (default: env TDBN_AUTH_TOKEN)");
+ABSL_FLAG(std::string, tls_ca, "", "PEM CA bundle: connect with TLS and verify against it");
+ABSL_FLAG(absl::Duration, timeout, absl::Seconds(5), "Deadline of each unary call");
+ABSL_FLAG(std::string, model, "default", "Model to stream");
+ABSL_FLAG(double, seconds, 12,
+          "Stream length in seconds of motion (0 with --interactive = until quit)");
+ABSL_FLAG(std::string, control, "",
+          "Control schedule, e.g. \"0s:walk,4s:run,8s:bend\" (with --pacing fast the switches land "
+          "late: the server generates ahead of the reader)");
+ABSL_FLAG(std::string, bvh, "", "Write the stream as BVH to this file");
+ABSL_FLAG(std::string, csv, "", "Write the frames as CSV to this file");
+ABSL_FLAG(std::string, pacing, "realtime", "realtime | fast");
+ABSL_FLAG(uint64_t, seed, 0, "Session RNG seed (0 = server's choice)");
+ABSL_FLAG(std::string, start_clip, "", "Seed clip name or label to start from");
+ABSL_FLAG(bool, interactive, false, "Read steering commands from stdin while streaming");
+
+namespace {
+
+using tdbn::MotionClient;
+using tdbn::MotionStream;
+using tdbn::ReceivedFrame;
+using tdbn::client::Command;
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+constexpr int kExitUsage = 2;
+
+int Fail(const absl::Status& status) {
+  std::fprintf(stderr, "tdbn-client: %s\n", status.ToString().c_str());
+  return kExitFailure;
+}
+
+absl::StatusOr<std::unique_ptr<MotionClient>> ConnectFromFlags() {
+  tdbn::ClientOptions options;
+  options.target = absl::GetFlag(FLAGS_server);
+  options.token = absl::GetFlag(FLAGS_token);
+  if (options.token.empty()) {
+    if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.token = env;
+  }
+  options.tls_ca_file = absl::GetFlag(FLAGS_tls_ca);
+  options.rpc_timeout = absl::GetFlag(FLAGS_timeout);
+  return MotionClient::Connect(options);
+}
+
+int RunModels() {
+  auto client = ConnectFromFlags();
+  if (!client.ok()) return Fail(client.status());
+  auto models = (*client)->ListModels();
+  if (!models.ok()) return Fail(models.status());
+  std::printf("%-20s %6s  %-24s %8s  %s\n", "NAME", "FPS", "CONTROLS", "CHANNELS", "ROOT_MOTION");
+  for (const tdbn::v1::ModelInfo& m : *models) {
+    std::vector<std::string> controls;
+    for (const auto& c : m.controls()) controls.push_back(c.name());
+    std::printf("%-20s %6.1f  %-24s %8d  %s\n", m.name().c_str(), m.fps(),
+                absl::StrJoin(controls, ",").c_str(), m.joint_channels_size(),
+                m.root_motion() ? "yes" : "no");
+  }
+  return kExitOk;
+}
+
+int RunHealth() {
+  auto client = ConnectFromFlags();
+  if (!client.ok()) return Fail(client.status());
+  absl::StatusOr<bool> serving = (*client)->CheckHealth();
+  if (!serving.ok()) {
+    std::printf("NOT_SERVING (%s)\n", serving.status().ToString().c_str());
+    return kExitFailure;
+  }
+  std::printf("%s\n", *serving ? "SERVING" : "NOT_SERVING");
+  return *serving ? kExitOk : kExitFailure;
+}
+
+// Reads stdin lines on its own thread (poll with a timeout, so it can be stopped); EOF = quit.
+class StdinReader {
+ public:
+  StdinReader() : thread_([this] { Run(); }) {}
+  ~StdinReader() {
+    stop_ = true;
+    thread_.join();
+  }
+  std::vector<std::string> Take() {
+    std::lock_guard<std::mutex> lock(mu_);
+    std::vector<std::string> out(lines_.begin(), lines_.end());
+    lines_.clear();
+    return out;
+  }
+
+ private:
+  void Run() {
+    std::string buffer;
+    char chunk[4096];
+    while (!stop_) {
+      pollfd fd = {STDIN_FILENO, POLLIN, 0};
+      const int ready = poll(&fd, 1, 100);
+      if (ready <= 0) continue;
+      const ssize_t n = read(STDIN_FILENO, chunk, sizeof(chunk));
+      if (n <= 0) {
+        if (!buffer.empty()) Push(buffer);
+        Push("quit");
+        return;
+      }
+      buffer.append(chunk, static_cast<size_t>(n));
+      size_t newline;
+      while ((newline = buffer.find('\n')) != std::string::npos) {
+        Push(buffer.substr(0, newline));
+        buffer.erase(0, newline + 1);
+      }
+      if (buffer.size() > 65536) buffer.clear();  // a line that long is not a command
+    }
+  }
+  void Push(std::string line) {
+    std::lock_guard<std::mutex> lock(mu_);
+    lines_.push_back(std::move(line));
+  }
+
+  std::atomic<bool> stop_{false};
+  std::mutex mu_;
+  std::deque<std::string> lines_;
+  std::thread thread_;
+};
+
+struct Segment {
+  std::string control;
+  int64_t first = 0;
+  int64_t last = 0;
+};
+
+std::vector<Segment> Segments(const std::vector<tdbn::v1::Frame>& frames) {
+  std::vector<Segment> out;
+  for (const auto& f : frames) {
+    std::string c = tdbn::ControlToString(f.control());
+    if (out.empty() || out.back().control != c) out.push_back({c, f.index(), f.index()});
+    out.back().last = f.index();
+  }
+  return out;
+}
+
+int RunStream() {
+  const bool interactive = absl::GetFlag(FLAGS_interactive);
+  const double seconds = absl::GetFlag(FLAGS_seconds);
+  if (!(seconds >= 0) || seconds > 24 * 3600 || (seconds == 0 && !interactive)) {
+    std::fprintf(stderr,
+                 "tdbn-client: --seconds must be in (0, 86400] (0 only with --interactive)\n");
+    return kExitUsage;
+  }
+  const std::string pacing_name = absl::GetFlag(FLAGS_pacing);
+  tdbn::v1::Pacing pacing;
+  if (pacing_name == "realtime") {
+    pacing = tdbn::v1::PACING_REALTIME;
+  } else if (pacing_name == "fast") {
+    pacing = tdbn::v1::PACING_AS_FAST_AS_READ;
+  } else {
+    std::fprintf(stderr, "tdbn-client: --pacing must be realtime or fast, not '%s'\n",
+                 pacing_name.c_str());
+    return kExitUsage;
+  }
+  auto schedule = tdbn::client::ParseControlSchedule(absl::GetFlag(FLAGS_control));
+  if (!schedule.ok()) {
+    std::fprintf(stderr, "tdbn-client: --control: %s\n",
+                 std::string(schedule.status().message()).c_str());
+    return kExitUsage;
+  }
+
+  auto client = ConnectFromFlags();
+  if (!client.ok()) return Fail(client.status());
+  auto model = (*client)->GetModel(absl::GetFlag(FLAGS_model));
+  if (!model.ok()) return Fail(model.status());
+  // Check exportability before streaming, not after.
+  auto mapper = tdbn::client::ChannelMapper::Create(*model);
+  if (!mapper.ok() && !absl::GetFlag(FLAGS_bvh).empty()) return Fail(mapper.status());
+  const double fps = model->fps() > 0 ? model->fps() : 40.0;
+
+  tdbn::v1::CreateSessionRequest create;
+  create.set_model(model->name());
+  create.set_seed(absl::GetFlag(FLAGS_seed));
+  create.set_start_clip(absl::GetFlag(FLAGS_start_clip));
+  size_t next_entry = 0;
+  if (!schedule->empty() && (*schedule)[0].at_seconds == 0) {
+    *create.mutable_initial_control() = tdbn::ToProto((*schedule)[0].control);
+    next_entry = 1;
+  }
+  auto session = (*client)->CreateSession(create);
+  if (!session.ok()) return Fail(session.status());
+  const std::string session_id = session->session_id();
+
+  tdbn::StreamOptions stream_options;
+  stream_options.pacing = pacing;
+  stream_options.max_frames = static_cast<int64_t>(std::llround(seconds * fps));
+  auto stream = (*client)->Stream(session_id, stream_options);
+  if (!stream.ok()) return Fail(stream.status());
+
+  std::unique_ptr<StdinReader> stdin_reader;
+  if (interactive) stdin_reader = std::make_unique<StdinReader>();
+  const bool tty = isatty(STDERR_FILENO);
+  std::vector<tdbn::v1::Frame> frames;
+  tdbn::client::Samples lateness;
+  const auto start = std::chrono::steady_clock::now();
+  auto last_status = start;
+  int64_t frames_at_last_status = 0;
+  double last_lateness = 0;
+  std::string current_control = tdbn::ControlToString(session->session().control());
+  bool quit = false;
+  auto say = [&](const std::string& line) {
+    std::fprintf(stderr, "%s%s\n", tty ? "\r\033[K" : "", line.c_str());
+  };
+
+  while (!quit) {
+    std::optional<ReceivedFrame> received = (*stream)->Next(absl::Milliseconds(50));
+    if (received) {
+      const int64_t index = received->frame.index();
+      if (pacing == tdbn::v1::PACING_REALTIME) lateness.Add(received->lateness_ms);
+      last_lateness = received->lateness_ms;
+      current_control = tdbn::ControlToString(received->frame.control());
+      frames.push_back(std::move(received->frame));
+      // Ask for the change while the frame before its time is out, so it lands on time.
+      while (next_entry < schedule->size() &&
+             (index + 2) / fps >= (*schedule)[next_entry].at_seconds) {
+        if (auto s = (*stream)->SetControl((*schedule)[next_entry].control); !s.ok())
+          say(s.ToString());
+        ++next_entry;
+      }
+    } else if ((*stream)->Done()) {
+      break;
+    }
+    if (stdin_reader) {
+      for (const std::string& line : stdin_reader->Take()) {
+        absl::StatusOr<Command> command = tdbn::client::ParseCommand(line);
+        if (!command.ok()) {
+          say(absl::StrCat("? ", command.status().message()));
+          continue;
+        }
+        absl::Status sent;
+        switch (command->kind) {
+          case Command::Kind::kNone:
+            break;
+          case Command::Kind::kHelp:
+            say(tdbn::client::CommandHelp());
+            break;
+          case Command::Kind::kQuit:
+            quit = true;
+            break;
+          case Command::Kind::kControl:
+            sent = (*stream)->SetControl(command->control);
+            say(absl::StrCat("> control ", command->control.ToString()));
+            break;
+          case Command::Kind::kPerturb: {
+            const int delay = command->delay_frames > 0 ? command->delay_frames : 22;
+            const int duration =
+                command->duration_frames > 0 ? command->duration_frames : static_cast<int>(fps);
+            sent = (*stream)->Perturb(tdbn::BodyPartFromName(command->part), delay, duration);
+            say(absl::StrCat("> perturb ", command->part, " delay ", delay, " for ", duration));
+            break;
+          }
+          case Command::Kind::kPause:
+            sent = (*stream)->Pause();
+            say("> pause");
+            break;
+          case Command::Kind::kResume:
+            sent = (*stream)->Resume();
+            say("> resume");
+            break;
+        }
+        if (!sent.ok()) say(sent.ToString());
+      }
+    }
+    const auto now = std::chrono::steady_clock::now();
+    const double since = std::chrono::duration<double>(now - last_status).count();
+    if (interactive && since >= (tty ? 0.25 : 1.0)) {
+      const double rate = (frames.size() - frames_at_last_status) / since;
+      const std::string line = absl::StrFormat("frames %d  fps %.1f  lag %.1f ms  control %s",
+                                               frames.size(), rate, last_lateness, current_control);
+      if (tty) {
+        std::fprintf(stderr, "\r\033[K%s", line.c_str());
+      } else {
+        std::fprintf(stderr, "%s\n", line.c_str());
+      }
+      last_status = now;
+      frames_at_last_status = frames.size();
+    }
+  }
+  if (tty && interactive) std::fprintf(stderr, "\n");
+  const absl::Status stream_status = (*stream)->Finish();
+  const tdbn::StreamCounters counters = (*stream)->counters();
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  stream->reset();
+  if (auto closed = (*client)->CloseSession(session_id); !closed.ok()) {
+    std::fprintf(stderr, "tdbn-client: warning: %s\n", closed.status().ToString().c_str());
+  }
+
+  int exit_code = stream_status.ok() ? kExitOk : Fail(stream_status);
+  if (!absl::GetFlag(FLAGS_csv).empty()) {
+    absl::Status s = tdbn::util::WriteFileAtomically(absl::GetFlag(FLAGS_csv),
+                                                     tdbn::client::FormatFramesCsv(*model, frames));
+    if (!s.ok()) exit_code = Fail(s);
+  }
+  if (!absl::GetFlag(FLAGS_bvh).empty()) {
+    auto motion = tdbn::client::FramesToMotion(*model, frames);
+    if (!motion.ok()) {
+      exit_code = Fail(motion.status());
+    } else {
+      tdbn::mocap::BvhWriteOptions bvh_options;
+      bvh_options.scale = tdbn::client::BvhScaleCentimetres(mapper->skeleton());
+      absl::Status s = tdbn::util::WriteFileAtomically(
+          absl::GetFlag(FLAGS_bvh),
+          tdbn::mocap::FormatBvh(mapper->skeleton(), *motion, bvh_options));
+      if (!s.ok()) exit_code = Fail(s);
+    }
+  }
+
+  std::printf("session %s: %zu frames (%.2f s of motion at %.0f fps) in %.2f s wall\n",
+              session_id.c_str(), frames.size(), frames.size() / fps, fps, wall);
+  for (const Segment& s : Segments(frames)) {
+    std::printf("  frames %6lld..%-6lld %6.2f s  %s\n", static_cast<long long>(s.first),
+                static_cast<long long>(s.last), (s.last - s.first + 1) / fps, s.control.c_str());
+  }
+  if (pacing == tdbn::v1::PACING_REALTIME && lateness.count() > 0) {
+    std::printf("  lateness ms: p50 %.2f  p99 %.2f  max %.2f\n", lateness.Percentile(50),
+                lateness.Percentile(99), lateness.max());
+  }
+  std::printf("  gaps %lld  repeats %lld  reconnects %lld\n", static_cast<long long>(counters.gaps),
+              static_cast<long long>(counters.repeats),
+              static_cast<long long>(counters.reconnects));
+  if (counters.gaps != 0 || counters.repeats != 0) exit_code = kExitFailure;
+  return exit_code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage(
+      "tdbn-client models | health | stream [--model M --seconds S --control SCHEDULE --bvh F "
+      "--csv F --pacing realtime|fast --seed N --interactive] [--server host:port --token T "
+      "--tls_ca F]");
+  std::vector<char*> args = absl::ParseCommandLine(argc, argv);
+  if (args.size() != 2) {
+    std::fprintf(stderr, "%s\n", absl::ProgramUsageMessage().data());
+    return kExitUsage;
+  }
+  const std::string command = args[1];
+  if (command == "models") return RunModels();
+  if (command == "health") return RunHealth();
+  if (command == "stream") return RunStream();
+  std::fprintf(stderr, "tdbn-client: unknown command '%s'\n%s\n", command.c_str(),
+               absl::ProgramUsageMessage().data());
+  return kExitUsage;
+}

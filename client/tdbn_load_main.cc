@@ -1,0 +1,290 @@
+// tdbn-load: opens N concurrent sessions, streams them for S seconds (switching control every so
+// often), and reports throughput, frame lateness, gaps, errors and the client's own CPU use.
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_replace.h"
+#include "absl/time/time.h"
+#include "client/motion_client.h"
+#include "client/stats.h"
+
+ABSL_FLAG(std::string, server, "localhost:50051", "Server address host:port");
+ABSL_FLAG(std::string, token, "", "Bearer token (default: env TDBN_AUTH_TOKEN)");
+ABSL_FLAG(std::string, tls_ca, "", "PEM CA bundle: connect with TLS and verify against it");
+ABSL_FLAG(absl::Duration, timeout, absl::Seconds(10), "Deadline of each unary call");
+ABSL_FLAG(std::string, model, "default", "Model to stream");
+ABSL_FLAG(int, sessions, 10, "Concurrent sessions (streams)");
+ABSL_FLAG(double, seconds, 5, "Seconds of motion per stream");
+ABSL_FLAG(std::string, pacing, "realtime", "realtime | fast");
+ABSL_FLAG(absl::Duration, switch_every, absl::Seconds(2),
+          "Alternate every stream between the model's first two controls this often (0 = never)");
+ABSL_FLAG(int, connections, 4, "HTTP/2 connections to spread the streams over");
+ABSL_FLAG(bool, json, false, "Print the report as one JSON object");
+
+namespace {
+
+struct StreamRecord {
+  std::string session_id;
+  std::unique_ptr<tdbn::MotionStream> stream;
+  tdbn::client::Samples lateness;  // written only by the stream's callback
+  absl::Status status;
+};
+
+double CpuSeconds(const timeval& t) { return t.tv_sec + t.tv_usec / 1e6; }
+
+// Lets `--switch-every 2s` mean `--switch_every=2s` (absl flag names cannot contain '-').
+std::vector<std::string> NormalizeFlagNames(int argc, char** argv) {
+  std::vector<std::string> out;
+  for (int i = 0; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.rfind("--", 0) == 0) {
+      const size_t end = std::min(a.find('='), a.size());
+      std::replace(a.begin() + 2, a.begin() + static_cast<std::ptrdiff_t>(end), '-', '_');
+    }
+    out.push_back(std::move(a));
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage(
+      "tdbn-load --sessions N --seconds S [--pacing realtime|fast] [--switch-every 2s] "
+      "[--model default] [--connections 4] [--json] [--server host:port]");
+  std::vector<std::string> normalized = NormalizeFlagNames(argc, argv);
+  std::vector<char*> normalized_argv;
+  for (std::string& a : normalized) normalized_argv.push_back(a.data());
+  std::vector<char*> rest =
+      absl::ParseCommandLine(static_cast<int>(normalized_argv.size()), normalized_argv.data());
+  if (rest.size() != 1) {
+    std::fprintf(stderr, "%s\n", absl::ProgramUsageMessage().data());
+    return 2;
+  }
+  const int num_sessions = absl::GetFlag(FLAGS_sessions);
+  const double seconds = absl::GetFlag(FLAGS_seconds);
+  const int num_connections = std::clamp(absl::GetFlag(FLAGS_connections), 1, 64);
+  const std::string pacing_name = absl::GetFlag(FLAGS_pacing);
+  if (num_sessions < 1 || num_sessions > 100000 || !(seconds > 0) || seconds > 3600 ||
+      (pacing_name != "realtime" && pacing_name != "fast")) {
+    std::fprintf(stderr,
+                 "tdbn-load: need --sessions in [1, 100000], --seconds in (0, 3600], "
+                 "--pacing realtime|fast\n");
+    return 2;
+  }
+  const tdbn::v1::Pacing pacing =
+      pacing_name == "fast" ? tdbn::v1::PACING_AS_FAST_AS_READ : tdbn::v1::PACING_REALTIME;
+
+  tdbn::ClientOptions options;
+  options.target = absl::GetFlag(FLAGS_server);
+  options.token = absl::GetFlag(FLAGS_token);
+  if (options.token.empty()) {
+    if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.token = env;
+  }
+  options.tls_ca_file = absl::GetFlag(FLAGS_tls_ca);
+  options.rpc_timeout = absl::GetFlag(FLAGS_timeout);
+  std::vector<std::unique_ptr<tdbn::MotionClient>> clients;
+  for (int i = 0; i < num_connections; ++i) {
+    auto client = tdbn::MotionClient::Connect(options);
+    if (!client.ok()) {
+      std::fprintf(stderr, "tdbn-load: %s\n", client.status().ToString().c_str());
+      return 1;
+    }
+    clients.push_back(std::move(*client));
+  }
+  auto model = clients[0]->GetModel(absl::GetFlag(FLAGS_model));
+  if (!model.ok()) {
+    std::fprintf(stderr, "tdbn-load: %s\n", model.status().ToString().c_str());
+    return 1;
+  }
+  const double fps = model->fps() > 0 ? model->fps() : 40.0;
+  const int64_t frames_per_stream = std::max<int64_t>(1, std::llround(seconds * fps));
+
+  // Sessions, created from a few threads.
+  std::vector<StreamRecord> records(static_cast<size_t>(num_sessions));
+  std::atomic<int> next{0};
+  std::atomic<int> create_errors{0};
+  std::mutex error_mu;
+  std::string first_error;
+  auto note_error = [&](const absl::Status& s) {
+    std::lock_guard<std::mutex> lock(error_mu);
+    if (first_error.empty()) first_error = s.ToString();
+  };
+  {
+    std::vector<std::thread> creators;
+    for (int t = 0; t < std::min(8, num_sessions); ++t) {
+      creators.emplace_back([&] {
+        for (int i; (i = next.fetch_add(1)) < num_sessions;) {
+          tdbn::v1::CreateSessionRequest request;
+          request.set_model(model->name());
+          request.set_seed(static_cast<uint64_t>(i) + 1);
+          auto created = clients[i % num_connections]->CreateSession(request);
+          if (!created.ok()) {
+            ++create_errors;
+            note_error(created.status());
+            continue;
+          }
+          records[i].session_id = created->session_id();
+        }
+      });
+    }
+    for (std::thread& t : creators) t.join();
+  }
+
+  rusage usage_before;
+  getrusage(RUSAGE_SELF, &usage_before);
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < num_sessions; ++i) {
+    StreamRecord& r = records[i];
+    if (r.session_id.empty()) continue;
+    r.lateness.Reserve(frames_per_stream);
+    tdbn::StreamOptions stream_options;
+    stream_options.pacing = pacing;
+    stream_options.max_frames = frames_per_stream;
+    if (pacing == tdbn::v1::PACING_REALTIME) {
+      stream_options.on_frame = [&r](const tdbn::ReceivedFrame& f) {
+        r.lateness.Add(f.lateness_ms);
+      };
+    } else {
+      stream_options.on_frame = [](const tdbn::ReceivedFrame&) {};
+    }
+    auto stream = clients[i % num_connections]->Stream(r.session_id, std::move(stream_options));
+    if (!stream.ok()) {
+      r.status = stream.status();
+      continue;
+    }
+    r.stream = std::move(*stream);
+  }
+
+  // Steer everyone between the first two controls until the streams end on their own.
+  const absl::Duration switch_every = absl::GetFlag(FLAGS_switch_every);
+  const bool can_switch = model->controls_size() >= 2 && switch_every > absl::ZeroDuration();
+  const absl::Duration limit = pacing == tdbn::v1::PACING_REALTIME
+                                   ? absl::Seconds(seconds) * 1.5 + absl::Seconds(10)
+                                   : absl::Seconds(seconds) * 10 + absl::Seconds(60);
+  const absl::Time begin = absl::Now();
+  int switches = 0;
+  absl::Time next_switch = begin + switch_every;
+  for (;;) {
+    bool all_done = true;
+    for (StreamRecord& r : records) {
+      if (r.stream && !r.stream->WaitDone(absl::ZeroDuration())) {
+        all_done = false;
+        break;
+      }
+    }
+    if (all_done || absl::Now() - begin > limit) break;
+    if (can_switch && absl::Now() >= next_switch) {
+      ++switches;
+      const std::string& name = model->controls(switches % 2).name();
+      tdbn::v1::Control control;
+      control.set_named(name);
+      for (StreamRecord& r : records) {
+        if (r.stream) r.stream->SetControl(control).IgnoreError();
+      }
+      next_switch += switch_every;
+    }
+    absl::SleepFor(absl::Milliseconds(20));
+  }
+  tdbn::client::Samples lateness;
+  int64_t frames = 0, gaps = 0, repeats = 0, reconnects = 0, short_streams = 0;
+  int stream_errors = 0;
+  for (StreamRecord& r : records) {
+    if (!r.stream) {
+      if (!r.session_id.empty()) {
+        ++stream_errors;
+        note_error(r.status);
+      }
+      continue;
+    }
+    r.status = r.stream->Finish();
+    const tdbn::StreamCounters c = r.stream->counters();
+    frames += c.frames;
+    gaps += c.gaps;
+    repeats += c.repeats;
+    reconnects += c.reconnects;
+    if (c.frames < frames_per_stream) ++short_streams;
+    if (!r.status.ok()) {
+      ++stream_errors;
+      note_error(r.status);
+    }
+  }
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  rusage usage_after;
+  getrusage(RUSAGE_SELF, &usage_after);
+  const double cpu_user = CpuSeconds(usage_after.ru_utime) - CpuSeconds(usage_before.ru_utime);
+  const double cpu_system = CpuSeconds(usage_after.ru_stime) - CpuSeconds(usage_before.ru_stime);
+  for (StreamRecord& r : records) {
+    if (r.stream) lateness.Merge(r.lateness);
+    r.stream.reset();
+  }
+  {
+    std::vector<std::thread> closers;
+    next = 0;
+    for (int t = 0; t < std::min(8, num_sessions); ++t) {
+      closers.emplace_back([&] {
+        for (int i; (i = next.fetch_add(1)) < num_sessions;) {
+          if (!records[i].session_id.empty()) {
+            clients[i % num_connections]->CloseSession(records[i].session_id).IgnoreError();
+          }
+        }
+      });
+    }
+    for (std::thread& t : closers) t.join();
+  }
+
+  const int errors = create_errors + stream_errors;
+  const bool realtime = pacing == tdbn::v1::PACING_REALTIME;
+  if (absl::GetFlag(FLAGS_json)) {
+    std::string json = absl::StrFormat(
+        "{\"sessions\":%d,\"seconds\":%g,\"pacing\":\"%s\",\"connections\":%d,\"frames\":%d,"
+        "\"expected_frames\":%d,\"wall_seconds\":%.3f,\"frames_per_second\":%.1f,"
+        "\"lateness_ms\":{\"p50\":%.3f,\"p99\":%.3f,\"max\":%.3f,\"samples\":%d},"
+        "\"gaps\":%d,\"repeats\":%d,\"short_streams\":%d,\"reconnects\":%d,\"switches\":%d,"
+        "\"errors\":%d,\"first_error\":\"%s\",\"cpu_user_seconds\":%.3f,"
+        "\"cpu_system_seconds\":%.3f,\"cpu_percent_of_one_core\":%.1f}",
+        num_sessions, seconds, pacing_name, num_connections, frames,
+        frames_per_stream * (num_sessions - create_errors), wall, frames / wall,
+        realtime ? lateness.Percentile(50) : 0.0, realtime ? lateness.Percentile(99) : 0.0,
+        realtime ? lateness.max() : 0.0, lateness.count(), gaps, repeats, short_streams, reconnects,
+        switches, errors, absl::StrReplaceAll(first_error, {{"\"", "'"}, {"\\", "/"}}), cpu_user,
+        cpu_system, 100 * (cpu_user + cpu_system) / wall);
+    std::printf("%s\n", json.c_str());
+  } else {
+    std::printf("tdbn-load: %d sessions x %g s (%s pacing) over %d connections\n", num_sessions,
+                seconds, pacing_name.c_str(), num_connections);
+    std::printf("  frames      %lld of %lld expected in %.2f s wall = %.0f frames/s\n",
+                static_cast<long long>(frames),
+                static_cast<long long>(frames_per_stream * (num_sessions - create_errors)), wall,
+                frames / wall);
+    if (realtime) {
+      std::printf("  lateness    p50 %.2f ms  p99 %.2f ms  max %.2f ms  (%lld frames)\n",
+                  lateness.Percentile(50), lateness.Percentile(99), lateness.max(),
+                  static_cast<long long>(lateness.count()));
+    }
+    std::printf("  gaps %lld  repeats %lld  short streams %lld  reconnects %lld  switches %d\n",
+                static_cast<long long>(gaps), static_cast<long long>(repeats),
+                static_cast<long long>(short_streams), static_cast<long long>(reconnects),
+                switches);
+    std::printf("  errors %d%s%s\n", errors,
+                first_error.empty() ? "" : "  first: ", first_error.c_str());
+    std::printf("  client CPU  user %.2f s  system %.2f s  = %.0f%% of one core\n", cpu_user,
+                cpu_system, 100 * (cpu_user + cpu_system) / wall);
+  }
+  return errors == 0 && gaps == 0 && repeats == 0 && short_streams == 0 ? 0 : 1;
+}

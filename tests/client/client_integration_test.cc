@@ -1,0 +1,467 @@
+// The client library and the tdbn-client / tdbn-load binaries against a real server with a real
+// (small, quickly trained) walk/run model: streaming, steering, resumption after a broken
+// connection, health exit codes, BVH/CSV outputs read back, and a short load run.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "client/motion_client.h"
+#include "core/mocap/bvh.h"
+#include "core/util/file.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "server/model_repository.h"
+#include "server/server.h"
+#include "tests/client/tcp_proxy.h"
+#include "tests/server/test_model.h"
+
+namespace tdbn {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+std::string BinaryDir() {
+  const char* dir = std::getenv("TDBN_BINARY_DIR");
+  return dir ? dir : "build";
+}
+
+// A child process with stdout/stderr captured to files and optionally a pipe on its stdin.
+class Process {
+ public:
+  Process(std::vector<std::string> argv, const fs::path& dir, bool pipe_stdin = false) {
+    static int counter = 0;
+    const std::string stem = absl::StrCat("proc", counter++);
+    out_path_ = dir / (stem + ".out");
+    err_path_ = dir / (stem + ".err");
+    int in_pipe[2] = {-1, -1};
+    if (pipe_stdin && pipe(in_pipe) != 0) std::abort();
+    pid_ = fork();
+    if (pid_ == 0) {
+      const int out = open(out_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      const int err = open(err_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(out, 1);
+      dup2(err, 2);
+      if (pipe_stdin) {
+        dup2(in_pipe[0], 0);
+        close(in_pipe[1]);
+      } else {
+        const int null = open("/dev/null", O_RDONLY);
+        dup2(null, 0);
+      }
+      std::vector<char*> args;
+      for (std::string& a : argv) args.push_back(a.data());
+      args.push_back(nullptr);
+      execv(args[0], args.data());
+      _exit(127);
+    }
+    if (pipe_stdin) {
+      close(in_pipe[0]);
+      stdin_fd_ = in_pipe[1];
+    }
+  }
+  ~Process() {
+    CloseStdin();
+    if (pid_ > 0 && !exited_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+
+  void Write(const std::string& text) {
+    ASSERT_EQ(write(stdin_fd_, text.data(), text.size()), static_cast<ssize_t>(text.size()));
+  }
+  void CloseStdin() {
+    if (stdin_fd_ >= 0) close(stdin_fd_);
+    stdin_fd_ = -1;
+  }
+  void Signal(int sig) { kill(pid_, sig); }
+  // Exit code, or -1 on timeout (the process is then killed).
+  int Wait(std::chrono::seconds timeout = std::chrono::seconds(60)) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < deadline) {
+      int status = 0;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        exited_ = true;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return -1;
+  }
+  std::string Stdout() const { return util::ReadFile(out_path_).value_or(""); }
+  std::string Stderr() const { return util::ReadFile(err_path_).value_or(""); }
+
+ private:
+  pid_t pid_ = -1;
+  int stdin_fd_ = -1;
+  bool exited_ = false;
+  fs::path out_path_, err_path_;
+};
+
+// One in-process tdbn server (the server's own library, on a free loopback port) for the whole
+// binary; the CLI binaries connect to it like to any other server.
+class Environment {
+ public:
+  static Environment& Get() {
+    static Environment* env = new Environment();
+    return *env;
+  }
+
+  fs::path dir;
+  std::unique_ptr<server::TdbnServer> in_process;
+
+  std::string address() const { return absl::StrCat("127.0.0.1:", in_process->port()); }
+  std::string in_process_address() const { return address(); }
+
+ private:
+  Environment() {
+    dir = fs::temp_directory_path() / absl::StrCat("tdbn_client_test_", getpid());
+    fs::create_directories(dir);
+    auto models = std::make_unique<server::ModelRepository>();
+    if (!models->Add("default", server::testing::WalkRunModel()).ok()) std::abort();
+    server::ServerOptions options;
+    options.listen = "127.0.0.1:0";
+    auto started = server::TdbnServer::Start(std::move(models), options);
+    if (!started.ok()) {
+      std::fprintf(stderr, "server: %s\n", started.status().ToString().c_str());
+      std::abort();
+    }
+    in_process = std::move(*started);
+  }
+};
+
+std::unique_ptr<MotionClient> ConnectTo(const std::string& address) {
+  ClientOptions options;
+  options.target = address;
+  auto client = MotionClient::Connect(options);
+  EXPECT_TRUE(client.ok()) << client.status();
+  return std::move(*client);
+}
+
+std::string CreateSession(MotionClient& client, const std::string& control = "walk") {
+  v1::CreateSessionRequest request;
+  request.set_model("default");
+  request.set_seed(3);
+  request.mutable_initial_control()->set_named(control);
+  auto created = client.CreateSession(request);
+  EXPECT_TRUE(created.ok()) << created.status();
+  return created.ok() ? created->session_id() : "";
+}
+
+TEST(MotionClientTest, DescribesTheModel) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  auto models = client->ListModels();
+  ASSERT_TRUE(models.ok()) << models.status();
+  ASSERT_EQ(models->size(), 1u);
+  auto model = client->GetModel("default");
+  ASSERT_TRUE(model.ok()) << model.status();
+  EXPECT_EQ(model->joint_channels_size(), 59);
+  EXPECT_DOUBLE_EQ(model->fps(), 40);
+  ASSERT_EQ(model->controls_size(), 2);
+  EXPECT_EQ(model->controls(0).name(), "walk");
+  EXPECT_EQ(model->controls(1).name(), "run");
+  auto missing = client->GetModel("nope");
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(missing.status().message(), HasSubstr("GetModel"));
+}
+
+TEST(MotionClientTest, UnaryCallsFailFastWithoutAServer) {
+  ClientOptions options;
+  options.target = "127.0.0.1:1";  // nothing listens on port 1
+  options.rpc_timeout = absl::Seconds(2);
+  auto client = MotionClient::Connect(options);
+  ASSERT_TRUE(client.ok());
+  const auto start = std::chrono::steady_clock::now();
+  auto models = (*client)->ListModels();
+  EXPECT_EQ(models.status().code(), absl::StatusCode::kUnavailable) << models.status();
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3));
+  EXPECT_FALSE((*client)->CheckHealth().ok());
+  ClientOptions bad = options;
+  bad.tls_ca_file = "/nonexistent/ca.pem";
+  EXPECT_EQ(MotionClient::Connect(bad).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST(MotionClientTest, StreamsContiguousFramesAndSteers) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames = 60;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok());
+  std::vector<v1::Frame> frames;
+  // Steer from another thread while this one reads.
+  std::thread steer;
+  while (frames.size() < 60) {
+    auto f = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(f.has_value());
+    if (frames.size() == 10) {
+      steer = std::thread([&] {
+        EXPECT_TRUE((*stream)->SetControl(v1::Control()).code() ==
+                    absl::StatusCode::kInvalidArgument);
+        v1::Control run;
+        run.set_named("run");
+        EXPECT_TRUE((*stream)->SetControl(run).ok());
+      });
+    }
+    frames.push_back(std::move(f->frame));
+  }
+  steer.join();
+  EXPECT_TRUE((*stream)->Finish().ok());
+  StreamCounters c = (*stream)->counters();
+  EXPECT_EQ(c.frames, 60);
+  EXPECT_EQ(c.gaps, 0);
+  EXPECT_EQ(c.repeats, 0);
+  for (size_t i = 0; i < frames.size(); ++i) EXPECT_EQ(frames[i].index(), static_cast<int64_t>(i));
+  EXPECT_EQ(frames.front().control().named(), "walk");
+  EXPECT_EQ(frames.back().control().named(), "run");
+  EXPECT_EQ(frames.back().joint_angles_deg_size(), 59);
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
+TEST(MotionClientTest, ResumesWithoutGapOrRepeatAfterCancelledCalls) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames = 90;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok());
+  std::vector<v1::Frame> frames;
+  while (frames.size() < 90) {
+    auto f = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(f.has_value()) << "after " << frames.size() << " frames";
+    frames.push_back(std::move(f->frame));
+    if (frames.size() == 20 || frames.size() == 50) {
+      (*stream)->BreakConnectionForTesting();
+      v1::Control run;
+      run.set_named(frames.size() == 20 ? "run" : "walk");
+      ASSERT_TRUE((*stream)->SetControl(run).ok());  // sent on the next attach
+    }
+  }
+  EXPECT_TRUE((*stream)->Finish().ok());
+  const StreamCounters c = (*stream)->counters();
+  EXPECT_EQ(c.reconnects, 2);
+  EXPECT_EQ(c.gaps, 0);
+  EXPECT_EQ(c.repeats, 0);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    ASSERT_EQ(frames[i].index(), static_cast<int64_t>(i));
+  }
+  // The steering sent while reconnecting took effect.
+  std::set<std::string> controls;
+  for (const auto& f : frames) controls.insert(f.control().named());
+  EXPECT_EQ(controls, (std::set<std::string>{"walk", "run"}));
+  EXPECT_EQ(frames.back().control().named(), "walk");
+}
+
+TEST(MotionClientTest, ResumesAfterTheConnectionIsReset) {
+  client::testing::TcpProxy proxy(Environment::Get().in_process->port());
+  auto client = ConnectTo(absl::StrCat("127.0.0.1:", proxy.port()));
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames = 80;
+  std::vector<v1::Frame> frames;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok());
+  while (frames.size() < 80) {
+    auto f = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(f.has_value()) << "after " << frames.size() << " frames";
+    frames.push_back(std::move(f->frame));
+    if (frames.size() == 30) proxy.ResetAll();  // TCP RST on both sides, mid-stream
+  }
+  EXPECT_TRUE((*stream)->Finish().ok());
+  const StreamCounters c = (*stream)->counters();
+  EXPECT_GE(c.reconnects, 1);
+  EXPECT_GE(proxy.connections_accepted(), 2);
+  EXPECT_EQ(c.gaps, 0);
+  EXPECT_EQ(c.repeats, 0);
+  for (size_t i = 0; i < frames.size(); ++i) ASSERT_EQ(frames[i].index(), static_cast<int64_t>(i));
+}
+
+TEST(MotionClientTest, ClosingTheSessionEndsTheStreamWithAnError) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  std::atomic<int> delivered{0};
+  options.on_frame = [&](const ReceivedFrame&) { ++delivered; };
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok());
+  for (int i = 0; i < 200 && delivered < 5; ++i) absl::SleepFor(absl::Milliseconds(10));
+  ASSERT_GE(delivered.load(), 5);
+  ASSERT_TRUE(client->CloseSession(session).ok());
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(5)));
+  EXPECT_EQ((*stream)->Finish().code(), absl::StatusCode::kCancelled);
+  EXPECT_EQ((*stream)->counters().reconnects, 0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The binaries.
+
+std::string ClientBinary() { return BinaryDir() + "/client/tdbn-client"; }
+
+TEST(TdbnClientCliTest, HealthExitCodes) {
+  Environment& env = Environment::Get();
+  Process up({ClientBinary(), "health", "--server", env.address()}, env.dir);
+  EXPECT_EQ(up.Wait(), 0) << up.Stderr();
+  EXPECT_THAT(up.Stdout(), HasSubstr("SERVING"));
+  Process down({ClientBinary(), "health", "--server", "127.0.0.1:1", "--timeout", "1s"}, env.dir);
+  EXPECT_EQ(down.Wait(), 1);
+  Process usage({ClientBinary(), "frobnicate"}, env.dir);
+  EXPECT_EQ(usage.Wait(), 2);
+}
+
+TEST(TdbnClientCliTest, ModelsTable) {
+  Environment& env = Environment::Get();
+  Process models({ClientBinary(), "models", "--server", env.address()}, env.dir);
+  ASSERT_EQ(models.Wait(), 0) << models.Stderr();
+  EXPECT_THAT(models.Stdout(), HasSubstr("default"));
+  EXPECT_THAT(models.Stdout(), HasSubstr("walk,run"));
+  EXPECT_THAT(models.Stdout(), HasSubstr("59"));
+}
+
+std::vector<std::vector<std::string>> ReadCsv(const fs::path& path) {
+  std::vector<std::vector<std::string>> rows;
+  for (absl::string_view line :
+       absl::StrSplit(util::ReadFile(path).value_or(""), '\n', absl::SkipEmpty())) {
+    rows.push_back(absl::StrSplit(line, ','));
+  }
+  return rows;
+}
+
+TEST(TdbnClientCliTest, StreamWritesBvhAndCsvThatReadBack) {
+  Environment& env = Environment::Get();
+  const fs::path bvh = env.dir / "out.bvh", csv = env.dir / "out.csv";
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--model", "default",
+                  "--seconds", "2", "--control", "0s:walk,1s:run", "--pacing", "realtime", "--seed",
+                  "5", "--bvh", bvh.string(), "--csv", csv.string()},
+                 env.dir);
+  ASSERT_EQ(stream.Wait(), 0) << stream.Stderr();
+  EXPECT_THAT(stream.Stdout(), HasSubstr("80 frames"));
+  EXPECT_THAT(stream.Stdout(), HasSubstr("gaps 0  repeats 0"));
+
+  auto clip = mocap::ReadBvhFile(bvh.string());
+  ASSERT_TRUE(clip.ok()) << clip.status();
+  EXPECT_EQ(clip->frames.rows(), 80);
+  EXPECT_NEAR(clip->frame_time, 1.0 / 40, 1e-6);
+  const auto& skeleton = server::testing::WalkRunModel()->skeleton;
+  ASSERT_EQ(clip->joints.size(), skeleton.bones.size());
+  for (size_t j = 0; j < clip->joints.size(); ++j)
+    EXPECT_EQ(clip->joints[j].name, skeleton.bones[j].name);
+
+  auto rows = ReadCsv(csv);
+  ASSERT_EQ(rows.size(), 81u);
+  EXPECT_EQ(rows[0][0], "index");
+  EXPECT_EQ(rows[0].size(), 3u + 59u + 4u);  // + root position and heading
+  std::vector<std::string> controls;
+  for (size_t i = 1; i < rows.size(); ++i) {
+    EXPECT_EQ(rows[i][0], std::to_string(i - 1));
+    if (controls.empty() || controls.back() != rows[i][2]) controls.push_back(rows[i][2]);
+  }
+  EXPECT_EQ(controls, (std::vector<std::string>{"walk", "run"}));
+  EXPECT_EQ(rows[1][2], "walk");
+  EXPECT_EQ(rows.back()[2], "run");
+  // Realtime: the switch requested for 1 s lands within a few frames of frame 40.
+  int first_run = 0;
+  while (rows[first_run + 1][2] != "run") ++first_run;
+  EXPECT_NEAR(first_run, 40, 4);
+}
+
+TEST(TdbnClientCliTest, FastPacingStreamsEverythingQuickly) {
+  Environment& env = Environment::Get();
+  const fs::path csv = env.dir / "fast.csv";
+  const auto start = std::chrono::steady_clock::now();
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--seconds", "30",
+                  "--pacing", "fast", "--csv", csv.string()},
+                 env.dir);
+  ASSERT_EQ(stream.Wait(), 0) << stream.Stderr();
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(15));
+  EXPECT_THAT(stream.Stdout(), HasSubstr("1200 frames"));
+  EXPECT_EQ(ReadCsv(csv).size(), 1201u);
+}
+
+TEST(TdbnClientCliTest, BadArgumentsAreUsageErrorsAndWriteNothing) {
+  Environment& env = Environment::Get();
+  const fs::path csv = env.dir / "never.csv";
+  Process bad({ClientBinary(), "stream", "--server", env.address(), "--control", "4s:run,2s:walk",
+               "--csv", csv.string()},
+              env.dir);
+  EXPECT_EQ(bad.Wait(), 2);
+  EXPECT_THAT(bad.Stderr(), HasSubstr("does not increase"));
+  Process pacing({ClientBinary(), "stream", "--server", env.address(), "--pacing", "warp"},
+                 env.dir);
+  EXPECT_EQ(pacing.Wait(), 2);
+  Process model({ClientBinary(), "stream", "--server", env.address(), "--model", "nope", "--csv",
+                 csv.string()},
+                env.dir);
+  EXPECT_EQ(model.Wait(), 1);
+  EXPECT_THAT(model.Stderr(), HasSubstr("NOT_FOUND"));
+  EXPECT_FALSE(fs::exists(csv));
+}
+
+TEST(TdbnClientCliTest, InteractiveSteeringThroughAPipe) {
+  Environment& env = Environment::Get();
+  const fs::path csv = env.dir / "interactive.csv";
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--interactive", "--seconds",
+                  "0", "--control", "0s:walk", "--csv", csv.string()},
+                 env.dir, /*pipe_stdin=*/true);
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  stream.Write("run\n");
+  stream.Write("bogus command here\n");
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  stream.Write("quit\n");
+  ASSERT_EQ(stream.Wait(std::chrono::seconds(20)), 0) << stream.Stderr();
+  EXPECT_THAT(stream.Stderr(), HasSubstr("> control run"));
+  EXPECT_THAT(stream.Stderr(), HasSubstr("unknown command"));
+  auto rows = ReadCsv(csv);
+  ASSERT_GT(rows.size(), 40u);  // ~1.6 s at 40 fps
+  EXPECT_EQ(rows[1][2], "walk");
+  EXPECT_EQ(rows.back()[2], "run");
+}
+
+TEST(TdbnClientCliTest, InteractiveEofQuits) {
+  Environment& env = Environment::Get();
+  Process stream(
+      {ClientBinary(), "stream", "--server", env.address(), "--interactive", "--seconds", "0"},
+      env.dir, /*pipe_stdin=*/true);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  stream.CloseStdin();
+  EXPECT_EQ(stream.Wait(std::chrono::seconds(20)), 0) << stream.Stderr();
+  EXPECT_THAT(stream.Stdout(), HasSubstr("frames"));
+}
+
+TEST(TdbnLoadTest, ShortRunHasNoGapsOrErrors) {
+  Environment& env = Environment::Get();
+  Process load({BinaryDir() + "/client/tdbn-load", "--server", env.address(), "--sessions", "50",
+                "--seconds", "1.5", "--pacing", "realtime", "--switch-every", "500ms", "--json"},
+               env.dir);
+  ASSERT_EQ(load.Wait(), 0) << load.Stdout() << load.Stderr();
+  const std::string out = load.Stdout();
+  EXPECT_THAT(out, HasSubstr("\"frames\":3000,"));
+  EXPECT_THAT(out, HasSubstr("\"gaps\":0,"));
+  EXPECT_THAT(out, HasSubstr("\"repeats\":0,"));
+  EXPECT_THAT(out, HasSubstr("\"errors\":0,"));
+  const size_t at = out.find("\"switches\":");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_GE(std::atoi(out.c_str() + at + 11), 2);
+}
+
+}  // namespace
+}  // namespace tdbn
