@@ -27,5 +27,4 @@ function(tdbn_proto_library name)
 endfunction()
 
 tdbn_proto_library(tdbn_proto PROTOS tdbn/v1/model.proto tdbn/v1/recipe.proto)
-tdbn_proto_library(tdbn_grpc_proto GRPC PROTOS tdbn/v1/motion_service.proto grpc/health/v1/health.proto
-                   DEPS $<TARGET_NAME_IF_EXISTS:tdbn_proto>)
+tdbn_proto_library(tdbn_grpc_proto GRPC PROTOS tdbn/v1/motion_service.proto grpc/health/v1/health.proto)

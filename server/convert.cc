@@ -59,7 +59,8 @@ absl::StatusOr<ResolvedControl> ResolveControl(const v1::Control& control,
       if (model.controls.size() < 2) {
         return Invalid(absl::StrCat(field, ".gait"), "the model has fewer than two controls");
       }
-      out.mix = model::Gait(g);
+      // Real names rather than Gait()'s "#0"/"#1", so frames echo readable weights.
+      out.mix.weights = {{model.controls[0].name, 1 - g}, {model.controls[1].name, g}};
       break;
     }
     case v1::Control::kMix: {

@@ -41,7 +41,6 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
   std::vector<std::shared_ptr<StreamSink>> to_notify;
   std::vector<model::Generator*> generators;
   std::vector<model::VectorF> controls;
-  std::vector<model::Frame> frames;
   std::vector<Session*> stepping;
   const int64_t wall = WallNowUnixNs();
   for (int round = 0; round < max_rounds_; ++round) {
@@ -66,8 +65,10 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
         }
       }
       if (stepping.empty()) continue;
-      frames.resize(stepping.size());
-      absl::Status status = model::StepBatch(generators, controls, absl::MakeSpan(frames));
+      std::vector<model::Frame>& frames = frames_[model];
+      if (frames.size() < stepping.size()) frames.resize(stepping.size());
+      absl::Status status = steppers_[model].Step(generators, controls,
+                                                  absl::MakeSpan(frames.data(), stepping.size()));
       for (size_t i = 0; i < stepping.size(); ++i) {
         if (!status.ok()) frames[i].joint_angles_deg.assign(model->layout.num_joint_channels(), 0);
         std::shared_ptr<StreamSink> sink = stepping[i]->EndStep(frames[i], now_ns, wall);

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <thread>
 
 #include "absl/synchronization/mutex.h"
@@ -40,6 +41,9 @@ class PacingLoop {
   bool stop_ ABSL_GUARDED_BY(mu_) = false;
   std::thread thread_;
   int64_t last_eviction_ns_ = 0;
+  // Touched by the loop thread only: reusable buffers per model.
+  std::map<const model::Model*, model::BatchStepper> steppers_;
+  std::map<const model::Model*, std::vector<model::Frame>> frames_;
 };
 
 }  // namespace tdbn::server

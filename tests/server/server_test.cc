@@ -219,7 +219,8 @@ TEST_F(ServerTest, DisconnectAndResumeFromFrameNWithoutGapOrRepeat) {
     }
     stream->Finish();
   }
-  ASSERT_EQ(first.size(), 30u);
+  ASSERT_GE(first.size(), 30u);
+  first.resize(30);  // what the client got before it vanished (the rest of the chunk was lost)
   // Detach is asynchronous (OnDone): wait for it.
   v1::GetSessionResponse gs;
   for (int i = 0; i < 200; ++i) {

@@ -46,8 +46,8 @@ std::shared_ptr<const model::Model> Train() {
   const data::Dataset dataset = OrDie(data::BuildDataset(sources, dopts), "dataset");
   model::TrainingConfig config;
   config.seed = 7;
-  config.part_rbm.epochs = 100;
-  config.crbm.epochs = 100;
+  config.part_rbm.epochs = 300;
+  config.crbm.epochs = 300;
   model::Model m = OrDie(model::TrainTdbn(dataset, config), "train");
   m.name = "walkrun";
   m.skeleton = skeleton;
