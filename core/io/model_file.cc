@@ -63,6 +63,12 @@ absl::StatusOr<std::string> SerializeModelFile(const model::Model& model) {
                                                    " bytes, over the limit of ",
                                                    kMaxModelFileBytes - kModelHeaderBytes));
   }
+  // Never write what cannot be read back: proto3 strings must be UTF-8, for one.
+  tdbn::v1::Model reread;
+  if (!reread.ParseFromString(payload)) {
+    return absl::InvalidArgumentError(
+        "the model does not survive serialisation (a name that is not valid UTF-8?)");
+  }
   std::string file;
   file.reserve(kModelHeaderBytes + payload.size());
   file.append(kModelFileMagic);

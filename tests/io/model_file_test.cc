@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <random>
 #include <string>
 
 #include "core/io/model_check.h"
@@ -17,6 +18,7 @@
 #include "gmock/gmock.h"
 #include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
+#include "google/protobuf/stubs/logging.h"
 #include "gtest/gtest.h"
 #include "tdbn/v1/model.pb.h"
 #include "tests/io/test_model.h"
@@ -100,6 +102,20 @@ TEST(ModelFileTest, RoundTripOfAModelWithoutControlUnits) {
   absl::StatusOr<model::Model> read = ParseModelFile(Bytes(m));
   ASSERT_TRUE(read.ok()) << read.status();
   ExpectModelsEqual(m, *read);
+}
+
+TEST(ModelFileTest, RecipeTextIsKeptByteForByteButNamesMustBeUtf8) {
+  model::Model m = MakeTestModel();
+  m.provenance.recipe = "# caf\xe9 (Latin-1 comment)\nname: \"x\"\n";
+  absl::StatusOr<model::Model> read = ParseModelFile(Bytes(m));
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->provenance.recipe, m.provenance.recipe);
+
+  const google::protobuf::LogSilencer quiet;
+  m.controls[0].name = "w\xff" "alk";
+  absl::StatusOr<std::string> bytes = SerializeModelFile(m);
+  EXPECT_EQ(bytes.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(bytes.status().message(), HasSubstr("UTF-8"));
 }
 
 TEST(ModelFileTest, HeaderIsAsDocumented) {
@@ -295,6 +311,58 @@ TEST(ModelFileTest, MalformedProtoMessagesAreRefused) {
     absl::StatusOr<model::Model> r = ParseModelFile(Wrap(p.SerializeAsString()));
     EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
   }
+}
+
+// Payload bytes mutated at random and re-wrapped with a valid checksum: whatever the parser makes
+// of them, loading must end in a model that passes the checks or a clear error, never a crash.
+TEST(ModelFileTest, RandomlyMutatedPayloadsNeverCrash) {
+  const std::string payload = ProtoPayload(MakeTestModel());
+  const google::protobuf::LogSilencer quiet;  // protobuf logs each invalid UTF-8 string it meets
+  std::mt19937 rng(7);
+  int refused = 0;
+  constexpr int kTrials = 3000;
+  for (int trial = 0; trial < kTrials; ++trial) {
+    std::string mutated = payload;
+    const int edits = 1 + static_cast<int>(rng() % 4);
+    for (int e = 0; e < edits; ++e) {
+      const size_t at = rng() % mutated.size();
+      switch (rng() % 3) {
+        case 0:
+          mutated[at] = static_cast<char>(rng());
+          break;
+        case 1:
+          mutated.erase(at, 1 + rng() % 8);
+          break;
+        default:
+          mutated.insert(at, 1, static_cast<char>(rng()));
+          break;
+      }
+      if (mutated.empty()) mutated.push_back('x');
+    }
+    absl::StatusOr<model::Model> r = ParseModelFile(Wrap(mutated));
+    if (!r.ok()) {
+      ++refused;
+      EXPECT_NE(r.status().code(), absl::StatusCode::kUnknown) << r.status();
+      EXPECT_FALSE(r.status().message().empty());
+    } else {
+      EXPECT_TRUE(CheckModel(*r).ok());
+    }
+  }
+  // Most mutations break a length, a shape or a value; a few land in names or float bits.
+  EXPECT_GT(refused, kTrials / 2);
+}
+
+TEST(ModelFileTest, OversizedFileIsRefusedWithoutReadingIt) {
+  TempDir dir;
+  const std::string path = dir.File("huge.tdbn");
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << std::string(kModelFileMagic);
+  }
+  fs::resize_file(path, static_cast<uintmax_t>(kMaxModelFileBytes) + 1);  // sparse
+  absl::StatusOr<model::Model> r = ReadModelFile(path);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(r.status().message(), HasSubstr("over the limit"));
 }
 
 TEST(ModelFileTest, ReadErrorsNameThePath) {
