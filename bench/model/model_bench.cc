@@ -8,6 +8,8 @@
 #include <memory>
 #include <vector>
 
+#include "core/data/layout.h"
+#include "core/mocap/asf.h"
 #include "core/model/generator.h"
 #include "core/model/random.h"
 #include "core/model/tdbn.h"
@@ -37,16 +39,30 @@ data::ChannelLayout DefaultLayout() {
   return layout;
 }
 
-std::shared_ptr<const Model> RandomModel(int num_free_hidden) {
+// With `with_skeleton`, the real subject-35 skeleton and layout, so that a step includes the
+// features-to-channels conversion (root integration, Euler decomposition).
+std::shared_ptr<const Model> RandomModel(int num_free_hidden, bool with_skeleton = false) {
   Rng rng(1);
   Model m;
   m.layout = DefaultLayout();
+  if (with_skeleton) {
+    absl::StatusOr<mocap::Skeleton> skeleton = mocap::ReadAsfFile("data/cmu/35.asf");
+    absl::StatusOr<data::ChannelLayout> layout =
+        skeleton.ok() ? data::MakeLayout(*skeleton, true) : skeleton.status();
+    if (layout.ok()) {
+      m.skeleton = *skeleton;
+      m.layout = *layout;
+    } else {
+      std::fprintf(stderr, "run from the repository root: %s\n",
+                   layout.status().ToString().c_str());
+    }
+  }
   const int nf = m.layout.num_features();
   m.normalizer.mean = VectorF::Zero(nf);
   m.normalizer.stddev = VectorF::Ones(nf);
   for (int p = 0; p < data::kNumBodyParts; ++p) {
-    m.parts[p] = {Random(kPartFeatures[p], kHidden, 0.1f, &rng), VectorF::Zero(kPartFeatures[p]),
-                  VectorF::Zero(kHidden)};
+    const int rows = static_cast<int>(m.layout.part_features[p].size());
+    m.parts[p] = {Random(rows, kHidden, 0.1f, &rng), VectorF::Zero(rows), VectorF::Zero(kHidden)};
   }
   const int nv = data::kNumBodyParts * kHidden, nh = kControl + num_free_hidden;
   m.crbm.order = kOrder;
@@ -77,7 +93,7 @@ double MacsPerStep(const Model& m, int gibbs_steps) {
 }
 
 void BM_Step(benchmark::State& state) {
-  auto model = RandomModel(static_cast<int>(state.range(0)));
+  auto model = RandomModel(static_cast<int>(state.range(0)), state.range(1) != 0);
   Generator g = *Generator::Create(model, {});
   const VectorF control = *ControlPattern(*model, Gait(0.3f));
   Frame frame;
@@ -91,7 +107,8 @@ void BM_Step(benchmark::State& state) {
       benchmark::Counter(macs * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_Step)->Arg(0)->Arg(10)->ArgName("free_hidden");
+BENCHMARK(BM_Step)->Args({0, 0})->Args({10, 0})->Args({0, 1})->ArgNames({"free_hidden",
+                                                                         "channels"});
 
 void BM_StepBatch(benchmark::State& state) {
   auto model = RandomModel(0);
