@@ -41,6 +41,8 @@ struct StreamRecord {
   std::string session_id;
   std::unique_ptr<tdbn::MotionStream> stream;
   tdbn::client::Samples lateness;  // written only by the stream's callback
+  tdbn::client::Samples steady;    // the same, from the stream's second second on
+  int64_t received = 0;
   absl::Status status;
 };
 
@@ -156,8 +158,9 @@ int main(int argc, char** argv) {
     stream_options.pacing = pacing;
     stream_options.max_frames = frames_per_stream;
     if (pacing == tdbn::v1::PACING_REALTIME) {
-      stream_options.on_frame = [&r](const tdbn::ReceivedFrame& f) {
+      stream_options.on_frame = [&r, fps](const tdbn::ReceivedFrame& f) {
         r.lateness.Add(f.lateness_ms);
+        if (r.received++ >= fps) r.steady.Add(f.lateness_ms);
       };
     } else {
       stream_options.on_frame = [](const tdbn::ReceivedFrame&) {};
@@ -200,7 +203,7 @@ int main(int argc, char** argv) {
     }
     absl::SleepFor(absl::Milliseconds(20));
   }
-  tdbn::client::Samples lateness;
+  tdbn::client::Samples lateness, steady;
   int64_t frames = 0, gaps = 0, repeats = 0, reconnects = 0, short_streams = 0;
   int stream_errors = 0;
   for (StreamRecord& r : records) {
@@ -230,7 +233,10 @@ int main(int argc, char** argv) {
   const double cpu_user = CpuSeconds(usage_after.ru_utime) - CpuSeconds(usage_before.ru_utime);
   const double cpu_system = CpuSeconds(usage_after.ru_stime) - CpuSeconds(usage_before.ru_stime);
   for (StreamRecord& r : records) {
-    if (r.stream) lateness.Merge(r.lateness);
+    if (r.stream) {
+      lateness.Merge(r.lateness);
+      steady.Merge(r.steady);
+    }
     r.stream.reset();
   }
   {
@@ -255,15 +261,17 @@ int main(int argc, char** argv) {
         "{\"sessions\":%d,\"seconds\":%g,\"pacing\":\"%s\",\"connections\":%d,\"frames\":%d,"
         "\"expected_frames\":%d,\"wall_seconds\":%.3f,\"frames_per_second\":%.1f,"
         "\"lateness_ms\":{\"p50\":%.3f,\"p99\":%.3f,\"max\":%.3f,\"samples\":%d},"
+        "\"steady_lateness_ms\":{\"p50\":%.3f,\"p99\":%.3f,\"max\":%.3f},"
         "\"gaps\":%d,\"repeats\":%d,\"short_streams\":%d,\"reconnects\":%d,\"switches\":%d,"
         "\"errors\":%d,\"first_error\":\"%s\",\"cpu_user_seconds\":%.3f,"
         "\"cpu_system_seconds\":%.3f,\"cpu_percent_of_one_core\":%.1f}",
         num_sessions, seconds, pacing_name, num_connections, frames,
         frames_per_stream * (num_sessions - create_errors), wall, frames / wall,
         realtime ? lateness.Percentile(50) : 0.0, realtime ? lateness.Percentile(99) : 0.0,
-        realtime ? lateness.max() : 0.0, lateness.count(), gaps, repeats, short_streams, reconnects,
-        switches, errors, absl::StrReplaceAll(first_error, {{"\"", "'"}, {"\\", "/"}}), cpu_user,
-        cpu_system, 100 * (cpu_user + cpu_system) / wall);
+        realtime ? lateness.max() : 0.0, lateness.count(), steady.Percentile(50),
+        steady.Percentile(99), steady.max(), gaps, repeats, short_streams, reconnects, switches,
+        errors, absl::StrReplaceAll(first_error, {{"\"", "'"}, {"\\", "/"}}), cpu_user, cpu_system,
+        100 * (cpu_user + cpu_system) / wall);
     std::printf("%s\n", json.c_str());
   } else {
     std::printf("tdbn-load: %d sessions x %g s (%s pacing) over %d connections\n", num_sessions,
@@ -276,6 +284,8 @@ int main(int argc, char** argv) {
       std::printf("  lateness    p50 %.2f ms  p99 %.2f ms  max %.2f ms  (%lld frames)\n",
                   lateness.Percentile(50), lateness.Percentile(99), lateness.max(),
                   static_cast<long long>(lateness.count()));
+      std::printf("  after 1 s   p50 %.2f ms  p99 %.2f ms  max %.2f ms\n", steady.Percentile(50),
+                  steady.Percentile(99), steady.max());
     }
     std::printf("  gaps %lld  repeats %lld  short streams %lld  reconnects %lld  switches %d\n",
                 static_cast<long long>(gaps), static_cast<long long>(repeats),

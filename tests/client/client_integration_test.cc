@@ -137,6 +137,7 @@ class Environment {
     if (!models->Add("default", server::testing::WalkRunModel()).ok()) std::abort();
     server::ServerOptions options;
     options.listen = "127.0.0.1:0";
+    options.max_sessions = 5000;  // room for DISABLED_Figures
     auto started = server::TdbnServer::Start(std::move(models), options);
     if (!started.ok()) {
       std::fprintf(stderr, "server: %s\n", started.status().ToString().c_str());
@@ -461,6 +462,21 @@ TEST(TdbnLoadTest, ShortRunHasNoGapsOrErrors) {
   const size_t at = out.find("\"switches\":");
   ASSERT_NE(at, std::string::npos);
   EXPECT_GE(std::atoi(out.c_str() + at + 11), 2);
+}
+
+// Measurement, not a check: --gtest_also_run_disabled_tests --gtest_filter=*Figures with
+// TDBN_LOAD_ARGS="--sessions 2000 --seconds 10" prints tdbn-load's report against this server.
+TEST(TdbnLoadTest, DISABLED_Figures) {
+  Environment& env = Environment::Get();
+  std::vector<std::string> argv = {BinaryDir() + "/client/tdbn-load", "--server", env.address()};
+  const char* extra = std::getenv("TDBN_LOAD_ARGS");
+  for (absl::string_view a : absl::StrSplit(extra ? extra : "", ' ', absl::SkipEmpty())) {
+    argv.emplace_back(a);
+  }
+  Process load(argv, env.dir);
+  const int code = load.Wait(std::chrono::seconds(600));
+  std::printf("%s%s", load.Stdout().c_str(), load.Stderr().c_str());
+  EXPECT_EQ(code, 0);
 }
 
 }  // namespace
