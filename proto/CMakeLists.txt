@@ -26,5 +26,5 @@ function(tdbn_proto_library name)
   endif()
 endfunction()
 
-tdbn_proto_library(tdbn_proto PROTOS tdbn/v1/model.proto tdbn/v1/recipe.proto)
+tdbn_proto_library(tdbn_proto PROTOS tdbn/file/v1/model.proto tdbn/file/v1/recipe.proto)
 tdbn_proto_library(tdbn_grpc_proto GRPC PROTOS tdbn/v1/motion_service.proto grpc/health/v1/health.proto)

@@ -12,7 +12,7 @@
 #include "core/util/sha256.h"
 #include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
-#include "tdbn/v1/model.pb.h"
+#include "tdbn/file/v1/model.pb.h"
 
 namespace tdbn::io {
 namespace {
@@ -46,7 +46,7 @@ absl::Status CheckAll(const model::Model& model) {
 
 absl::StatusOr<std::string> SerializeModelFile(const model::Model& model) {
   if (absl::Status s = CheckAll(model); !s.ok()) return s;
-  tdbn::v1::Model proto;
+  tdbn::file::v1::Model proto;
   ModelToProto(model, &proto);
   // Deterministic (sorted maps) so that the same model always gives the same bytes and digest.
   std::string payload;
@@ -64,7 +64,7 @@ absl::StatusOr<std::string> SerializeModelFile(const model::Model& model) {
                                                    kMaxModelFileBytes - kModelHeaderBytes));
   }
   // Never write what cannot be read back: proto3 strings must be UTF-8, for one.
-  tdbn::v1::Model reread;
+  tdbn::file::v1::Model reread;
   if (!reread.ParseFromString(payload)) {
     return absl::InvalidArgumentError(
         "the model does not survive serialisation (a name that is not valid UTF-8?)");
@@ -128,9 +128,9 @@ absl::StatusOr<model::Model> ParseModelFile(std::string_view bytes) {
   if (std::memcmp(digest.data(), bytes.data() + kDigestOffset, digest.size()) != 0) {
     return absl::DataLossError("checksum mismatch: the tdbn model file is corrupted");
   }
-  tdbn::v1::Model proto;
+  tdbn::file::v1::Model proto;
   if (!proto.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
-    return absl::DataLossError("model payload does not parse as tdbn.v1.Model");
+    return absl::DataLossError("model payload does not parse as tdbn.file.v1.Model");
   }
   absl::StatusOr<model::Model> model = ModelFromProto(proto);
   if (!model.ok()) return model.status();

@@ -1,10 +1,11 @@
 // The .tdbn model file: a versioned, checksummed container around the protobuf payload
-// (tdbn.v1.Model). Layout, all integers little-endian:
+// (tdbn.file.v1.Model). Layout, all integers little-endian:
 //   offset 0   8 bytes   magic "TDBNMDL\0"
 //   offset 8   uint32    format version (kModelFormatVersion)
 //   offset 12  uint64    payload length in bytes
 //   offset 20  32 bytes  SHA-256 of the payload
-//   offset 52  payload   serialized tdbn.v1.Model, exactly `payload length` bytes, nothing after
+//   offset 52  payload   serialized tdbn.file.v1.Model, exactly `payload length` bytes, nothing
+//   after
 #ifndef TDBN_CORE_IO_MODEL_FILE_H_
 #define TDBN_CORE_IO_MODEL_FILE_H_
 

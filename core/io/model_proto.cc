@@ -19,7 +19,7 @@ constexpr const char* kPartNames[data::kNumBodyParts] = {"trunk", "left_arm", "r
 using model::MatrixF;
 using model::VectorF;
 
-void ToProto(const MatrixF& m, tdbn::v1::Matrix* out) {
+void ToProto(const MatrixF& m, tdbn::file::v1::Matrix* out) {
   out->set_rows(static_cast<uint32_t>(m.rows()));
   out->set_cols(static_cast<uint32_t>(m.cols()));
   out->mutable_data()->Assign(m.data(), m.data() + m.size());  // column-major, as stored
@@ -30,17 +30,17 @@ void ToRepeated(const VectorF& v, Field* out) {
   out->Assign(v.data(), v.data() + v.size());
 }
 
-void ToProto(const Eigen::Vector3d& v, tdbn::v1::Vector3* out) {
+void ToProto(const Eigen::Vector3d& v, tdbn::file::v1::Vector3* out) {
   out->set_x(v.x());
   out->set_y(v.y());
   out->set_z(v.z());
 }
 
-tdbn::v1::Dof ToProto(mocap::Dof dof) {
-  return static_cast<tdbn::v1::Dof>(static_cast<int>(dof) + 1);
+tdbn::file::v1::Dof ToProto(mocap::Dof dof) {
+  return static_cast<tdbn::file::v1::Dof>(static_cast<int>(dof) + 1);
 }
 
-absl::StatusOr<MatrixF> FromProto(const tdbn::v1::Matrix& m, const std::string& what) {
+absl::StatusOr<MatrixF> FromProto(const tdbn::file::v1::Matrix& m, const std::string& what) {
   const uint64_t expected = uint64_t{m.rows()} * uint64_t{m.cols()};
   if (static_cast<uint64_t>(m.data_size()) != expected) {
     return absl::InvalidArgumentError(absl::StrCat(what, ": declared ", m.rows(), "x", m.cols(),
@@ -58,10 +58,10 @@ VectorF FromRepeated(const Field& f) {
   return v;
 }
 
-Eigen::Vector3d FromProto(const tdbn::v1::Vector3& v) { return {v.x(), v.y(), v.z()}; }
+Eigen::Vector3d FromProto(const tdbn::file::v1::Vector3& v) { return {v.x(), v.y(), v.z()}; }
 
 absl::StatusOr<mocap::Dof> FromProto(int dof, const std::string& what) {
-  if (dof < tdbn::v1::DOF_TX || dof > tdbn::v1::DOF_RZ) {
+  if (dof < tdbn::file::v1::DOF_TX || dof > tdbn::file::v1::DOF_RZ) {
     return absl::InvalidArgumentError(absl::StrCat(what, ": unknown dof value ", dof));
   }
   return static_cast<mocap::Dof>(dof - 1);
@@ -69,17 +69,17 @@ absl::StatusOr<mocap::Dof> FromProto(int dof, const std::string& what) {
 
 }  // namespace
 
-void ModelToProto(const model::Model& m, tdbn::v1::Model* p) {
+void ModelToProto(const model::Model& m, tdbn::file::v1::Model* p) {
   p->Clear();
   p->set_name(m.name);
 
-  tdbn::v1::Skeleton* sk = p->mutable_skeleton();
+  tdbn::file::v1::Skeleton* sk = p->mutable_skeleton();
   sk->set_name(m.skeleton.name);
   sk->set_mass(m.skeleton.mass);
   sk->set_length_unit(m.skeleton.length_unit);
   sk->set_degrees(m.skeleton.degrees);
   for (const mocap::Bone& bone : m.skeleton.bones) {
-    tdbn::v1::Bone* b = sk->add_bones();
+    tdbn::file::v1::Bone* b = sk->add_bones();
     b->set_name(bone.name);
     b->set_id(bone.id);
     ToProto(bone.direction, b->mutable_direction());
@@ -93,17 +93,17 @@ void ModelToProto(const model::Model& m, tdbn::v1::Model* p) {
   ToProto(m.skeleton.root_position, sk->mutable_root_position());
   ToProto(m.skeleton.root_orientation_deg, sk->mutable_root_orientation_deg());
 
-  tdbn::v1::ChannelLayout* layout = p->mutable_layout();
+  tdbn::file::v1::ChannelLayout* layout = p->mutable_layout();
   for (const mocap::Channel& channel : m.layout.joint_channels) {
-    tdbn::v1::Channel* c = layout->add_joint_channels();
+    tdbn::file::v1::Channel* c = layout->add_joint_channels();
     c->set_bone(channel.bone);
     c->set_dof(ToProto(channel.dof));
   }
   for (const std::string& name : m.layout.feature_names) layout->add_feature_names(name);
   layout->set_root_motion(m.layout.root_motion);
   for (int part = 0; part < data::kNumBodyParts; ++part) {
-    tdbn::v1::PartFeatures* pf = layout->add_part_features();
-    pf->set_part(static_cast<tdbn::v1::BodyPart>(part + 1));
+    tdbn::file::v1::PartFeatures* pf = layout->add_part_features();
+    pf->set_part(static_cast<tdbn::file::v1::BodyPart>(part + 1));
     pf->mutable_feature_indices()->Assign(m.layout.part_features[part].begin(),
                                           m.layout.part_features[part].end());
   }
@@ -113,14 +113,14 @@ void ModelToProto(const model::Model& m, tdbn::v1::Model* p) {
   p->set_fps(m.fps);
 
   for (int part = 0; part < data::kNumBodyParts; ++part) {
-    tdbn::v1::PartRbm* rbm = p->add_parts();
-    rbm->set_part(static_cast<tdbn::v1::BodyPart>(part + 1));
+    tdbn::file::v1::PartRbm* rbm = p->add_parts();
+    rbm->set_part(static_cast<tdbn::file::v1::BodyPart>(part + 1));
     ToProto(m.parts[part].w, rbm->mutable_w());
     ToRepeated(m.parts[part].b, rbm->mutable_b());
     ToRepeated(m.parts[part].c, rbm->mutable_c());
   }
 
-  tdbn::v1::Crbm* crbm = p->mutable_crbm();
+  tdbn::file::v1::Crbm* crbm = p->mutable_crbm();
   crbm->set_order(m.crbm.order);
   crbm->set_num_control(m.crbm.num_control);
   crbm->set_num_free_hidden(m.crbm.num_free_hidden);
@@ -131,19 +131,19 @@ void ModelToProto(const model::Model& m, tdbn::v1::Model* p) {
   ToRepeated(m.crbm.c, crbm->mutable_c());
 
   for (const model::ControlDef& control : m.controls) {
-    tdbn::v1::Control* c = p->add_controls();
+    tdbn::file::v1::Control* c = p->add_controls();
     c->set_name(control.name);
     ToRepeated(control.pattern, c->mutable_pattern());
   }
   for (const model::Model::SeedClip& clip : m.seed_clips) {
-    tdbn::v1::SeedClip* c = p->add_seed_clips();
+    tdbn::file::v1::SeedClip* c = p->add_seed_clips();
     c->set_name(clip.name);
     c->set_label(clip.label);
     ToProto(clip.codes, c->mutable_codes());
   }
   for (const auto& [key, value] : m.hyper_parameters) (*p->mutable_hyper_parameters())[key] = value;
 
-  tdbn::v1::Provenance* prov = p->mutable_provenance();
+  tdbn::file::v1::Provenance* prov = p->mutable_provenance();
   for (const auto& [file, digest] : m.provenance.data_sha256) {
     (*prov->mutable_data_sha256())[file] = digest;
   }
@@ -153,18 +153,18 @@ void ModelToProto(const model::Model& m, tdbn::v1::Model* p) {
   prov->set_created_unix_seconds(m.provenance.created_unix_seconds);
 }
 
-absl::StatusOr<model::Model> ModelFromProto(const tdbn::v1::Model& p) {
+absl::StatusOr<model::Model> ModelFromProto(const tdbn::file::v1::Model& p) {
   model::Model m;
   m.name = p.name();
 
-  const tdbn::v1::Skeleton& sk = p.skeleton();
+  const tdbn::file::v1::Skeleton& sk = p.skeleton();
   m.skeleton.name = sk.name();
   m.skeleton.mass = sk.mass();
   m.skeleton.length_unit = sk.length_unit();
   m.skeleton.degrees = sk.degrees();
   m.skeleton.bones.reserve(sk.bones_size());
   for (int i = 0; i < sk.bones_size(); ++i) {
-    const tdbn::v1::Bone& b = sk.bones(i);
+    const tdbn::file::v1::Bone& b = sk.bones(i);
     mocap::Bone bone;
     bone.name = b.name();
     bone.id = b.id();
@@ -184,9 +184,9 @@ absl::StatusOr<model::Model> ModelFromProto(const tdbn::v1::Model& p) {
   m.skeleton.root_position = FromProto(sk.root_position());
   m.skeleton.root_orientation_deg = FromProto(sk.root_orientation_deg());
 
-  const tdbn::v1::ChannelLayout& layout = p.layout();
+  const tdbn::file::v1::ChannelLayout& layout = p.layout();
   for (int i = 0; i < layout.joint_channels_size(); ++i) {
-    const tdbn::v1::Channel& c = layout.joint_channels(i);
+    const tdbn::file::v1::Channel& c = layout.joint_channels(i);
     auto dof = FromProto(c.dof(), absl::StrCat("layout joint channel ", i));
     if (!dof.ok()) return dof.status();
     m.layout.joint_channels.push_back({c.bone(), *dof});
@@ -199,7 +199,7 @@ absl::StatusOr<model::Model> ModelFromProto(const tdbn::v1::Model& p) {
                                                    data::kNumBodyParts));
   }
   for (int part = 0; part < data::kNumBodyParts; ++part) {
-    const tdbn::v1::PartFeatures& pf = layout.part_features(part);
+    const tdbn::file::v1::PartFeatures& pf = layout.part_features(part);
     if (pf.part() != part + 1) {
       return absl::InvalidArgumentError(absl::StrCat(
           "layout part feature list ", part, " is for part ", pf.part(), ", expected ", part + 1));
@@ -216,7 +216,7 @@ absl::StatusOr<model::Model> ModelFromProto(const tdbn::v1::Model& p) {
         absl::StrCat("model has ", p.parts_size(), " part RBMs, expected ", data::kNumBodyParts));
   }
   for (int part = 0; part < data::kNumBodyParts; ++part) {
-    const tdbn::v1::PartRbm& rbm = p.parts(part);
+    const tdbn::file::v1::PartRbm& rbm = p.parts(part);
     const std::string what = absl::StrCat("part RBM ", part, " (", kPartNames[part], ")");
     if (rbm.part() != part + 1) {
       return absl::InvalidArgumentError(
@@ -229,7 +229,7 @@ absl::StatusOr<model::Model> ModelFromProto(const tdbn::v1::Model& p) {
     m.parts[part].c = FromRepeated(rbm.c());
   }
 
-  const tdbn::v1::Crbm& crbm = p.crbm();
+  const tdbn::file::v1::Crbm& crbm = p.crbm();
   m.crbm.order = crbm.order();
   m.crbm.num_control = crbm.num_control();
   m.crbm.num_free_hidden = crbm.num_free_hidden();
@@ -243,17 +243,17 @@ absl::StatusOr<model::Model> ModelFromProto(const tdbn::v1::Model& p) {
   m.crbm.b = FromRepeated(crbm.b());
   m.crbm.c = FromRepeated(crbm.c());
 
-  for (const tdbn::v1::Control& c : p.controls()) {
+  for (const tdbn::file::v1::Control& c : p.controls()) {
     m.controls.push_back({c.name(), FromRepeated(c.pattern())});
   }
-  for (const tdbn::v1::SeedClip& c : p.seed_clips()) {
+  for (const tdbn::file::v1::SeedClip& c : p.seed_clips()) {
     auto codes = FromProto(c.codes(), absl::StrCat("seed clip ", c.name(), " codes"));
     if (!codes.ok()) return codes.status();
     m.seed_clips.push_back({c.name(), c.label(), *std::move(codes)});
   }
   m.hyper_parameters.insert(p.hyper_parameters().begin(), p.hyper_parameters().end());
 
-  const tdbn::v1::Provenance& prov = p.provenance();
+  const tdbn::file::v1::Provenance& prov = p.provenance();
   m.provenance.data_sha256.insert(prov.data_sha256().begin(), prov.data_sha256().end());
   m.provenance.seed = prov.seed();
   m.provenance.library_version = prov.library_version();

@@ -11,7 +11,7 @@
 #include "core/util/file.h"
 #include "google/protobuf/io/tokenizer.h"
 #include "google/protobuf/text_format.h"
-#include "tdbn/v1/recipe.pb.h"
+#include "tdbn/file/v1/recipe.pb.h"
 
 namespace tdbn::io {
 namespace {
@@ -90,8 +90,8 @@ absl::Status Pick(bool has, T value, T fallback, T min, T max, const Locator& at
     if (absl::Status _s = (expr); !_s.ok()) return _s; \
   } while (0)
 
-absl::Status ReadSchedule(const tdbn::v1::Schedule& s, const Locator& at, const std::string& what,
-                          model::CdOptions* out) {
+absl::Status ReadSchedule(const tdbn::file::v1::Schedule& s, const Locator& at,
+                          const std::string& what, model::CdOptions* out) {
   const std::string ctx = what + ".";
   constexpr float kHuge = 1e6f;
   TDBN_RETURN_IF_ERROR(
@@ -123,8 +123,9 @@ std::string ResolvePath(const std::string& path, const std::filesystem::path& ba
   return (base / p).lexically_normal().string();
 }
 
-absl::Status ReadClip(const tdbn::v1::Clip& c, const Locator& at, const std::filesystem::path& base,
-                      const RecipeOptions& options, RecipeClip* out) {
+absl::Status ReadClip(const tdbn::file::v1::Clip& c, const Locator& at,
+                      const std::filesystem::path& base, const RecipeOptions& options,
+                      RecipeClip* out) {
   if (c.motion().empty()) return Error(at.At("motion"), "clip has no motion (AMC) file");
   if (c.skeleton().empty()) return Error(at.At("skeleton"), "clip has no skeleton (ASF) file");
   if (c.label().empty()) return Error(at.At("label"), "clip has no label");
@@ -168,7 +169,7 @@ absl::Status ReadClip(const tdbn::v1::Clip& c, const Locator& at, const std::fil
 
 absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& filename,
                                    const RecipeOptions& options) {
-  tdbn::v1::Recipe proto;
+  tdbn::file::v1::Recipe proto;
   TextFormat::ParseInfoTree tree;
   CollectFirstError errors(filename);
   TextFormat::Parser parser;
@@ -179,7 +180,7 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
                                           ? absl::StrCat(filename, ": cannot parse the recipe")
                                           : errors.error());
   }
-  const Locator at(filename, &tree, tdbn::v1::Recipe::descriptor(), filename);
+  const Locator at(filename, &tree, tdbn::file::v1::Recipe::descriptor(), filename);
 
   Recipe r;
   r.text = std::string(text);
@@ -214,7 +215,7 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
 
   model::TrainingConfig& t = r.training;
   const Locator layers = at.Nested("layers");
-  const tdbn::v1::Layers& l = proto.layers();
+  const tdbn::file::v1::Layers& l = proto.layers();
   TDBN_RETURN_IF_ERROR(Pick(l.has_part_hidden(), l.part_hidden(), t.part_hidden, 1, 10000, layers,
                             "part_hidden", "layers.", &t.part_hidden));
   TDBN_RETURN_IF_ERROR(Pick(l.has_free_hidden(), l.free_hidden(), t.num_free_hidden, 0, 10000,
@@ -222,7 +223,7 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
   TDBN_RETURN_IF_ERROR(
       Pick(l.has_order(), l.order(), t.order, 1, 100, layers, "order", "layers.", &t.order));
   const Locator control = at.Nested("control");
-  const tdbn::v1::ControlLayer& c = proto.control();
+  const tdbn::file::v1::ControlLayer& c = proto.control();
   TDBN_RETURN_IF_ERROR(Pick(c.has_gait_units(), c.gait_units(), t.gait_control_units, 1, 10000,
                             control, "gait_units", "control.", &t.gait_control_units));
   TDBN_RETURN_IF_ERROR(Pick(c.has_units_per_motion(), c.units_per_motion(),
@@ -234,7 +235,7 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
   t.seed = proto.has_seed() ? proto.seed() : 1;
 
   const Locator gen = at.Nested("generation");
-  const tdbn::v1::Generation& g = proto.generation();
+  const tdbn::file::v1::Generation& g = proto.generation();
   TDBN_RETURN_IF_ERROR(Pick(g.has_feedback_noise(), g.feedback_noise(), r.feedback_noise, 0.f, 10.f,
                             gen, "feedback_noise", "generation.", &r.feedback_noise));
   TDBN_RETURN_IF_ERROR(Pick(g.has_gibbs_steps(), g.gibbs_steps(), r.gibbs_steps, 1, 1000, gen,

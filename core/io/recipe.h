@@ -1,5 +1,5 @@
-// Training recipes (proto/tdbn/v1/recipe.proto in protobuf text format) parsed and checked into
-// everything tdbn-train needs: resolved clip files, dataset options and the training config.
+// Training recipes (proto/tdbn/file/v1/recipe.proto in protobuf text format) parsed and checked
+// into everything tdbn-train needs: resolved clip files, dataset options and the training config.
 #ifndef TDBN_CORE_IO_RECIPE_H_
 #define TDBN_CORE_IO_RECIPE_H_
 

@@ -20,7 +20,7 @@
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
 #include "google/protobuf/stubs/logging.h"
 #include "gtest/gtest.h"
-#include "tdbn/v1/model.pb.h"
+#include "tdbn/file/v1/model.pb.h"
 #include "tests/io/test_model.h"
 
 namespace tdbn::io {
@@ -67,7 +67,7 @@ std::string Wrap(const std::string& payload, uint32_t version = kModelFormatVers
 }
 
 std::string ProtoPayload(const model::Model& m) {
-  tdbn::v1::Model proto;
+  tdbn::file::v1::Model proto;
   ModelToProto(m, &proto);
   std::string out;
   google::protobuf::io::StringOutputStream stream(&out);
@@ -112,7 +112,9 @@ TEST(ModelFileTest, RecipeTextIsKeptByteForByteButNamesMustBeUtf8) {
   EXPECT_EQ(read->provenance.recipe, m.provenance.recipe);
 
   const google::protobuf::LogSilencer quiet;
-  m.controls[0].name = "w\xff" "alk";
+  m.controls[0].name =
+      "w\xff"
+      "alk";
   absl::StatusOr<std::string> bytes = SerializeModelFile(m);
   EXPECT_EQ(bytes.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(bytes.status().message(), HasSubstr("UTF-8"));
@@ -276,36 +278,36 @@ TEST(ModelFileTest, ShapeInconsistentModelsAreRefusedOnLoadAndSave) {
 }
 
 TEST(ModelFileTest, MalformedProtoMessagesAreRefused) {
-  tdbn::v1::Model proto;
+  tdbn::file::v1::Model proto;
   ModelToProto(MakeTestModel(), &proto);
   {
-    tdbn::v1::Model p = proto;
+    tdbn::file::v1::Model p = proto;
     p.mutable_crbm()->mutable_w()->set_rows(p.crbm().w().rows() + 1);  // data no longer fits
     absl::StatusOr<model::Model> r = ParseModelFile(Wrap(p.SerializeAsString()));
     EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
     EXPECT_THAT(r.status().message(), HasSubstr("crbm.w: declared"));
   }
   {
-    tdbn::v1::Model p = proto;
+    tdbn::file::v1::Model p = proto;
     p.mutable_parts()->RemoveLast();
     absl::StatusOr<model::Model> r = ParseModelFile(Wrap(p.SerializeAsString()));
     EXPECT_THAT(r.status().message(), HasSubstr("4 part RBMs, expected 5"));
   }
   {
-    tdbn::v1::Model p = proto;
+    tdbn::file::v1::Model p = proto;
     p.mutable_parts()->SwapElements(0, 1);
     absl::StatusOr<model::Model> r = ParseModelFile(Wrap(p.SerializeAsString()));
     EXPECT_THAT(r.status().message(), HasSubstr("stored as part"));
   }
   {
-    tdbn::v1::Model p = proto;
-    p.mutable_skeleton()->mutable_bones(1)->set_dofs(0, static_cast<tdbn::v1::Dof>(42));
+    tdbn::file::v1::Model p = proto;
+    p.mutable_skeleton()->mutable_bones(1)->set_dofs(0, static_cast<tdbn::file::v1::Dof>(42));
     absl::StatusOr<model::Model> r = ParseModelFile(Wrap(p.SerializeAsString()));
     EXPECT_THAT(r.status().message(), HasSubstr("unknown dof value 42"));
   }
   {
     // A huge declared matrix with no data must fail on the size check, not allocate.
-    tdbn::v1::Model p = proto;
+    tdbn::file::v1::Model p = proto;
     p.mutable_crbm()->mutable_a()->set_rows(4000000000u);
     p.mutable_crbm()->mutable_a()->set_cols(4000000000u);
     absl::StatusOr<model::Model> r = ParseModelFile(Wrap(p.SerializeAsString()));

@@ -25,7 +25,7 @@
 #include "tools/train/train_pipeline.h"
 
 ABSL_FLAG(std::string, recipe, "",
-          "training recipe (protobuf text, see proto/tdbn/v1/recipe.proto)");
+          "training recipe (protobuf text, see proto/tdbn/file/v1/recipe.proto)");
 ABSL_FLAG(std::string, out, "", "where to write the trained model (.tdbn)");
 ABSL_FLAG(int64_t, seed, -1, "training seed; negative = the recipe's seed");
 ABSL_FLAG(double, epochs_scale, 1.0,
