@@ -313,6 +313,57 @@ TEST(MotionClientTest, ClosingTheSessionEndsTheStreamWithAnError) {
   EXPECT_EQ((*stream)->counters().reconnects, 0);
 }
 
+TEST(MotionClientTest, TlsWithCaFileAndBearerToken) {
+  Environment& env = Environment::Get();
+  const fs::path key = env.dir / "server.key", cert = env.dir / "server.pem";
+  const std::string command = absl::StrCat(
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost -addext "
+      "subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout ",
+      key.string(), " -out ", cert.string(), " >/dev/null 2>&1");
+  if (std::system(command.c_str()) != 0) GTEST_SKIP() << "openssl could not make a certificate";
+  auto models = std::make_unique<server::ModelRepository>();
+  ASSERT_TRUE(models->Add("default", server::testing::WalkRunModel()).ok());
+  server::ServerOptions options;
+  options.listen = "127.0.0.1:0";
+  options.tls_cert_pem = *util::ReadFile(cert.string());
+  options.tls_key_pem = *util::ReadFile(key.string());
+  options.auth_token = "s3cret";
+  auto server = server::TdbnServer::Start(std::move(models), options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  ClientOptions client_options;
+  client_options.target = absl::StrCat("127.0.0.1:", (*server)->port());
+  client_options.tls_ca_file = cert.string();
+  client_options.rpc_timeout = absl::Seconds(3);
+
+  client_options.token = "s3cret";
+  auto good = MotionClient::Connect(client_options);
+  ASSERT_TRUE(good.ok());
+  auto listed = (*good)->ListModels();
+  EXPECT_TRUE(listed.ok()) << listed.status();
+  const std::string session = CreateSession(**good);
+  StreamOptions stream_options;
+  stream_options.max_frames = 10;
+  stream_options.pacing = v1::PACING_AS_FAST_AS_READ;
+  auto stream = (*good)->Stream(session, stream_options);
+  ASSERT_TRUE(stream.ok());
+  EXPECT_TRUE((*stream)->WaitDone(absl::Seconds(10)));
+  EXPECT_TRUE((*stream)->Finish().ok());
+  EXPECT_EQ((*stream)->counters().frames, 10);
+
+  client_options.token = "wrong";
+  auto wrong = MotionClient::Connect(client_options);
+  EXPECT_EQ((*wrong)->ListModels().status().code(), absl::StatusCode::kUnauthenticated);
+  client_options.token = "";
+  auto none = MotionClient::Connect(client_options);
+  EXPECT_EQ((*none)->ListModels().status().code(), absl::StatusCode::kUnauthenticated);
+  client_options.token = "s3cret";
+  client_options.tls_ca_file = "";  // plaintext to a TLS port
+  client_options.rpc_timeout = absl::Seconds(1);
+  auto plain = MotionClient::Connect(client_options);
+  EXPECT_FALSE((*plain)->ListModels().ok());
+  (*server)->Shutdown(absl::Seconds(1));
+}
+
 // ---------------------------------------------------------------------------------------------
 // The binaries.
 
