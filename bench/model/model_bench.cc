@@ -94,7 +94,9 @@ double MacsPerStep(const Model& m, int gibbs_steps) {
 
 void BM_Step(benchmark::State& state) {
   auto model = RandomModel(static_cast<int>(state.range(0)), state.range(1) != 0);
-  Generator g = *Generator::Create(model, {});
+  GeneratorOptions options;
+  options.feedback_noise = state.range(2) ? 0.05f : 0.0f;
+  Generator g = *Generator::Create(model, options);
   const VectorF control = *ControlPattern(*model, Gait(0.3f));
   Frame frame;
   for (auto _ : state) {
@@ -107,8 +109,12 @@ void BM_Step(benchmark::State& state) {
       benchmark::Counter(macs * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_Step)->Args({0, 0})->Args({10, 0})->Args({0, 1})->ArgNames({"free_hidden",
-                                                                         "channels"});
+BENCHMARK(BM_Step)
+    ->Args({0, 0, 1})
+    ->Args({0, 0, 0})
+    ->Args({10, 0, 1})
+    ->Args({0, 1, 1})
+    ->ArgNames({"free_hidden", "channels", "noise"});
 
 void BM_StepBatch(benchmark::State& state) {
   auto model = RandomModel(0);

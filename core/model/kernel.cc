@@ -15,6 +15,18 @@ inline void Axpy4(int rows, const float* __restrict a0, const float* __restrict 
   for (int r = 0; r < rows; ++r) o[r] = o[r] + a0[r] * x0 + a1[r] * x1 + a2[r] * x2 + a3[r] * x3;
 }
 
+// Two output columns sharing the loads of a: each column's arithmetic is exactly Axpy4's.
+inline void Axpy4x2(int rows, const float* __restrict a0, const float* __restrict a1,
+                    const float* __restrict a2, const float* __restrict a3, const float* x,
+                    const float* y, float* __restrict o, float* __restrict p) {
+  const float x0 = x[0], x1 = x[1], x2 = x[2], x3 = x[3];
+  const float y0 = y[0], y1 = y[1], y2 = y[2], y3 = y[3];
+  for (int r = 0; r < rows; ++r) {
+    o[r] = o[r] + a0[r] * x0 + a1[r] * x1 + a2[r] * x2 + a3[r] * x3;
+    p[r] = p[r] + a0[r] * y0 + a1[r] * y1 + a2[r] * y2 + a3[r] * y3;
+  }
+}
+
 inline void Axpy1(int rows, const float* __restrict a0, float x0, float* __restrict o) {
   for (int r = 0; r < rows; ++r) o[r] = o[r] + a0[r] * x0;
 }
@@ -30,7 +42,13 @@ void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ld
       const float* a1 = a0 + a.stride;
       const float* a2 = a1 + a.stride;
       const float* a3 = a2 + a.stride;
-      for (int j = j0; j < j0 + jn; ++j) {
+      int j = j0;
+      for (; j + 1 < j0 + jn; j += 2) {
+        Axpy4x2(a.rows, a0, a1, a2, a3, x + static_cast<long>(j) * ldx + k,
+                x + static_cast<long>(j + 1) * ldx + k, out + static_cast<long>(j) * ldo,
+                out + static_cast<long>(j + 1) * ldo);
+      }
+      if (j < j0 + jn) {
         const float* xj = x + static_cast<long>(j) * ldx + k;
         Axpy4(a.rows, a0, a1, a2, a3, xj[0], xj[1], xj[2], xj[3], out + static_cast<long>(j) * ldo);
       }

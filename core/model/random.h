@@ -51,11 +51,13 @@ class Rng {
 
   // Two independent standard normals from one Box-Muller transform (half the cost per value).
   void NormalPair(float* a, float* b) {
-    const double u1 = (static_cast<double>(Next() >> 11) + 1.0) * (1.0 / 9007199254740992.0);
-    const double u2 = static_cast<double>(Next() >> 11) * (1.0 / 9007199254740992.0);
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    *a = static_cast<float>(r * std::cos(6.283185307179586 * u2));
-    *b = static_cast<float>(r * std::sin(6.283185307179586 * u2));
+    // Float math: this runs 75 times per generated frame (the feedback noise).
+    const float u1 = (static_cast<float>(Next() >> 40) + 1.0f) * (1.0f / 16777217.0f);
+    const float u2 = static_cast<float>(Next() >> 40) * (1.0f / 16777216.0f);
+    const float r = std::sqrt(-2.0f * std::log(u1));
+    const float angle = 6.2831853f * u2;
+    *a = r * std::cos(angle);
+    *b = r * std::sin(angle);
   }
 
   friend bool operator==(const Rng&, const Rng&) = default;
