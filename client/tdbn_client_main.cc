@@ -243,9 +243,9 @@ int RunStream() {
       last_lateness = received->lateness_ms;
       current_control = tdbn::ControlToString(received->frame.control());
       frames.push_back(std::move(received->frame));
-      // Ask for the change while the frame before its time is out, so it lands on time.
+      // Ask for the change as the last frame before its time arrives: it lands on the next one.
       while (next_entry < schedule->size() &&
-             (index + 2) / fps >= (*schedule)[next_entry].at_seconds) {
+             (index + 1) / fps >= (*schedule)[next_entry].at_seconds) {
         if (auto s = (*stream)->SetControl((*schedule)[next_entry].control); !s.ok())
           say(s.ToString());
         ++next_entry;

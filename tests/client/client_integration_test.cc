@@ -313,6 +313,44 @@ TEST(MotionClientTest, ClosingTheSessionEndsTheStreamWithAnError) {
   EXPECT_EQ((*stream)->counters().reconnects, 0);
 }
 
+TEST(MotionClientTest, SessionStateStatsAndUnarySteering) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames = 30;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok());
+  std::vector<v1::Frame> frames;
+  int64_t applies_from = -1;
+  while (frames.size() < 30) {
+    auto f = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(f.has_value());
+    frames.push_back(std::move(f->frame));
+    if (frames.size() == 10) {
+      v1::Control gait;
+      gait.set_gait(1.0f);
+      auto applied = client->UpdateControl(session, gait);  // from another "connection"
+      ASSERT_TRUE(applied.ok()) << applied.status();
+      applies_from = *applied;
+      auto state = client->GetSession(session);
+      ASSERT_TRUE(state.ok()) << state.status();
+      EXPECT_TRUE(state->attached());
+      EXPECT_GE(state->next_frame(), 10);
+      auto stats = client->GetStats();
+      ASSERT_TRUE(stats.ok()) << stats.status();
+      EXPECT_GE(stats->attached_sessions(), 1);
+    }
+  }
+  ASSERT_TRUE((*stream)->Finish().ok());
+  ASSERT_GE(applies_from, 10);
+  ASSERT_LT(applies_from, 30);
+  for (const v1::Frame& f : frames) {
+    EXPECT_EQ(f.control().has_gait(), f.index() >= applies_from) << f.index();
+  }
+  EXPECT_EQ(client->GetSession("no-such-session").status().code(), absl::StatusCode::kNotFound);
+}
+
 TEST(MotionClientTest, TlsWithCaFileAndBearerToken) {
   Environment& env = Environment::Get();
   const fs::path key = env.dir / "server.key", cert = env.dir / "server.pem";
@@ -406,6 +444,7 @@ TEST(TdbnClientCliTest, StreamWritesBvhAndCsvThatReadBack) {
                   "5", "--bvh", bvh.string(), "--csv", csv.string()},
                  env.dir);
   ASSERT_EQ(stream.Wait(), 0) << stream.Stderr();
+  std::printf("%s", stream.Stdout().c_str());  // the summary, for the log
   EXPECT_THAT(stream.Stdout(), HasSubstr("80 frames"));
   EXPECT_THAT(stream.Stdout(), HasSubstr("gaps 0  repeats 0"));
 
