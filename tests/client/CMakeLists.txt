@@ -4,12 +4,12 @@ if(TARGET tdbn_client)
   tdbn_test(client_export_test unit SOURCES frame_export_test.cc LIBS tdbn_client tdbn_mocap
             TIMEOUT 30)
 endif()
-# Against a real (in-process) server with a small model trained from CMU subject 35 by
+# Against a real server (in-process, and the tdbn-server binary for health) with a small model trained from CMU subject 35 by
 # the server tests' helper.
-if(TARGET tdbn_client AND TARGET tdbn_server AND TARGET tdbn_data)
+if(TARGET tdbn_client AND TARGET tdbn_server AND TARGET tdbn_data AND TARGET tdbn_io)
   tdbn_test(client_integration_test integration
             SOURCES client_integration_test.cc tcp_proxy.cc
                     ${PROJECT_SOURCE_DIR}/tests/server/test_model.cc
-            LIBS tdbn_client tdbn_server tdbn_model tdbn_data tdbn_mocap TIMEOUT 120)
-  add_dependencies(client_integration_test tdbn-client tdbn-load)
+            LIBS tdbn_client tdbn_server tdbn_io tdbn_model tdbn_data tdbn_mocap TIMEOUT 120)
+  add_dependencies(client_integration_test tdbn-server tdbn-client tdbn-load)
 endif()

@@ -21,6 +21,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "client/motion_client.h"
+#include "core/io/model_file.h"
 #include "core/mocap/bvh.h"
 #include "core/util/file.h"
 #include "gmock/gmock.h"
@@ -416,6 +417,39 @@ TEST(TdbnClientCliTest, HealthExitCodes) {
   EXPECT_EQ(down.Wait(), 1);
   Process usage({ClientBinary(), "frobnicate"}, env.dir);
   EXPECT_EQ(usage.Wait(), 2);
+}
+
+// The Docker HEALTHCHECK path: the real tdbn-server binary, up then stopped.
+TEST(TdbnClientCliTest, HealthAgainstTheServerBinary) {
+  Environment& env = Environment::Get();
+  const fs::path models = env.dir / "models";
+  fs::create_directories(models);
+  ASSERT_TRUE(
+      io::WriteModelFile(*server::testing::WalkRunModel(), (models / "default.tdbn").string())
+          .ok());
+  Process server(
+      {BinaryDir() + "/server/tdbn-server", "--models", models.string(), "--listen", "127.0.0.1:0"},
+      env.dir);
+  int port = 0;
+  for (int i = 0; i < 2000 && port == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    const std::string err = server.Stderr();
+    const size_t at = err.find("listening on port ");
+    if (at == std::string::npos) continue;
+    const std::string rest = err.substr(at + 18);
+    ASSERT_TRUE(absl::SimpleAtoi(rest.substr(0, rest.find_first_not_of("0123456789")), &port));
+  }
+  ASSERT_NE(port, 0) << server.Stderr();
+  const std::string address = absl::StrCat("127.0.0.1:", port);
+  Process up({ClientBinary(), "health", "--server=" + address}, env.dir);
+  EXPECT_EQ(up.Wait(), 0) << up.Stdout() << up.Stderr();
+  Process models_table({ClientBinary(), "models", "--server=" + address}, env.dir);
+  EXPECT_EQ(models_table.Wait(), 0);
+  EXPECT_THAT(models_table.Stdout(), HasSubstr("default"));
+  server.Signal(SIGTERM);
+  EXPECT_EQ(server.Wait(std::chrono::seconds(15)), 0) << server.Stderr();
+  Process down({ClientBinary(), "health", "--server=" + address, "--timeout=1s"}, env.dir);
+  EXPECT_EQ(down.Wait(), 1);
 }
 
 TEST(TdbnClientCliTest, ModelsTable) {
