@@ -134,6 +134,12 @@ class Environment {
   Environment() {
     dir = fs::temp_directory_path() / absl::StrCat("tdbn_client_test_", getpid());
     fs::create_directories(dir);
+    // The environment lives for the whole process (servers keep threads); its files do not.
+    static const fs::path to_remove = dir;
+    std::atexit([] {
+      std::error_code ignored;
+      fs::remove_all(to_remove, ignored);
+    });
     auto models = std::make_unique<server::ModelRepository>();
     if (!models->Add("default", server::testing::WalkRunModel()).ok()) std::abort();
     server::ServerOptions options;
