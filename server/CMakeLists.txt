@@ -9,13 +9,6 @@ target_link_libraries(tdbn_server PUBLIC tdbn_grpc_proto tdbn_model gRPC::grpc++
                       absl::synchronization absl::random_random absl::time Threads::Threads)
 
 # The binary links the generator (core/model) and the model file reader (core/io).
-# BLOCKED: model.proto and motion_service.proto both define tdbn.v1.{Bone,Channel,Control,Dof,
-# Skeleton,BodyPart}, so linking tdbn_io (model file) with tdbn_grpc_proto gives duplicate symbols.
-# Off until one of the two packages is renamed (e.g. model.proto -> tdbn.file.v1).
-option(TDBN_SERVER_BINARY "Build tdbn-server (needs the tdbn.v1 proto name clash resolved)" OFF)
-if(NOT TDBN_SERVER_BINARY OR NOT TARGET tdbn_io)
-  return()
-endif()
 add_executable(tdbn-server server_main.cc)
 tdbn_strict(tdbn-server)
 target_link_libraries(tdbn-server PRIVATE tdbn_server tdbn_io tdbn_util absl::flags
