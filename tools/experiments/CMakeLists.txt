@@ -7,7 +7,7 @@ target_link_libraries(tdbn_experiments_report PUBLIC tdbn_util Eigen3::Eigen abs
 
 add_library(tdbn_experiments_lib STATIC experiments.cc)
 tdbn_strict(tdbn_experiments_lib)
-target_link_libraries(tdbn_experiments_lib PUBLIC tdbn_experiments_report tdbn_analysis tdbn_model
+target_link_libraries(tdbn_experiments_lib PUBLIC tdbn_experiments_report tdbn_analysis tdbn_model tdbn_data
                       tdbn_mocap absl::statusor)
 
 add_executable(tdbn-experiments main.cc)

@@ -18,6 +18,7 @@
 #include "core/analysis/pca.h"
 #include "core/analysis/periodicity.h"
 #include "core/analysis/trajectory.h"
+#include "core/data/resample.h"
 #include "core/mocap/amc.h"
 #include "core/mocap/asf.h"
 #include "core/model/generator.h"
@@ -35,8 +36,12 @@ using model::Generator;
 using model::GeneratorOptions;
 using model::Model;
 
-constexpr int kClassifierWindow = 12;  // frames (0.3 s), centred on the frame being classified
-constexpr int kStayFrames = 20;        // a detected gait must hold this long (0.5 s)
+// Gait is judged from the legs alone (hip and knee flexion): mean, spread and mean speed over a
+// 24-frame window (0.6 s, about one running cycle and half a walking one), centred on the frame.
+// So "running" means the legs swing with running amplitude and cadence, not that the arms or trunk
+// changed pose the moment the control did.
+constexpr int kClassifierWindow = 24;
+constexpr int kStayFrames = 20;  // a detected gait must hold this long (0.5 s)
 
 // One generated run: per frame, the decoded joint angles and the generated code.
 struct Trace {
@@ -76,10 +81,16 @@ class Lab {
   GeneratorOptions BaseOptions(uint64_t seed_offset) const {
     GeneratorOptions o;
     o.seed = options_.seed * 1000003ULL + seed_offset;
-    auto it = model_->hyper_parameters.find("feedback_noise");
-    if (it != model_->hyper_parameters.end()) o.feedback_noise = std::stof(it->second);
-    it = model_->hyper_parameters.find("gibbs_steps");
-    if (it != model_->hyper_parameters.end()) o.gibbs_steps = std::stoi(it->second);
+    // The recipe's generation settings (tdbn-train stores them under "generation.").
+    for (const char* key : {"generation.feedback_noise", "feedback_noise"}) {
+      auto it = model_->hyper_parameters.find(key);
+      if (it != model_->hyper_parameters.end()) o.feedback_noise = std::stof(it->second);
+    }
+    for (const char* key : {"generation.gibbs_steps", "gibbs_steps"}) {
+      auto it = model_->hyper_parameters.find(key);
+      if (it != model_->hyper_parameters.end()) o.gibbs_steps = std::stoi(it->second);
+    }
+    if (options_.feedback_noise >= 0) o.feedback_noise = options_.feedback_noise;
     return o;
   }
 
@@ -91,7 +102,17 @@ class Lab {
   }
   // Per-frame gait class of a trace (centred windows; ends use the nearest full window).
   std::vector<int> Classify(const MatrixXd& angles) const;
-  VectorXd WindowFeature(const MatrixXd& body, int centre) const;
+  VectorXd WindowFeature(const MatrixXd& legs, int centre) const;
+  // Bone name of body channel i (a column of Body()).
+  const std::string& BodyBone(int i) const {
+    return model_->skeleton.bones[model_->layout.joint_channels[body_channels_[i]].bone].name;
+  }
+  // The hip and knee flexion channels the classifier looks at.
+  MatrixXd Legs(const MatrixXd& angles) const {
+    MatrixXd out(angles.rows(), leg_channels_.size());
+    for (size_t i = 0; i < leg_channels_.size(); ++i) out.col(i) = angles.col(leg_channels_[i]);
+    return out;
+  }
 
   // The decoded (mean-field) training clips.
   struct DecodedClip {
@@ -118,6 +139,7 @@ class Lab {
   int walk_ = -1, run_ = -1, bend_ = -1;
   int left_hip_ = -1, right_hip_ = -1;
   std::vector<int> body_channels_;
+  std::vector<int> leg_channels_;
   std::vector<DecodedClip> clips_;
   std::optional<NearestCentroid> classifier_;
   double classifier_accuracy_ = 0;
@@ -167,9 +189,13 @@ absl::StatusOr<Lab> Lab::Create(std::shared_ptr<const Model> model, const Option
     const std::string& bone = sk.bones[ch.bone].name;
     if (ch.dof == mocap::Dof::kRx && bone == "lfemur") lab.left_hip_ = j;
     if (ch.dof == mocap::Dof::kRx && bone == "rfemur") lab.right_hip_ = j;
+    if (ch.dof == mocap::Dof::kRx &&
+        (bone == "lfemur" || bone == "rfemur" || bone == "ltibia" || bone == "rtibia")) {
+      lab.leg_channels_.push_back(j);
+    }
   }
-  if (lab.left_hip_ < 0 || lab.right_hip_ < 0) {
-    return absl::FailedPreconditionError("model has no lfemur.rx / rfemur.rx channels");
+  if (lab.left_hip_ < 0 || lab.right_hip_ < 0 || lab.leg_channels_.size() != 4) {
+    return absl::FailedPreconditionError("model lacks the lfemur/rfemur/ltibia/rtibia rx channels");
   }
   // Classifier: window features of the decoded training clips, labelled by their control.
   std::vector<VectorXd> rows;
@@ -179,9 +205,9 @@ absl::StatusOr<Lab> Lab::Create(std::shared_ptr<const Model> model, const Option
     if (label < 0) continue;
     DecodedClip d{clip.name, label, Decode(*model, clip.codes),
                   clip.codes.cast<double>().transpose()};
-    const MatrixXd body = lab.Body(d.angles);
-    for (int t = kClassifierWindow / 2; t + kClassifierWindow / 2 <= body.rows(); t += 2) {
-      rows.push_back(lab.WindowFeature(body, t));
+    const MatrixXd legs = lab.Legs(d.angles);
+    for (int t = kClassifierWindow / 2; t + kClassifierWindow / 2 <= legs.rows(); t += 2) {
+      rows.push_back(lab.WindowFeature(legs, t));
       labels.push_back(label);
     }
     lab.clips_.push_back(std::move(d));
@@ -196,23 +222,28 @@ absl::StatusOr<Lab> Lab::Create(std::shared_ptr<const Model> model, const Option
   return lab;
 }
 
-VectorXd Lab::WindowFeature(const MatrixXd& body, int centre) const {
-  const int n = static_cast<int>(body.rows());
+VectorXd Lab::WindowFeature(const MatrixXd& legs, int centre) const {
+  const int n = static_cast<int>(legs.rows());
   const int w = std::min(kClassifierWindow, n);
   const int start = std::clamp(centre - kClassifierWindow / 2, 0, n - w);
-  const MatrixXd win = body.middleRows(start, w);
+  const MatrixXd win = legs.middleRows(start, w);
   const VectorXd mean = win.colwise().mean().transpose();
   const VectorXd sd =
       ((win.rowwise() - mean.transpose()).array().square().colwise().mean()).sqrt().transpose();
-  VectorXd f(2 * mean.size());
-  f << mean, sd;
+  // Mean speed (degrees per frame): with the spread, it tells cadence from amplitude.
+  VectorXd speed = VectorXd::Zero(mean.size());
+  if (w > 1) {
+    speed = (win.bottomRows(w - 1) - win.topRows(w - 1)).cwiseAbs().colwise().mean().transpose();
+  }
+  VectorXd f(3 * mean.size());
+  f << mean, sd, speed;
   return f;
 }
 
 std::vector<int> Lab::Classify(const MatrixXd& angles) const {
-  const MatrixXd body = Body(angles);
-  std::vector<int> out(body.rows());
-  for (int t = 0; t < body.rows(); ++t) out[t] = classifier_->Classify(WindowFeature(body, t));
+  const MatrixXd legs = Legs(angles);
+  std::vector<int> out(legs.rows());
+  for (int t = 0; t < legs.rows(); ++t) out[t] = classifier_->Classify(WindowFeature(legs, t));
   return out;
 }
 
@@ -262,16 +293,15 @@ absl::StatusOr<MatrixXd> Lab::LoadReal(const std::string& clip) const {
     }
     index.push_back(static_cast<int>(it - channels.begin()));
   }
-  // To the model's rate: box-filter over the decimation step (a simple low-pass), then decimate.
-  const int step = std::max(1, static_cast<int>(std::lround(motion->fps / model_->fps)));
-  const int frames = motion->num_frames() / step;
-  MatrixXd out = MatrixXd::Zero(frames, index.size());
-  for (int t = 0; t < frames; ++t) {
-    for (int k = 0; k < step; ++k) {
-      for (size_t j = 0; j < index.size(); ++j) out(t, j) += motion->frames(t * step + k, index[j]);
-    }
+  // To the model's rate as the training data was: unwrapped angles (no +-180 wraps), anti-aliased
+  // and decimated.
+  auto resampled = data::Resample(*skeleton, *motion, model_->fps);
+  if (!resampled.ok()) return resampled.status();
+  MatrixXd out(resampled->num_frames(), index.size());
+  for (int t = 0; t < resampled->num_frames(); ++t) {
+    for (size_t j = 0; j < index.size(); ++j) out(t, j) = resampled->frames(t, index[j]);
   }
-  return MatrixXd(out / step);
+  return out;
 }
 
 // ---- helpers -----------------------------------------------------------------------------------
@@ -502,28 +532,36 @@ CheckResult LegSync(const Lab& lab, const ReferenceWalk& ref) {
 
 // ---- 3. gait transition ------------------------------------------------------------------------
 
-double TrainingMaxJump(const Lab& lab, std::string* source) {
-  // Real subject-35 captures, as the model's training data (falls back to the decoded clips).
-  double best = 0;
-  int loaded = 0;
+// Per body channel, the 99.9th percentile of |frame-to-frame change| in the real walk and run
+// captures, resampled as for training (unwrapped, anti-aliased, 40 fps). A percentile, not the
+// maximum: the captures hold single-frame marker glitches (lthumb and rhand flip by ~175 deg),
+// which would make any jump look small. Falls back to the decoded training clips.
+Eigen::VectorXd TrainingJumpReference(const Lab& lab, std::string* source) {
+  std::vector<std::vector<double>> steps;
+  auto add = [&](const MatrixXd& body) {
+    steps.resize(body.cols());
+    for (Eigen::Index t = 1; t < body.rows(); ++t) {
+      for (Eigen::Index j = 0; j < body.cols(); ++j) {
+        steps[j].push_back(std::abs(body(t, j) - body(t - 1, j)));
+      }
+    }
+  };
+  *source = "real training captures";
   for (const auto& clip : lab.clips()) {
     if (clip.label != lab.walk_label() && clip.label != lab.run_label()) continue;
     auto real = lab.LoadReal(clip.name);
-    if (!real.ok()) continue;
-    best = std::max(best, analysis::MaxFrameJump(lab.Body(*real)));
-    ++loaded;
+    if (real.ok()) add(lab.Body(*real));
   }
-  if (loaded > 0) {
-    *source = "real training captures";
-    return best;
+  if (steps.empty()) {
+    *source = "decoded training clips";
+    for (const auto& clip : lab.clips()) add(lab.Body(clip.angles));
   }
-  for (const auto& clip : lab.clips())
-    best = std::max(best, analysis::MaxFrameJump(lab.Body(clip.angles)));
-  *source = "decoded training clips";
-  return best;
+  Eigen::VectorXd out(steps.size());
+  for (size_t j = 0; j < steps.size(); ++j) out(j) = std::max(Percentile(steps[j], 0.999), 1e-3);
+  return out;
 }
 
-CheckResult GaitTransition(const Lab& lab, double training_jump) {
+CheckResult GaitTransition(const Lab& lab, const Eigen::VectorXd& training_jump) {
   CheckResult c;
   c.name = "3_gait_transition";
   c.measure = "frames from gait 0->1 until classified running";
@@ -537,22 +575,59 @@ CheckResult GaitTransition(const Lab& lab, double training_jump) {
   const std::vector<int> labels = lab.Classify(trace->angles);
   const int detected = FirstSettled(labels, lab.run_label(), switch_at, frames - kStayFrames);
   // Walking just before the switch (windows that do not reach past it), so latency is real.
+  const int walk_check = switch_at - kStayFrames - kClassifierWindow / 2;
   const int walking_before =
-      FirstSettled(labels, lab.walk_label(), switch_at - 30, switch_at - 29) == switch_at - 30;
+      FirstSettled(labels, lab.walk_label(), walk_check, walk_check + 1) == walk_check;
   c.value = detected < 0 ? std::numeric_limits<double>::infinity() : detected - switch_at;
   const MatrixXd body = lab.Body(trace->angles);
-  const double jump = analysis::MaxFrameJump(body.middleRows(switch_at - 20, 100));
-  const double ratio = jump / training_jump;
+  // Worst channel: generated jump around the switch relative to that channel's real reference.
+  const VectorXd jumps = analysis::MaxFrameJumpPerChannel(body.middleRows(switch_at - 20, 100));
+  Eigen::Index worst = 0;
+  const double ratio = (jumps.array() / training_jump.array()).maxCoeff(&worst);
+  const double jump = jumps(worst);
+  // The same without the hands (hand, fingers, thumb), whose captures hold marker flips.
+  double ratio_without_hands = 0;
+  for (Eigen::Index j = 0; j < jumps.size(); ++j) {
+    const std::string& bone = lab.BodyBone(static_cast<int>(j));
+    if (bone.find("hand") != std::string::npos || bone.find("finger") != std::string::npos ||
+        bone.find("thumb") != std::string::npos) {
+      continue;
+    }
+    ratio_without_hands = std::max(ratio_without_hands, jumps(j) / training_jump(j));
+  }
+  int worst_frame = switch_at - 20;
+  {
+    const VectorXd track = body.col(worst).segment(switch_at - 20, 100);
+    double biggest = -1;
+    for (Eigen::Index t = 1; t < track.size(); ++t) {
+      if (std::abs(track(t) - track(t - 1)) > biggest) {
+        biggest = std::abs(track(t) - track(t - 1));
+        worst_frame = switch_at - 20 + static_cast<int>(t);
+      }
+    }
+  }
+  const double steady_jump = analysis::MaxFrameJumpPerChannel(body.topRows(switch_at - 20))(worst);
+  absl::FPrintF(stderr,
+                "3_gait_transition: worst jump on %s (%.1f deg at frame %d; real p99.9 %.1f deg; "
+                "%.1f deg before the window, walking)\n",
+                lab.BodyBone(static_cast<int>(worst)), jump, worst_frame, training_jump(worst),
+                steady_jump);
   auto run_period = analysis::DominantPeriod(
       trace->angles.col(lab.left_hip()).tail(frames - switch_at - 40), 10, 60);
   c.details = {{"switch_frame", double(switch_at)},
                {"classified_running_at", double(detected)},
                {"max_joint_jump_deg", jump},
-               {"training_max_joint_jump_deg", training_jump},
+               {"worst_channel_reference_jump_deg", training_jump(worst)},
+               {"worst_channel", double(worst)},
+               {"largest_jump_any_channel_deg", jumps.maxCoeff()},
                {"jump_ratio", ratio},
+               {"jump_ratio_without_hands", ratio_without_hands},
+               {"worst_jump_frame", double(worst_frame)},
+               {"worst_channel_jump_while_walking_deg", steady_jump},
                {"running_period_frames", run_period.ok() ? run_period->period : NAN}};
   c.conditions.push_back({"walking before the switch", walking_before});
-  c.conditions.push_back({"largest joint jump <= 1.5x training's", ratio <= 1.5});
+  c.conditions.push_back(
+      {"every joint's largest jump <= 1.5x its real 99.9th-percentile jump", ratio <= 1.5});
   Judge(&c);
   Plot plot;
   plot.title = absl::StrFormat("Gait transition: gait 0 -> 1 at frame %d, running after %g frames",
@@ -939,7 +1014,7 @@ std::vector<CheckResult> RunAll(std::shared_ptr<const model::Model> model, const
     return results;
   }
   std::string jump_source;
-  const double training_jump = TrainingMaxJump(*lab, &jump_source);
+  const Eigen::VectorXd training_jump = TrainingJumpReference(*lab, &jump_source);
   results.push_back(LimitCycle(*lab, *ref));
   results.push_back(LegSync(*lab, *ref));
   results.push_back(GaitTransition(*lab, training_jump));
