@@ -82,16 +82,25 @@ class StreamReactor final : public StreamReactorBase {
   void OnWriteDone(bool ok) override {
     absl::MutexLock lock(&mu_);
     writing_ = false;
-    if (!ok) {
-      FinishLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE, "write failed"));
-      return;
-    }
+    // A Finish deferred behind this write must be issued whether or not the write succeeded:
+    // otherwise the call never completes and Server::Shutdown waits for it forever.
     if (pending_finish_.has_value()) {
       Finish(*pending_finish_);
       pending_finish_.reset();
       return;
     }
+    if (!ok) {
+      FinishLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE, "write failed"));
+      return;
+    }
     TryWriteLocked();
+  }
+
+  // The client went away (cancelled, deadline, connection lost). With no write outstanding nothing
+  // else would complete the call, so finish it here; the session stays resumable.
+  void OnCancel() override {
+    absl::MutexLock lock(&mu_);
+    FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled"));
   }
 
   void OnDone() override {

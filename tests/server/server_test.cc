@@ -146,6 +146,13 @@ TEST_F(ServerTest, ControlChangeMidStreamChangesTheMotion) {
   EXPECT_EQ(acks[0].sequence(), 7u);
   const int64_t switch_at = acks[0].applies_from_frame();
   ASSERT_GE(switch_at, 200);
+  // AS_FAST_AS_READ frames already in gRPC's flow-control window were generated before the change;
+  // read on until 250 frames past the switch.
+  const int64_t wanted = switch_at + 251 - static_cast<int64_t>(frames.size());
+  if (wanted > 0) {
+    std::vector<v1::Frame> rest = ReadFrames(stream.get(), static_cast<int>(wanted));
+    frames.insert(frames.end(), rest.begin(), rest.end());
+  }
   ASSERT_LT(switch_at + 250, static_cast<int64_t>(frames.size()));
   for (size_t i = 0; i < frames.size(); ++i) {
     ASSERT_EQ(frames[i].index(), static_cast<int64_t>(i));
@@ -211,7 +218,9 @@ TEST_F(ServerTest, DisconnectAndResumeFromFrameNWithoutGapOrRepeat) {
     grpc::ClientContext ctx;
     SetDeadline(&ctx);
     auto stream = stub_->StreamMotion(&ctx);
-    ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
+    // REALTIME, as a game client streams: generation stays within the retained window of what
+    // the client read. (AS_FAST_AS_READ may run as far ahead as gRPC's flow-control window.)
+    ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME));
     first = ReadFrames(stream.get(), 30);
     ctx.TryCancel();  // the client vanishes mid-stream
     v1::StreamMotionResponse r;
