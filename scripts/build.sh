@@ -5,3 +5,5 @@ cd "$(dirname "$0")/.."
 preset=${1:-release}
 cmake --preset "$preset" >/dev/null
 cmake --build --preset "$preset" -j "$(nproc)"
+# The tools, staged where the scripts and the container test expect them.
+cmake --install "build/$preset" --prefix "build/$preset/dist" >/dev/null

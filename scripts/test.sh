@@ -5,6 +5,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh release
-cmake --install build/release --prefix build/release/dist >/dev/null
 ctest --preset release -j "$(nproc)"
 scripts/docker-test.sh
