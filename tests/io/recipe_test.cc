@@ -204,11 +204,12 @@ TEST(RecipeTest, ShippedRecipesParse) {
   }
   EXPECT_EQ(walks, 23);
   EXPECT_EQ(runs, 10);
-  EXPECT_EQ(bends, 2);
-  EXPECT_EQ(d->training.control_units_per_motion, 10);
-  EXPECT_EQ(d->clips.back().name, "13_31[985:1392]");
-  EXPECT_EQ(d->clips.back().first_frame, 984);
-  EXPECT_EQ(d->clips.back().end_frame, 1392);
+  // One toe touch, then standing still (docs/experiments/TUNING.md).
+  EXPECT_EQ(bends, 1);
+  EXPECT_EQ(d->training.control_units_per_motion, 30);
+  EXPECT_EQ(d->clips.back().name, "13_29[2411:2740]");
+  EXPECT_EQ(d->clips.back().first_frame, 2410);
+  EXPECT_EQ(d->clips.back().end_frame, 2740);
 
   absl::StatusOr<Recipe> wr = ReadRecipeFile("models/walk-run.recipe");
   ASSERT_TRUE(wr.ok()) << wr.status();
