@@ -62,7 +62,7 @@ foreach(dir proto core tools server client tests bench)
 endforeach()
 
 # `cmake --install` puts the command-line tools in <prefix>/bin (the Docker image and demo use it).
-foreach(tool tdbn-server tdbn-client tdbn-load tdbn-train tdbn-convert tdbn-experiments)
+foreach(tool tdbn-server tdbn-client tdbn-load tdbn-train tdbn-convert tdbn-experiments tdbn-render)
   if(TARGET ${tool})
     install(TARGETS ${tool} RUNTIME DESTINATION bin)
   endif()
