@@ -2,7 +2,7 @@
 # The README's demo: installs what is missing, builds, trains the default model (cached in
 # models/default.tdbn after the first run), starts tdbn-server, streams 12 s with the control
 # switched walk -> run -> bend mid-stream into out/demo.bvh and out/demo.csv, prints a summary and
-# stops the server.
+# stops the server, and draws out/demo.png.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -30,4 +30,6 @@ done
 kill -TERM "$server"
 wait "$server" && echo "demo: server stopped cleanly" || echo "demo: server exited with status $?"
 trap - EXIT
-echo "demo: wrote out/demo.bvh (open in Blender: File > Import > Motion Capture) and out/demo.csv"
+"$BIN/tdbn-render" --bvh=out/demo.bvh --out=out/demo.png --step=6 \
+  --segments="0:walk,160:run,320:bend" --title="tdbn: generated walk, run, bend (control switched at 4 s and 8 s)"
+echo "demo: wrote out/demo.bvh (open in Blender: File > Import > Motion Capture), out/demo.csv, out/demo.png"
