@@ -54,6 +54,17 @@ function(tdbn_test name label)
                        ENVIRONMENT "TDBN_SOURCE_DIR=${PROJECT_SOURCE_DIR};TDBN_BINARY_DIR=${PROJECT_BINARY_DIR}")
 endfunction()
 
+# Adds every immediate subfolder of the current source dir that has a CMakeLists.txt (tests/,
+# bench/ and tools/ hold one folder per area, each owning its own list).
+function(tdbn_add_area_subdirectories)
+  file(GLOB _areas LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
+  foreach(area ${_areas})
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+      add_subdirectory(${area})
+    endif()
+  endforeach()
+endfunction()
+
 # Folders land one issue at a time; each owns its CMakeLists.txt.
 foreach(dir proto core tools server client tests bench)
   if(EXISTS ${PROJECT_SOURCE_DIR}/${dir}/CMakeLists.txt)

@@ -1,10 +1,4 @@
 if(NOT TDBN_BUILD_BENCH)
   return()
 endif()
-# One folder per area; each owns its CMakeLists.txt.
-file(GLOB _areas LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
-foreach(area ${_areas})
-  if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${area} AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
-    add_subdirectory(${area})
-  endif()
-endforeach()
+tdbn_add_area_subdirectories()
