@@ -12,6 +12,7 @@ endif()
 option(TDBN_BUILD_TESTS "Build the tests" ON)
 option(TDBN_BUILD_BENCH "Build the benchmarks" ON)
 option(TDBN_SANITIZE "Sanitizers to build with: address;undefined or thread" "")
+option(TDBN_FUZZ "Build the libFuzzer harnesses in tests/fuzz (clang only)" OFF)
 
 # Debian 12 packages: Protobuf has no CMake config (FindProtobuf module), gRPC, absl, Eigen, GTest
 # and benchmark do.
@@ -32,6 +33,16 @@ if(TDBN_SANITIZE)
   string(REPLACE ";" "," _tdbn_san "${TDBN_SANITIZE}")
   add_compile_options(-fsanitize=${_tdbn_san} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${_tdbn_san})
+endif()
+
+if(TDBN_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TDBN_FUZZ needs clang++ (libFuzzer): use the fuzz preset")
+  endif()
+  # Coverage instrumentation everywhere; only the harnesses link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 # Warnings as errors on our own code only: generated protobuf sources get no -Werror.
@@ -73,8 +84,15 @@ foreach(dir proto core tools server client tests bench)
 endforeach()
 
 # `cmake --install` puts the command-line tools in <prefix>/bin (the Docker image and demo use it).
-foreach(tool tdbn-server tdbn-client tdbn-load tdbn-train tdbn-convert tdbn-experiments tdbn-render)
+# Component `service` is what the container image needs (server, client for its health check,
+# trainer for the built-in model); `tools` is the rest.
+foreach(tool tdbn-server tdbn-client tdbn-train)
   if(TARGET ${tool})
-    install(TARGETS ${tool} RUNTIME DESTINATION bin)
+    install(TARGETS ${tool} RUNTIME DESTINATION bin COMPONENT service)
+  endif()
+endforeach()
+foreach(tool tdbn-load tdbn-convert tdbn-experiments tdbn-render)
+  if(TARGET ${tool})
+    install(TARGETS ${tool} RUNTIME DESTINATION bin COMPONENT tools)
   endif()
 endforeach()

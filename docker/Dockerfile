@@ -14,7 +14,7 @@ COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release \
       -DTDBN_BUILD_TESTS=OFF -DTDBN_BUILD_BENCH=OFF \
  && cmake --build /build --target tdbn-server tdbn-client tdbn-train -j"$(nproc)" \
- && cmake --install /build --prefix /opt/tdbn \
+ && cmake --install /build --prefix /opt/tdbn --component service \
  && mkdir -p /opt/tdbn/models \
  && /opt/tdbn/bin/tdbn-train --recipe models/default.recipe --out /opt/tdbn/models/default.tdbn
 
