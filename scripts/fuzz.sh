@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer harnesses (preset `fuzz`: clang, ASan + UBSan) and runs each for a bounded
+# time from its seed corpus in tests/fuzz/corpus/<target>/ (new inputs go to build/fuzz/corpus/,
+# crashes to build/fuzz/artifacts/<target>/). Prints executions and crashes per target; exits 1 if
+# any target crashed. Usage: scripts/fuzz.sh [seconds per target, default 30] [target ...]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds=${1:-30}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(asf amc bvh model_file recipe server_request)
+command -v clang++ >/dev/null || {
+  echo "fuzz: needs clang++ and libFuzzer: apt-get install -y clang libclang-rt-14-dev" >&2
+  exit 1
+}
+cmake --preset fuzz >/dev/null
+cmake --build --preset fuzz -j "${JOBS:-$(nproc)}"
+export TDBN_SOURCE_DIR=$PWD
+# Leaks are reported at exit by LeakSanitizer; protobuf's and gRPC's one-time globals are not ours.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/sanitizers/lsan.supp}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+failed=0
+printf '%-16s %12s %8s %8s\n' target executions crashes corpus
+for t in "${targets[@]}"; do
+  work=build/fuzz/corpus/$t
+  artifacts=build/fuzz/artifacts/$t
+  mkdir -p "$work" "$artifacts"
+  log=build/fuzz/$t.log
+  before=$(ls "$artifacts" | wc -l)
+  set +e
+  "build/fuzz/tests/fuzz/${t}_fuzz" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+    -print_final_stats=1 -artifact_prefix="$artifacts/" "$work" "tests/fuzz/corpus/$t" \
+    >"$log" 2>&1
+  rc=$?
+  set -e
+  execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
+  crashes=$(( $(ls "$artifacts" | wc -l) - before ))
+  [ "$rc" -eq 0 ] || { [ "$crashes" -gt 0 ] || crashes=1; failed=1; }
+  printf '%-16s %12s %8s %8s\n' "$t" "${execs:-?}" "$crashes" "$(ls "$work" | wc -l)"
+  [ "$rc" -eq 0 ] || echo "  see $log and $artifacts/"
+done
+exit $failed

@@ -1,0 +1,33 @@
+// libFuzzer: ParseAmc of arbitrary text against the shipped CMU skeleton (data/cmu/35.asf); a
+// parsed motion must also format and parse back.
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+
+#include "absl/strings/string_view.h"
+#include "core/mocap/amc.h"
+#include "core/mocap/asf.h"
+#include "tests/fuzz/fuzz_util.h"
+
+namespace {
+const tdbn::mocap::Skeleton& Skeleton() {
+  static const tdbn::mocap::Skeleton* skeleton = [] {
+    auto s = tdbn::mocap::ReadAsfFile(tdbn::fuzz::SourcePath("data/cmu/35.asf"));
+    if (!s.ok()) tdbn::fuzz::Die("35.asf", s.status());
+    return new tdbn::mocap::Skeleton(*std::move(s));
+  }();
+  return *skeleton;
+}
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const absl::string_view text(reinterpret_cast<const char*>(data), size);
+  auto motion = tdbn::mocap::ParseAmc(text, Skeleton(), "fuzz.amc");
+  tdbn::fuzz::CheckRejection(motion.status());
+  if (motion.ok()) {
+    auto again = tdbn::mocap::ParseAmc(tdbn::mocap::FormatAmc(Skeleton(), *motion), Skeleton(),
+                                       "formatted.amc");
+    if (!again.ok()) tdbn::fuzz::Die("FormatAmc output does not parse", again.status());
+  }
+  return 0;
+}

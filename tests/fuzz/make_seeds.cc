@@ -1,0 +1,113 @@
+// Writes the binary seed corpora that cannot be cut from shipped files by hand: a small model file
+// (tests/io's test model, as a whole file and as a bare payload) and request scripts for
+// server_request_fuzz. Usage: tdbn_fuzz_make_seeds <tests/fuzz/corpus dir>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "core/io/model_file.h"
+#include "core/util/file.h"
+#include "tdbn/v1/motion_service.pb.h"
+#include "tests/io/test_model.h"
+
+namespace {
+
+void Write(const std::string& path, const std::string& bytes) {
+  const absl::Status status = tdbn::util::WriteFileAtomically(path, bytes);
+  if (!status.ok()) {
+    std::fprintf(stderr, "%s\n", status.ToString().c_str());
+    std::exit(1);
+  }
+}
+
+// One record of the server_request_fuzz script format.
+void Add(int kind, const google::protobuf::Message& message, std::string* script) {
+  const std::string bytes = message.SerializeAsString();
+  script->push_back(static_cast<char>(kind));
+  script->push_back(static_cast<char>(bytes.size() & 0xff));
+  script->push_back(static_cast<char>(bytes.size() >> 8));
+  script->append(bytes);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: %s <corpus dir>\n", argv[0]);
+    return 2;
+  }
+  const std::string dir = argv[1];
+  namespace v1 = tdbn::v1;
+
+  auto file = tdbn::io::SerializeModelFile(tdbn::io::testing::MakeTestModel());
+  if (!file.ok()) {
+    std::fprintf(stderr, "%s\n", file.status().ToString().c_str());
+    return 1;
+  }
+  // model_file_fuzz: first byte odd = the rest is a payload to wrap in a valid header.
+  Write(dir + "/model_file/test_model_file", std::string(1, '\0') + *file);
+  Write(dir + "/model_file/test_model_payload",
+        std::string(1, '\1') + file->substr(tdbn::io::kModelHeaderBytes));
+
+  v1::CreateSessionRequest create;
+  create.set_model("default");
+  create.set_seed(7);
+  v1::StreamMotionRequest attach;
+  attach.mutable_attach()->set_session_id("s");
+  attach.mutable_attach()->set_pacing(v1::PACING_AS_FAST_AS_READ);
+  attach.mutable_attach()->set_max_frames_per_chunk(4);
+
+  std::string walk_run;
+  Add(0, create, &walk_run);
+  Add(1, attach, &walk_run);
+  v1::StreamMotionRequest run;
+  run.mutable_set_control()->set_named("run");
+  run.set_sequence(1);
+  Add(1, run, &walk_run);
+  v1::UpdateControlRequest gait;
+  gait.set_session_id("s");
+  gait.mutable_control()->set_gait(0.5f);
+  Add(2, gait, &walk_run);
+  Write(dir + "/server_request/walk_run_gait", walk_run);
+
+  std::string perturb_pause;
+  v1::CreateSessionRequest create_run = create;
+  create_run.mutable_initial_control()->set_named("run");
+  create_run.set_start_frame(20);
+  create_run.set_init_noise(0.1f);
+  create_run.set_feedback_noise(0.02f);
+  Add(0, create_run, &perturb_pause);
+  Add(1, attach, &perturb_pause);
+  v1::StreamMotionRequest perturb;
+  perturb.mutable_perturb()->set_part(v1::BODY_PART_LEFT_ARM);
+  perturb.mutable_perturb()->set_delay_frames(10);
+  perturb.mutable_perturb()->set_duration_frames(20);
+  Add(1, perturb, &perturb_pause);
+  v1::StreamMotionRequest pause;
+  pause.mutable_pause();
+  Add(1, pause, &perturb_pause);
+  v1::StreamMotionRequest resume;
+  resume.mutable_resume();
+  Add(1, resume, &perturb_pause);
+  Write(dir + "/server_request/perturb_pause", perturb_pause);
+
+  std::string mix;
+  Add(0, create, &mix);
+  v1::UpdateControlRequest update;
+  update.set_session_id("s");
+  auto* weights = update.mutable_control()->mutable_mix();
+  auto* w = weights->add_weights();
+  w->set_name("walk");
+  w->set_weight(0.3f);
+  w = weights->add_weights();
+  w->set_name("run");
+  w->set_weight(0.7f);
+  Add(2, update, &mix);
+  v1::StreamMotionRequest resume_attach = attach;
+  resume_attach.mutable_attach()->set_from_frame(1);
+  resume_attach.mutable_attach()->set_pacing(v1::PACING_REALTIME);
+  Add(1, resume_attach, &mix);
+  Write(dir + "/server_request/mix_resume", mix);
+  std::printf("seeds written under %s\n", dir.c_str());
+  return 0;
+}

@@ -1,0 +1,141 @@
+// libFuzzer: arbitrary bytes as a script of tdbn.v1 requests run through the server's plain
+// session logic (server/session.h, server/convert.h) without gRPC, against the shipped default
+// model. The script is records [kind: 1 byte][length: 2 bytes LE][serialized message]:
+//   kind % 3 == 0  CreateSessionRequest  (replaces the current session)
+//   kind % 3 == 1  StreamMotionRequest   (attach first, then controls, as MotionService does)
+//   kind % 3 == 2  UpdateControlRequest
+// After each accepted request the session generates and hands out a couple of frames, so the
+// controls and perturbations really reach the generator.
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "core/io/model_file.h"
+#include "server/convert.h"
+#include "server/session.h"
+#include "tdbn/v1/motion_service.pb.h"
+#include "tests/fuzz/fuzz_util.h"
+
+namespace {
+
+using tdbn::server::Session;
+
+const std::shared_ptr<const tdbn::model::Model>& Model() {
+  static const auto* model = [] {
+    auto m = tdbn::io::ReadModelFile(tdbn::fuzz::SourcePath("models/default.tdbn"));
+    if (!m.ok()) tdbn::fuzz::Die("models/default.tdbn", m.status());
+    return new std::shared_ptr<const tdbn::model::Model>(
+        std::make_shared<const tdbn::model::Model>(*std::move(m)));
+  }();
+  return *model;
+}
+
+class NullSink : public tdbn::server::StreamSink {
+ public:
+  void OnFramesReady() override {}
+  void OnSessionEnded(const absl::Status&) override {}
+};
+
+// Generates up to `n` frames the way the pacing loop does, then lets the stream take them.
+void Generate(Session* session, const NullSink* sink, int64_t* now_ns, int n) {
+  for (int i = 0; i < n; ++i) {
+    *now_ns += 25'000'000;
+    tdbn::model::Generator* generator = nullptr;
+    const tdbn::model::VectorF* control = nullptr;
+    if (!session->BeginStep(*now_ns, &generator, &control)) break;
+    tdbn::model::Frame frame;
+    const absl::Status status = generator->Step(*control, &frame);
+    if (!status.ok()) tdbn::fuzz::Die("Generator::Step", status);
+    session->EndStep(frame, *now_ns, *now_ns);
+  }
+  session->TakeFrames(sink, 64);
+}
+
+// MotionService::StreamMotion's handling of one message, minus the transport.
+absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session* session,
+                          const std::shared_ptr<NullSink>& sink, bool* attached, int64_t now_ns) {
+  using Request = tdbn::v1::StreamMotionRequest;
+  if (!*attached) {
+    if (request.kind_case() != Request::kAttach) return absl::InvalidArgumentError("attach");
+    const tdbn::v1::Attach& attach = request.attach();
+    if (attach.pacing() != tdbn::v1::PACING_UNSPECIFIED &&
+        attach.pacing() != tdbn::v1::PACING_REALTIME &&
+        attach.pacing() != tdbn::v1::PACING_AS_FAST_AS_READ) {
+      return absl::InvalidArgumentError("attach.pacing");
+    }
+    Session::AttachOptions options;
+    if (attach.has_from_frame()) options.from_frame = attach.from_frame();
+    options.pacing = attach.pacing();
+    options.max_frames_per_chunk =
+        static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
+    auto attachment = session->Attach(sink, options, now_ns);
+    if (!attachment.ok()) return attachment.status();
+    *attached = true;
+    return absl::OkStatus();
+  }
+  switch (request.kind_case()) {
+    case Request::kSetControl:
+      return session->SetControl(request.set_control(), "set_control", now_ns).status();
+    case Request::kPerturb:
+      return session->Perturb(request.perturb(), "perturb", now_ns).status();
+    case Request::kPause:
+      session->Pause(now_ns);
+      return absl::OkStatus();
+    case Request::kResume:
+      session->Resume(now_ns);
+      return absl::OkStatus();
+    default:
+      return absl::InvalidArgumentError("kind");
+  }
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const auto& model = Model();
+  std::unique_ptr<Session> session;
+  auto sink = std::make_shared<NullSink>();
+  bool attached = false;
+  int64_t now_ns = 1'000'000'000;
+  size_t pos = 0;
+  for (int records = 0; records < 32 && pos + 3 <= size; ++records) {
+    const int kind = data[pos] % 3;
+    const size_t length = std::min<size_t>(data[pos + 1] | (data[pos + 2] << 8), size - pos - 3);
+    const auto* bytes = data + pos + 3;
+    pos += 3 + length;
+    absl::Status status;
+    if (kind == 0) {
+      tdbn::v1::CreateSessionRequest request;
+      if (!request.ParseFromArray(bytes, static_cast<int>(length))) continue;
+      auto created =
+          Session::Create("s", "default", model, request, request.seed() + 1, {}, now_ns);
+      status = created.status();
+      if (created.ok()) {
+        if (session != nullptr) session->Close();
+        session = *std::move(created);
+        attached = false;
+      }
+    } else if (session == nullptr) {
+      continue;
+    } else if (kind == 1) {
+      tdbn::v1::StreamMotionRequest request;
+      if (!request.ParseFromArray(bytes, static_cast<int>(length))) continue;
+      status = HandleStream(request, session.get(), sink, &attached, now_ns);
+    } else {
+      tdbn::v1::UpdateControlRequest request;
+      if (!request.ParseFromArray(bytes, static_cast<int>(length))) continue;
+      status = request.has_control()
+                   ? session->SetControl(request.control(), "control", now_ns).status()
+                   : absl::InvalidArgumentError("control");
+    }
+    tdbn::fuzz::CheckRejection(status);
+    if (session != nullptr) {
+      Generate(session.get(), sink.get(), &now_ns, 2);
+      session->Info(now_ns);
+    }
+  }
+  if (session != nullptr) session->Close();
+  return 0;
+}
