@@ -1,0 +1,7 @@
+if(NOT TARGET tdbn_train_pipeline)
+  return()
+endif()
+add_executable(bench_train bench_train.cc)
+tdbn_strict(bench_train)
+target_compile_definitions(bench_train PRIVATE TDBN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_train PRIVATE tdbn_train_pipeline benchmark::benchmark)
