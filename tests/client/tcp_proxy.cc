@@ -81,6 +81,8 @@ void TcpProxy::Run() {
       reset_ = false;
       continue;
     }
+    // Only the pairs that were polled have entries in fds; one accepted below waits a round.
+    const size_t polled = pairs.size();
     if (fds[0].revents & POLLIN) {
       int client = accept(listen_fd_, nullptr, nullptr);
       if (client >= 0) {
@@ -102,7 +104,7 @@ void TcpProxy::Run() {
       }
     }
     std::vector<size_t> dead;
-    for (size_t i = 0; i < pairs.size(); ++i) {
+    for (size_t i = 0; i < polled; ++i) {
       for (int side = 0; side < 2; ++side) {
         const pollfd& p = fds[2 + 2 * i + side];
         if (!(p.revents & (POLLIN | POLLHUP | POLLERR))) continue;
