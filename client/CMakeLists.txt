@@ -10,7 +10,7 @@ if(TARGET tdbn_grpc_proto)
   tdbn_strict(tdbn_client)
   target_include_directories(tdbn_client PUBLIC ${PROJECT_SOURCE_DIR})
   target_link_libraries(tdbn_client PUBLIC tdbn_client_text tdbn_grpc_proto tdbn_util gRPC::grpc++
-                        tdbn_mocap absl::synchronization absl::time)
+                        tdbn_mocap absl::time)
 endif()
 
 if(TARGET tdbn_client)

@@ -13,8 +13,8 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "absl/synchronization/mutex.h"
 #include "core/util/file.h"
+#include "core/util/mutex.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tdbn/v1/motion_service.grpc.pb.h"
 
@@ -137,8 +137,8 @@ struct MotionStream::State {
   std::string session_id;
   StreamOptions options;
 
-  absl::Mutex mu;
-  absl::CondVar cv;
+  tdbn::Mutex mu;
+  tdbn::CondVar cv;
   Attempt* attempt ABSL_GUARDED_BY(mu) = nullptr;  // null while reconnecting or done
   bool reconnect_pending ABSL_GUARDED_BY(mu) = false;
   bool finishing ABSL_GUARDED_BY(mu) = false;  // Finish() or max_frames: cancellation is normal
@@ -235,7 +235,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   void OnWriteDone(bool ok) override {
     Action action;
     {
-      absl::MutexLock lock(&state_->mu);
+      tdbn::MutexLock lock(&state_->mu);
       writing_ = false;
       if (ok) action = NextWriteLocked();
     }
@@ -246,7 +246,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     if (!ok) {
       bool remove_hold = false;
       {
-        absl::MutexLock lock(&state_->mu);
+        tdbn::MutexLock lock(&state_->mu);
         closing_ = true;
         remove_hold = MaybeRemoveHoldLocked();
       }
@@ -257,7 +257,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     bool read_again = false;
     bool limit_reached = false;
     {
-      absl::MutexLock lock(&state_->mu);
+      tdbn::MutexLock lock(&state_->mu);
       HandleResponseLocked(&deliver, &limit_reached);
       if (state_->options.on_frame || state_->queue.size() < state_->options.queue_capacity) {
         read_again = true;
@@ -276,7 +276,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     std::shared_ptr<MotionStream::State> state = state_;
     bool delete_now = false;
     {
-      absl::MutexLock lock(&state->mu);
+      tdbn::MutexLock lock(&state->mu);
       if (state->attempt == this) state->attempt = nullptr;
       done_ = true;
       delete_now = in_use_ == 0;
@@ -328,7 +328,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     bool remove_hold = false;
     bool delete_now = false;
     {
-      absl::MutexLock lock(&state->mu);
+      tdbn::MutexLock lock(&state->mu);
       --in_use_;
       remove_hold = MaybeRemoveHoldLocked();
       delete_now = done_ && in_use_ == 0;
@@ -424,7 +424,7 @@ void MotionStream::State::StartAttempt(std::shared_ptr<State> self) {
   std::deque<StreamRequest> first_writes;
   Attempt* attempt = nullptr;
   {
-    absl::MutexLock lock(&mu);
+    tdbn::MutexLock lock(&mu);
     reconnect_pending = false;
     if (done) return;
     if (finishing) {
@@ -454,7 +454,7 @@ void MotionStream::State::StartAttempt(std::shared_ptr<State> self) {
 void MotionStream::State::Enqueue(StreamRequest request) {
   Attempt::Action action;
   {
-    absl::MutexLock lock(&mu);
+    tdbn::MutexLock lock(&mu);
     if (done) return;
     request.set_sequence(next_sequence++);
     if (request.has_resume()) resume_sequence = request.sequence();
@@ -524,7 +524,7 @@ std::optional<ReceivedFrame> MotionStream::Next(absl::Duration timeout) {
   std::optional<ReceivedFrame> out;
   Attempt::Action action;
   {
-    absl::MutexLock lock(&s.mu);
+    tdbn::MutexLock lock(&s.mu);
     const absl::Time deadline = absl::Now() + timeout;
     while (s.queue.empty() && !s.done) {
       if (s.cv.WaitWithDeadline(&s.mu, deadline)) break;
@@ -541,7 +541,7 @@ std::optional<ReceivedFrame> MotionStream::Next(absl::Duration timeout) {
 }
 
 bool MotionStream::Done() const {
-  absl::MutexLock lock(&state_->mu);
+  tdbn::MutexLock lock(&state_->mu);
   return state_->done && state_->queue.empty();
 }
 
@@ -549,7 +549,7 @@ absl::Status MotionStream::Finish() {
   State& s = *state_;
   Attempt::Action action;
   {
-    absl::MutexLock lock(&s.mu);
+    tdbn::MutexLock lock(&s.mu);
     if (!s.done) {
       s.finishing = true;
       if (s.attempt != nullptr) {
@@ -560,14 +560,14 @@ absl::Status MotionStream::Finish() {
     }
   }
   Attempt::Perform(&s, action);
-  absl::MutexLock lock(&s.mu);
+  tdbn::MutexLock lock(&s.mu);
   while (!s.done) s.cv.Wait(&s.mu);
   return s.final_status;
 }
 
 bool MotionStream::WaitDone(absl::Duration timeout) {
   State& s = *state_;
-  absl::MutexLock lock(&s.mu);
+  tdbn::MutexLock lock(&s.mu);
   const absl::Time deadline = absl::Now() + timeout;
   while (!s.done) {
     if (s.cv.WaitWithDeadline(&s.mu, deadline)) break;
@@ -576,12 +576,12 @@ bool MotionStream::WaitDone(absl::Duration timeout) {
 }
 
 StreamCounters MotionStream::counters() const {
-  absl::MutexLock lock(&state_->mu);
+  tdbn::MutexLock lock(&state_->mu);
   return state_->counters;
 }
 
 v1::Attached MotionStream::attached() const {
-  absl::MutexLock lock(&state_->mu);
+  tdbn::MutexLock lock(&state_->mu);
   return state_->attached;
 }
 
@@ -589,7 +589,7 @@ void MotionStream::BreakConnectionForTesting() {
   State& s = *state_;
   Attempt::Action action;
   {
-    absl::MutexLock lock(&s.mu);
+    tdbn::MutexLock lock(&s.mu);
     if (s.attempt != nullptr && !s.done) action = s.attempt->CancelLocked(/*as_transient=*/true);
   }
   Attempt::Perform(&s, action);
@@ -734,7 +734,7 @@ absl::StatusOr<std::unique_ptr<MotionStream>> MotionClient::Stream(const std::st
   state->session_id = session_id;
   state->options = std::move(options);
   {
-    absl::MutexLock lock(&state->mu);
+    tdbn::MutexLock lock(&state->mu);
     state->backoff = impl_->options.reconnect_initial_backoff;
   }
   state->StartAttempt(state);

@@ -40,12 +40,12 @@ class StreamHandle final : public StreamSink {
   void OnFramesReady() override;
   void OnSessionEnded(const absl::Status& status) override;
   void Release() {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     reactor_ = nullptr;
   }
 
  private:
-  absl::Mutex mu_;
+  tdbn::Mutex mu_;
   StreamReactor* reactor_ ABSL_GUARDED_BY(mu_);
 };
 
@@ -59,7 +59,7 @@ class StreamReactor final : public StreamReactorBase {
     }
     registered_ = status.ok();
     if (!status.ok()) {
-      absl::MutexLock lock(&mu_);
+      tdbn::MutexLock lock(&mu_);
       FinishLocked(status);
       return;
     }
@@ -69,7 +69,7 @@ class StreamReactor final : public StreamReactorBase {
   void OnReadDone(bool ok) override {
     if (!ok) return;  // half-close: no more control messages; frames keep flowing until cancel
     grpc::Status status = session_ == nullptr ? HandleAttach() : HandleControl();
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     if (!status.ok()) {
       FinishLocked(status);
       return;
@@ -80,7 +80,7 @@ class StreamReactor final : public StreamReactorBase {
   }
 
   void OnWriteDone(bool ok) override {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     writing_ = false;
     // A Finish deferred behind this write must be issued whether or not the write succeeded:
     // otherwise the call never completes and Server::Shutdown waits for it forever.
@@ -99,7 +99,7 @@ class StreamReactor final : public StreamReactorBase {
   // The client went away (cancelled, deadline, connection lost). With no write outstanding nothing
   // else would complete the call, so finish it here; the session stays resumable.
   void OnCancel() override {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled"));
   }
 
@@ -119,11 +119,11 @@ class StreamReactor final : public StreamReactorBase {
 
   // From the handle (any thread).
   void FramesReady() {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     TryWriteLocked();
   }
   void End(const grpc::Status& status) {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     FinishLocked(status);
   }
 
@@ -158,7 +158,7 @@ class StreamReactor final : public StreamReactorBase {
     a->set_max_frames_per_chunk(chunk_);
     a->set_fps(session_->model().fps);
     {
-      absl::MutexLock lock(&mu_);
+      tdbn::MutexLock lock(&mu_);
       pending_.push_back(std::move(response));
     }
     service_->registry()->LogEvent(*session_, "attach",
@@ -195,7 +195,7 @@ class StreamReactor final : public StreamReactorBase {
       v1::StreamMotionResponse response;
       response.mutable_ack()->set_sequence(request_.sequence());
       response.mutable_ack()->set_applies_from_frame(*applies);
-      absl::MutexLock lock(&mu_);
+      tdbn::MutexLock lock(&mu_);
       pending_.push_back(std::move(response));
     }
     return grpc::Status::OK;
@@ -238,7 +238,7 @@ class StreamReactor final : public StreamReactorBase {
   std::shared_ptr<Session> session_;  // set once, by the first read
   int chunk_ = 1;
 
-  absl::Mutex mu_;
+  tdbn::Mutex mu_;
   v1::StreamMotionResponse response_ ABSL_GUARDED_BY(mu_);             // the one write outstanding
   std::deque<v1::StreamMotionResponse> pending_ ABSL_GUARDED_BY(mu_);  // attached, acks
   bool writing_ ABSL_GUARDED_BY(mu_) = false;
@@ -247,12 +247,12 @@ class StreamReactor final : public StreamReactorBase {
 };
 
 void StreamHandle::OnFramesReady() {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (reactor_ != nullptr) reactor_->FramesReady();
 }
 
 void StreamHandle::OnSessionEnded(const absl::Status& status) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (reactor_ != nullptr) reactor_->End(ToGrpcStatus(status));
 }
 
@@ -266,7 +266,7 @@ MotionServiceImpl::MotionServiceImpl(const ModelRepository* models, SessionRegis
 
 grpc::Status MotionServiceImpl::CheckCall(grpc::CallbackServerContext* ctx) const {
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     if (shutting_down_) return grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down");
   }
   if (auth_token_.empty()) return grpc::Status::OK;
@@ -287,21 +287,21 @@ grpc::Status MotionServiceImpl::CheckCall(grpc::CallbackServerContext* ctx) cons
 }
 
 bool MotionServiceImpl::Register(const std::shared_ptr<StreamHandle>& handle) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (shutting_down_) return false;
   streams_.insert(handle);
   return true;
 }
 
 void MotionServiceImpl::Unregister(const std::shared_ptr<StreamHandle>& handle) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   streams_.erase(handle);
 }
 
 void MotionServiceImpl::BeginShutdown() {
   std::set<std::shared_ptr<StreamHandle>> streams;
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     shutting_down_ = true;
     streams = streams_;
   }

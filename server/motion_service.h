@@ -7,7 +7,7 @@
 #include <set>
 #include <string>
 
-#include "absl/synchronization/mutex.h"
+#include "core/util/mutex.h"
 #include "server/model_repository.h"
 #include "server/pacing_loop.h"
 #include "server/session_registry.h"
@@ -64,7 +64,7 @@ class MotionServiceImpl final : public v1::MotionService::CallbackService {
   PacingLoop* const loop_;
   const std::string auth_token_;
   const int64_t start_ns_;
-  mutable absl::Mutex mu_;
+  mutable tdbn::Mutex mu_;
   bool shutting_down_ ABSL_GUARDED_BY(mu_) = false;
   std::set<std::shared_ptr<StreamHandle>> streams_ ABSL_GUARDED_BY(mu_);
 };

@@ -95,7 +95,7 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
 
 void PacingLoop::Start() {
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     stop_ = false;
   }
   thread_ = std::thread([this] { Run(); });
@@ -103,29 +103,30 @@ void PacingLoop::Start() {
 
 void PacingLoop::Stop() {
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     stop_ = true;
   }
+  wake_.SignalAll();
   if (thread_.joinable()) thread_.join();
 }
 
 void PacingLoop::Wake() {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   woken_ = true;
+  wake_.Signal();
 }
 
 void PacingLoop::Run() {
   for (;;) {
     const int64_t now = MonotonicNowNs();
     const int64_t next = RunOnce(now);
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     if (stop_) return;
     if (next > now) {
-      // Sleep until due, a Wake() or Stop(). Condition waits are on the mutex's own clock, so
-      // wait in short slices and re-read the monotonic clock: schedules never drift with it.
+      // Sleep until due, a Wake() or Stop(); in slices of at most 100 ms so that the monotonic
+      // clock is re-read often and a missed wake-up costs little.
       const int64_t wait_ns = std::min<int64_t>(next - now, 100000000);
-      auto ready = [this]() ABSL_SHARED_LOCKS_REQUIRED(mu_) { return woken_ || stop_; };
-      mu_.AwaitWithTimeout(absl::Condition(&ready), absl::Nanoseconds(wait_ns));
+      if (!woken_ && !stop_) wake_.WaitWithTimeout(&mu_, absl::Nanoseconds(wait_ns));
     }
     woken_ = false;
     if (stop_) return;

@@ -9,7 +9,7 @@
 #include <map>
 #include <thread>
 
-#include "absl/synchronization/mutex.h"
+#include "core/util/mutex.h"
 #include "server/session_registry.h"
 
 namespace tdbn::server {
@@ -36,9 +36,10 @@ class PacingLoop {
 
   SessionRegistry* const registry_;
   const int max_rounds_;
-  absl::Mutex mu_;
+  tdbn::Mutex mu_;
   bool woken_ ABSL_GUARDED_BY(mu_) = false;
   bool stop_ ABSL_GUARDED_BY(mu_) = false;
+  tdbn::CondVar wake_;
   std::thread thread_;
   int64_t last_eviction_ns_ = 0;
   // Touched by the loop thread only: reusable buffers per model.

@@ -79,7 +79,7 @@ absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::st
   absl::StatusOr<ResolvedControl> resolved = ResolveControl(control, *model_, field);
   if (!resolved.ok()) return resolved.status();
   auto shared = std::make_shared<const ResolvedControl>(*std::move(resolved));
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   control_ = std::move(shared);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   return next_frame_;
@@ -95,21 +95,21 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
   if (perturb.duration_frames() < 1 || perturb.duration_frames() > 100000) {
     return Invalid(absl::StrCat(field, ".duration_frames"), "must be in [1, 100000]");
   }
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   pending_perturbs_.push_back({*part, perturb.delay_frames(), perturb.duration_frames()});
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   return next_frame_;
 }
 
 int64_t Session::Pause(int64_t now_ns) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   paused_ = true;
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   return next_frame_;
 }
 
 int64_t Session::Resume(int64_t now_ns) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (paused_) {
     paused_ = false;
     schedule_start_ns_ = now_ns;  // the realtime schedule restarts: no burst of "missed" frames
@@ -125,7 +125,7 @@ int64_t Session::RetainedFromLocked() const {
 
 absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> sink,
                                                     const AttachOptions& options, int64_t now_ns) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (closed_) return absl::NotFoundError(absl::StrCat("session ", id_, " is closed"));
   if (sink_ != nullptr) {
     return absl::FailedPreconditionError(
@@ -163,7 +163,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
 }
 
 void Session::Detach(const StreamSink* sink, int64_t now_ns) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (sink_.get() != sink || sink == nullptr) return;
   sink_.reset();
   outbox_.clear();
@@ -172,7 +172,7 @@ void Session::Detach(const StreamSink* sink, int64_t now_ns) {
 }
 
 std::shared_ptr<StreamSink> Session::Close() {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   closed_ = true;
   outbox_.clear();
   return std::exchange(sink_, nullptr);
@@ -180,7 +180,7 @@ std::shared_ptr<StreamSink> Session::Close() {
 
 std::vector<SharedFrame> Session::TakeFrames(const StreamSink* sink, int max) {
   std::vector<SharedFrame> out;
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (sink_.get() != sink || sink == nullptr) return out;
   const int n = std::min<int>(max, static_cast<int>(outbox_.size()));
   out.reserve(n);
@@ -221,7 +221,7 @@ int Session::FramesWantedLocked(int64_t now_ns, int64_t* next_due_ns) const {
 }
 
 int Session::FramesWanted(int64_t now_ns, int64_t* next_due_ns) const {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   return FramesWantedLocked(now_ns, next_due_ns);
 }
 
@@ -289,34 +289,34 @@ v1::SessionInfo Session::InfoLocked(int64_t now_ns) const {
 }
 
 v1::SessionInfo Session::Info(int64_t now_ns) const {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   return InfoLocked(now_ns);
 }
 
 bool Session::attached() const {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   return sink_ != nullptr;
 }
 
 bool Session::closed() const {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   return closed_;
 }
 
 bool Session::IdleSince(int64_t since_ns) const {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   return sink_ == nullptr && last_touched_ns_ <= since_ns;
 }
 
 std::optional<StreamCounters> Session::stream_counters(v1::Pacing* pacing) const {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   if (sink_ == nullptr) return std::nullopt;
   *pacing = pacing_;
   return counters_;
 }
 
 void Session::TakeCounterDeltas(int64_t* frames_sent, int64_t* late_frames) {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   *frames_sent += std::exchange(unreported_sent_, 0);
   *late_frames += std::exchange(unreported_late_, 0);
 }

@@ -13,7 +13,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
-#include "absl/synchronization/mutex.h"
+#include "core/util/mutex.h"
 #include "core/model/generator.h"
 #include "server/convert.h"
 #include "tdbn/v1/motion_service.pb.h"
@@ -126,7 +126,7 @@ class Session {
   const SessionLimits limits_;
   const double fps_;
 
-  mutable absl::Mutex mu_;
+  mutable tdbn::Mutex mu_;
   model::Generator generator_ ABSL_GUARDED_BY(mu_);
   std::shared_ptr<const ResolvedControl> control_ ABSL_GUARDED_BY(mu_);
   struct PendingPerturb {

@@ -25,7 +25,7 @@ absl::StatusOr<std::shared_ptr<Session>> SessionRegistry::Create(
   absl::StatusOr<std::shared_ptr<const model::Model>> model = models_->Get(request.model());
   if (!model.ok()) return model.status();
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     if (shutting_down_) return absl::UnavailableError("server shutting down");
     if (static_cast<int>(sessions_.size()) >= options_.max_sessions) {
       return absl::ResourceExhaustedError(
@@ -42,7 +42,7 @@ absl::StatusOr<std::shared_ptr<Session>> SessionRegistry::Create(
   if (!session.ok()) return session.status();
   std::shared_ptr<Session> shared = *std::move(session);
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     if (shutting_down_) return absl::UnavailableError("server shutting down");
     // Re-checked: creation ran unlocked, so a burst may have filled the registry meanwhile.
     if (static_cast<int>(sessions_.size()) >= options_.max_sessions) {
@@ -57,7 +57,7 @@ absl::StatusOr<std::shared_ptr<Session>> SessionRegistry::Create(
 }
 
 absl::StatusOr<std::shared_ptr<Session>> SessionRegistry::Get(absl::string_view id) const {
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   auto it = sessions_.find(id);
   if (it == sessions_.end()) {
     return absl::NotFoundError(absl::StrCat("session \"", id, "\" not found"));
@@ -68,7 +68,7 @@ absl::StatusOr<std::shared_ptr<Session>> SessionRegistry::Get(absl::string_view 
 absl::StatusOr<int64_t> SessionRegistry::Close(absl::string_view id) {
   std::shared_ptr<Session> session;
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     auto it = sessions_.find(id);
     if (it == sessions_.end()) {
       return absl::NotFoundError(absl::StrCat("session \"", id, "\" not found"));
@@ -78,7 +78,7 @@ absl::StatusOr<int64_t> SessionRegistry::Close(absl::string_view id) {
   }
   std::shared_ptr<StreamSink> sink = session->Close();
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     session->TakeCounterDeltas(&frames_sent_, &late_frames_);
   }
   if (sink) sink->OnSessionEnded(absl::CancelledError(absl::StrCat("session ", id, " closed")));
@@ -89,7 +89,7 @@ absl::StatusOr<int64_t> SessionRegistry::Close(absl::string_view id) {
 int SessionRegistry::EvictIdle(int64_t now_ns) {
   std::vector<std::shared_ptr<Session>> evicted;
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     for (auto it = sessions_.begin(); it != sessions_.end();) {
       if (it->second->IdleSince(now_ns - options_.idle_ttl_ns)) {
         evicted.push_back(std::move(it->second));
@@ -103,7 +103,7 @@ int SessionRegistry::EvictIdle(int64_t now_ns) {
   for (const auto& s : evicted) {
     s->Close();
     {
-      absl::MutexLock lock(&mu_);
+      tdbn::MutexLock lock(&mu_);
       s->TakeCounterDeltas(&frames_sent_, &late_frames_);
     }
     LogEvent(*s, "evict", "reason=idle");
@@ -114,7 +114,7 @@ int SessionRegistry::EvictIdle(int64_t now_ns) {
 void SessionRegistry::Shutdown(const absl::Status& status) {
   std::vector<std::shared_ptr<Session>> all;
   {
-    absl::MutexLock lock(&mu_);
+    tdbn::MutexLock lock(&mu_);
     shutting_down_ = true;
     for (const auto& [id, s] : sessions_) all.push_back(s);
   }
@@ -126,7 +126,7 @@ void SessionRegistry::Shutdown(const absl::Status& status) {
 
 std::vector<std::shared_ptr<Session>> SessionRegistry::Snapshot() const {
   std::vector<std::shared_ptr<Session>> out;
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   out.reserve(sessions_.size());
   for (const auto& [id, s] : sessions_) out.push_back(s);
   return out;
@@ -135,7 +135,7 @@ std::vector<std::shared_ptr<Session>> SessionRegistry::Snapshot() const {
 SessionRegistry::Totals SessionRegistry::totals() {
   Totals t;
   std::vector<std::shared_ptr<Session>> all = Snapshot();
-  absl::MutexLock lock(&mu_);
+  tdbn::MutexLock lock(&mu_);
   for (const auto& s : all) {
     s->TakeCounterDeltas(&frames_sent_, &late_frames_);
     if (s->attached()) ++t.attached;

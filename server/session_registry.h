@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "absl/synchronization/mutex.h"
+#include "core/util/mutex.h"
 #include "server/model_repository.h"
 #include "server/session.h"
 
@@ -62,7 +62,7 @@ class SessionRegistry {
   const RegistryOptions options_;
   const EventLog log_;
 
-  mutable absl::Mutex mu_;
+  mutable tdbn::Mutex mu_;
   std::map<std::string, std::shared_ptr<Session>, std::less<>> sessions_ ABSL_GUARDED_BY(mu_);
   bool shutting_down_ ABSL_GUARDED_BY(mu_) = false;
   int64_t created_ ABSL_GUARDED_BY(mu_) = 0;
