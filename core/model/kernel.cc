@@ -5,7 +5,21 @@
 namespace tdbn::model {
 namespace {
 
-constexpr int kColumnBlock = 8;  // output columns sharing one pass over a's columns
+constexpr int kColumnBlock = 8;
+
+}  // namespace
+
+// Each kernel is compiled twice, for x86-64-v3 (AVX2 + FMA) and for the baseline, and the loader
+// picks one per process (GNU ifunc), so a binary built for any x86-64 still uses the wide units of
+// the machine it runs on. Both paths are the same per-column instruction sequence, so Step and
+// StepBatch stay bit-identical within a process.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(TDBN_NO_CLONES)
+#define TDBN_KERNEL_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define TDBN_KERNEL_CLONES
+#endif
+
+namespace {  // output columns sharing one pass over a's columns
 
 // o += a0*x0 + a1*x1 + a2*x2 + a3*x3, evaluated left to right (no reassociation), vectorised over
 // rows.
@@ -27,13 +41,31 @@ inline void Axpy4x2(int rows, const float* __restrict a0, const float* __restric
   }
 }
 
+// Four output columns sharing the loads of a (batches): each column's arithmetic is Axpy4's.
+inline void Axpy4x4(int rows, const float* __restrict a0, const float* __restrict a1,
+                    const float* __restrict a2, const float* __restrict a3, const float* x,
+                    const float* y, const float* z, const float* w, float* __restrict o,
+                    float* __restrict p, float* __restrict q, float* __restrict t) {
+  const float x0 = x[0], x1 = x[1], x2 = x[2], x3 = x[3];
+  const float y0 = y[0], y1 = y[1], y2 = y[2], y3 = y[3];
+  const float z0 = z[0], z1 = z[1], z2 = z[2], z3 = z[3];
+  const float w0 = w[0], w1 = w[1], w2 = w[2], w3 = w[3];
+  for (int r = 0; r < rows; ++r) {
+    o[r] = o[r] + a0[r] * x0 + a1[r] * x1 + a2[r] * x2 + a3[r] * x3;
+    p[r] = p[r] + a0[r] * y0 + a1[r] * y1 + a2[r] * y2 + a3[r] * y3;
+    q[r] = q[r] + a0[r] * z0 + a1[r] * z1 + a2[r] * z2 + a3[r] * z3;
+    t[r] = t[r] + a0[r] * w0 + a1[r] * w1 + a2[r] * w2 + a3[r] * w3;
+  }
+}
+
 inline void Axpy1(int rows, const float* __restrict a0, float x0, float* __restrict o) {
   for (int r = 0; r < rows; ++r) o[r] = o[r] + a0[r] * x0;
 }
 
 }  // namespace
 
-void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
+TDBN_KERNEL_CLONES void AddProducts(ConstView a, const float* x, int ldx, int n, float* out,
+                                    int ldo) {
   const int k4 = a.cols - a.cols % 4;
   for (int j0 = 0; j0 < n; j0 += kColumnBlock) {
     const int jn = std::min(kColumnBlock, n - j0);
@@ -43,6 +75,12 @@ void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ld
       const float* a2 = a1 + a.stride;
       const float* a3 = a2 + a.stride;
       int j = j0;
+      for (; j + 3 < j0 + jn; j += 4) {
+        const float* xj = x + static_cast<long>(j) * ldx + k;
+        float* oj = out + static_cast<long>(j) * ldo;
+        Axpy4x4(a.rows, a0, a1, a2, a3, xj, xj + ldx, xj + 2L * ldx, xj + 3L * ldx, oj, oj + ldo,
+                oj + 2L * ldo, oj + 3L * ldo);
+      }
       for (; j + 1 < j0 + jn; j += 2) {
         Axpy4x2(a.rows, a0, a1, a2, a3, x + static_cast<long>(j) * ldx + k,
                 x + static_cast<long>(j + 1) * ldx + k, out + static_cast<long>(j) * ldo,
@@ -62,7 +100,8 @@ void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ld
   }
 }
 
-void AddTransposedProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
+TDBN_KERNEL_CLONES void AddTransposedProducts(ConstView a, const float* x, int ldx, int n,
+                                              float* out, int ldo) {
   const int r8 = a.rows - a.rows % 8;
   for (int j = 0; j < n; ++j) {
     const float* xj = x + static_cast<long>(j) * ldx;
