@@ -9,12 +9,13 @@ constexpr int kColumnBlock = 8;
 
 }  // namespace
 
-// Each kernel is compiled twice, for x86-64-v3 (AVX2 + FMA) and for the baseline, and the loader
-// picks one per process (GNU ifunc), so a binary built for any x86-64 still uses the wide units of
-// the machine it runs on. Both paths are the same per-column instruction sequence, so Step and
-// StepBatch stay bit-identical within a process.
+// Each kernel is compiled twice, for AVX2 and for the x86-64 baseline, and the loader picks one
+// per process (GNU ifunc): a binary built for any x86-64 uses the wide units of the machine it
+// runs on. Not FMA: a fused multiply-add rounds once instead of twice, and frames must not depend
+// on the CPU. Both paths evaluate the same per-element expressions (vectorised over rows), so they
+// agree to the bit (tests/model/kernel_test.cc), and Step and StepBatch stay bit-identical.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(TDBN_NO_CLONES)
-#define TDBN_KERNEL_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define TDBN_KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define TDBN_KERNEL_CLONES
 #endif
