@@ -4,12 +4,11 @@ if(TARGET tdbn_client)
   tdbn_test(client_export_test unit SOURCES frame_export_test.cc LIBS tdbn_client tdbn_mocap
             TIMEOUT 30)
 endif()
-# Against a real server (in-process, and the tdbn-server binary for health) with a small model trained from CMU subject 35 by
-# the server tests' helper.
+# Against a real server (in-process, and the tdbn-server binary for health) with the small model
+# trained from CMU subject 35 by tests/common.
 if(TARGET tdbn_client AND TARGET tdbn_server AND TARGET tdbn_data AND TARGET tdbn_io)
   tdbn_test(client_integration_test integration
-            SOURCES client_integration_test.cc tcp_proxy.cc
-                    ${PROJECT_SOURCE_DIR}/tests/server/test_model.cc
-            LIBS tdbn_client tdbn_server tdbn_io tdbn_model tdbn_data tdbn_mocap TIMEOUT 120)
+            SOURCES client_integration_test.cc
+            LIBS tdbn_client tdbn_server tdbn_io tdbn_test_support TIMEOUT 120)
   add_dependencies(client_integration_test tdbn-server tdbn-client tdbn-load)
 endif()

@@ -1,9 +1,7 @@
 // The client library and the tdbn-client / tdbn-load binaries against a real server with a real
 // (small, quickly trained) walk/run model: streaming, steering, resumption after a broken
 // connection, health exit codes, BVH/CSV outputs read back, and a short load run.
-#include <fcntl.h>
 #include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -28,92 +26,17 @@
 #include "gtest/gtest.h"
 #include "server/model_repository.h"
 #include "server/server.h"
-#include "tests/client/tcp_proxy.h"
-#include "tests/server/test_model.h"
+#include "tests/common/subprocess.h"
+#include "tests/common/tcp_proxy.h"
+#include "tests/common/test_model.h"
 
 namespace tdbn {
 namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
-
-std::string BinaryDir() {
-  const char* dir = std::getenv("TDBN_BINARY_DIR");
-  return dir ? dir : "build";
-}
-
-// A child process with stdout/stderr captured to files and optionally a pipe on its stdin.
-class Process {
- public:
-  Process(std::vector<std::string> argv, const fs::path& dir, bool pipe_stdin = false) {
-    static int counter = 0;
-    const std::string stem = absl::StrCat("proc", counter++);
-    out_path_ = dir / (stem + ".out");
-    err_path_ = dir / (stem + ".err");
-    int in_pipe[2] = {-1, -1};
-    if (pipe_stdin && pipe(in_pipe) != 0) std::abort();
-    pid_ = fork();
-    if (pid_ == 0) {
-      const int out = open(out_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      const int err = open(err_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(out, 1);
-      dup2(err, 2);
-      if (pipe_stdin) {
-        dup2(in_pipe[0], 0);
-        close(in_pipe[1]);
-      } else {
-        const int null = open("/dev/null", O_RDONLY);
-        dup2(null, 0);
-      }
-      std::vector<char*> args;
-      for (std::string& a : argv) args.push_back(a.data());
-      args.push_back(nullptr);
-      execv(args[0], args.data());
-      _exit(127);
-    }
-    if (pipe_stdin) {
-      close(in_pipe[0]);
-      stdin_fd_ = in_pipe[1];
-    }
-  }
-  ~Process() {
-    CloseStdin();
-    if (pid_ > 0 && !exited_) {
-      kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
-  }
-
-  void Write(const std::string& text) {
-    ASSERT_EQ(write(stdin_fd_, text.data(), text.size()), static_cast<ssize_t>(text.size()));
-  }
-  void CloseStdin() {
-    if (stdin_fd_ >= 0) close(stdin_fd_);
-    stdin_fd_ = -1;
-  }
-  void Signal(int sig) { kill(pid_, sig); }
-  // Exit code, or -1 on timeout (the process is then killed).
-  int Wait(std::chrono::seconds timeout = std::chrono::seconds(60)) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < deadline) {
-      int status = 0;
-      if (waitpid(pid_, &status, WNOHANG) == pid_) {
-        exited_ = true;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    return -1;
-  }
-  std::string Stdout() const { return util::ReadFile(out_path_).value_or(""); }
-  std::string Stderr() const { return util::ReadFile(err_path_).value_or(""); }
-
- private:
-  pid_t pid_ = -1;
-  int stdin_fd_ = -1;
-  bool exited_ = false;
-  fs::path out_path_, err_path_;
-};
+using Process = testing::Subprocess;
+using testing::BinaryDir;
 
 // One in-process tdbn server (the server's own library, on a free loopback port) for the whole
 // binary; the CLI binaries connect to it like to any other server.
@@ -141,7 +64,7 @@ class Environment {
       fs::remove_all(to_remove, ignored);
     });
     auto models = std::make_unique<server::ModelRepository>();
-    if (!models->Add("default", server::testing::WalkRunModel()).ok()) std::abort();
+    if (!models->Add("default", testing::WalkRunModel()).ok()) std::abort();
     server::ServerOptions options;
     options.listen = "127.0.0.1:0";
     options.max_sessions = 5000;  // room for DISABLED_Figures
@@ -279,7 +202,7 @@ TEST(MotionClientTest, ResumesWithoutGapOrRepeatAfterCancelledCalls) {
 }
 
 TEST(MotionClientTest, ResumesAfterTheConnectionIsReset) {
-  client::testing::TcpProxy proxy(Environment::Get().in_process->port());
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
   auto client = ConnectTo(absl::StrCat("127.0.0.1:", proxy.port()));
   const std::string session = CreateSession(*client);
   StreamOptions options;
@@ -367,7 +290,7 @@ TEST(MotionClientTest, TlsWithCaFileAndBearerToken) {
       key.string(), " -out ", cert.string(), " >/dev/null 2>&1");
   if (std::system(command.c_str()) != 0) GTEST_SKIP() << "openssl could not make a certificate";
   auto models = std::make_unique<server::ModelRepository>();
-  ASSERT_TRUE(models->Add("default", server::testing::WalkRunModel()).ok());
+  ASSERT_TRUE(models->Add("default", testing::WalkRunModel()).ok());
   server::ServerOptions options;
   options.listen = "127.0.0.1:0";
   options.tls_cert_pem = *util::ReadFile(cert.string());
@@ -431,20 +354,11 @@ TEST(TdbnClientCliTest, HealthAgainstTheServerBinary) {
   const fs::path models = env.dir / "models";
   fs::create_directories(models);
   ASSERT_TRUE(
-      io::WriteModelFile(*server::testing::WalkRunModel(), (models / "default.tdbn").string())
-          .ok());
+      io::WriteModelFile(*testing::WalkRunModel(), (models / "default.tdbn").string()).ok());
   Process server(
       {BinaryDir() + "/server/tdbn-server", "--models", models.string(), "--listen", "127.0.0.1:0"},
       env.dir);
-  int port = 0;
-  for (int i = 0; i < 2000 && port == 0; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    const std::string err = server.Stderr();
-    const size_t at = err.find("listening on port ");
-    if (at == std::string::npos) continue;
-    const std::string rest = err.substr(at + 18);
-    ASSERT_TRUE(absl::SimpleAtoi(rest.substr(0, rest.find_first_not_of("0123456789")), &port));
-  }
+  const int port = testing::WaitForListeningPort(server);
   ASSERT_NE(port, 0) << server.Stderr();
   const std::string address = absl::StrCat("127.0.0.1:", port);
   Process up({ClientBinary(), "health", "--server=" + address}, env.dir);
@@ -492,7 +406,7 @@ TEST(TdbnClientCliTest, StreamWritesBvhAndCsvThatReadBack) {
   ASSERT_TRUE(clip.ok()) << clip.status();
   EXPECT_EQ(clip->frames.rows(), 80);
   EXPECT_NEAR(clip->frame_time, 1.0 / 40, 1e-6);
-  const auto& skeleton = server::testing::WalkRunModel()->skeleton;
+  const auto& skeleton = testing::WalkRunModel()->skeleton;
   ASSERT_EQ(clip->joints.size(), skeleton.bones.size());
   for (size_t j = 0; j < clip->joints.size(); ++j)
     EXPECT_EQ(clip->joints[j].name, skeleton.bones[j].name);
@@ -552,7 +466,7 @@ TEST(TdbnClientCliTest, InteractiveSteeringThroughAPipe) {
   const fs::path csv = env.dir / "interactive.csv";
   Process stream({ClientBinary(), "stream", "--server", env.address(), "--interactive", "--seconds",
                   "0", "--control", "0s:walk", "--csv", csv.string()},
-                 env.dir, /*pipe_stdin=*/true);
+                 env.dir, testing::SubprocessOptions::StdinPipe());
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
   stream.Write("run\n");
   stream.Write("bogus command here\n");
@@ -571,7 +485,7 @@ TEST(TdbnClientCliTest, InteractiveEofQuits) {
   Environment& env = Environment::Get();
   Process stream(
       {ClientBinary(), "stream", "--server", env.address(), "--interactive", "--seconds", "0"},
-      env.dir, /*pipe_stdin=*/true);
+      env.dir, testing::SubprocessOptions::StdinPipe());
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   stream.CloseStdin();
   EXPECT_EQ(stream.Wait(std::chrono::seconds(20)), 0) << stream.Stderr();

@@ -19,7 +19,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "gtest/gtest.h"
 #include "tdbn/v1/motion_service.grpc.pb.h"
-#include "tests/server/test_model.h"
+#include "tests/common/test_model.h"
 
 namespace tdbn::server {
 namespace {

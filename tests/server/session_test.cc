@@ -11,7 +11,7 @@
 #include "server/model_repository.h"
 #include "server/pacing_loop.h"
 #include "server/session_registry.h"
-#include "tests/server/test_model.h"
+#include "tests/common/test_model.h"
 
 namespace tdbn::server {
 namespace {

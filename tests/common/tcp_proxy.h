@@ -1,7 +1,7 @@
 // A TCP forwarder for tests: accepts on 127.0.0.1:<free port>, relays each connection to a target
 // port, and can reset every open connection at once (RST), as a network failure would.
-#ifndef TDBN_TESTS_CLIENT_TCP_PROXY_H_
-#define TDBN_TESTS_CLIENT_TCP_PROXY_H_
+#ifndef TDBN_TESTS_COMMON_TCP_PROXY_H_
+#define TDBN_TESTS_COMMON_TCP_PROXY_H_
 
 #include <atomic>
 #include <mutex>
@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-namespace tdbn::client::testing {
+namespace tdbn::testing {
 
 class TcpProxy {
  public:
@@ -34,6 +34,6 @@ class TcpProxy {
   std::thread thread_;
 };
 
-}  // namespace tdbn::client::testing
+}  // namespace tdbn::testing
 
-#endif  // TDBN_TESTS_CLIENT_TCP_PROXY_H_
+#endif  // TDBN_TESTS_COMMON_TCP_PROXY_H_

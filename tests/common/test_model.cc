@@ -1,4 +1,4 @@
-#include "tests/server/test_model.h"
+#include "tests/common/test_model.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -10,7 +10,7 @@
 #include "core/mocap/asf.h"
 #include "core/model/tdbn.h"
 
-namespace tdbn::server::testing {
+namespace tdbn::testing {
 namespace {
 
 template <typename T>
@@ -78,4 +78,4 @@ double Range(const std::vector<float>& values, int skip) {
   return *hi - *lo;
 }
 
-}  // namespace tdbn::server::testing
+}  // namespace tdbn::testing

@@ -1,7 +1,7 @@
 // A small walk/run Temporal DBN trained once per test process from real CMU subject-35 clips, so
 // server tests exercise real generation (not a stub) in a few seconds.
-#ifndef TDBN_TESTS_SERVER_TEST_MODEL_H_
-#define TDBN_TESTS_SERVER_TEST_MODEL_H_
+#ifndef TDBN_TESTS_COMMON_TEST_MODEL_H_
+#define TDBN_TESTS_COMMON_TEST_MODEL_H_
 
 #include <memory>
 #include <string>
@@ -9,7 +9,7 @@
 
 #include "core/model/model.h"
 
-namespace tdbn::server::testing {
+namespace tdbn::testing {
 
 // Controls "walk" and "run" (gait parameter). Aborts the test binary if the data cannot be read.
 std::shared_ptr<const model::Model> WalkRunModel();
@@ -20,6 +20,6 @@ int ChannelIndex(const model::Model& model, const std::string& name);
 // Peak-to-peak range of `values` (after dropping the first `skip`).
 double Range(const std::vector<float>& values, int skip = 0);
 
-}  // namespace tdbn::server::testing
+}  // namespace tdbn::testing
 
-#endif  // TDBN_TESTS_SERVER_TEST_MODEL_H_
+#endif  // TDBN_TESTS_COMMON_TEST_MODEL_H_

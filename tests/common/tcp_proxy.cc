@@ -1,4 +1,4 @@
-#include "tests/client/tcp_proxy.h"
+#include "tests/common/tcp_proxy.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -10,7 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 
-namespace tdbn::client::testing {
+namespace tdbn::testing {
 namespace {
 
 void Reset(int fd) {
@@ -135,4 +135,4 @@ void TcpProxy::Run() {
   }
 }
 
-}  // namespace tdbn::client::testing
+}  // namespace tdbn::testing
