@@ -108,6 +108,9 @@ absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
     return absl::InvalidArgumentError(
         absl::StrCat("generator: gibbs_steps ", options.gibbs_steps, " not in [1, 1000]"));
   }
+  if (!(options.feedback_sampling >= 0 && options.feedback_sampling <= 1)) {
+    return absl::InvalidArgumentError("generator: feedback_sampling must be in [0, 1]");
+  }
   for (float sigma : {options.init_noise, options.feedback_noise}) {
     if (!(sigma >= 0 && sigma <= 10)) {
       return absl::InvalidArgumentError("generator: noise σ must be in [0, 10]");
@@ -308,6 +311,17 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
     g.code_ = code;
     auto fed = g.past_.col(g.head_);
     fed = code;
+    if (g.options_.feedback_sampling > 0) {
+      const float mix = g.options_.feedback_sampling;
+      for (int i = 0; i < nv; ++i) {
+        if (i == replay_offset && replay_size > 0) {
+          i += replay_size - 1;
+          continue;
+        }
+        const float p = fed(i);
+        fed(i) = p + mix * ((g.rng_.Uniform() < p ? 1.0f : 0.0f) - p);
+      }
+    }
     if (g.options_.feedback_noise > 0) {
       const float sigma = g.options_.feedback_noise;
       AddNoise(sigma, replay_offset, fed.data(), &g.rng_);

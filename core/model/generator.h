@@ -35,7 +35,10 @@ struct GeneratorOptions {
   int start_frame = 0;     // first generated position in the seed clip; raised to >= order
   float init_noise = 0;    // σ of Gaussian noise added to the seeded past codes
   float feedback_noise = 0.05f;  // σ of Gaussian noise on codes fed back into the past
-  int gibbs_steps = 3;           // only matters with free hidden units
+  // Fraction λ of a Bernoulli sample in the fed-back code: p + λ (s - p), s ~ Bernoulli(p). 0 =
+  // mean-field, 1 = the sampled binary code.
+  float feedback_sampling = 0;
+  int gibbs_steps = 3;  // only matters with free hidden units
 };
 
 struct Frame {

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <memory>
 #include <vector>
@@ -32,8 +33,8 @@ const std::shared_ptr<const Model>& WithFreeHidden() {
 }
 
 std::vector<std::vector<float>> Generate(const std::shared_ptr<const Model>& model,
-                                    const GeneratorOptions& options, const VectorF& control,
-                                    int frames) {
+                                         const GeneratorOptions& options, const VectorF& control,
+                                         int frames) {
   absl::StatusOr<Generator> g = Generator::Create(model, options);
   EXPECT_TRUE(g.ok()) << g.status();
   std::vector<std::vector<float>> out;
@@ -80,6 +81,29 @@ TEST(GeneratorTest, NoNoiseIsDeterministicAcrossSeedsWithoutFreeHiddenUnits) {
   for (int t = 0; t < 20; ++t) EXPECT_TRUE(BitEqual(a[t], b[t]));
 }
 
+TEST(GeneratorTest, SampledFeedbackIsSeededAndStaysDeterministic) {
+  // Partly sampled feedback is the only randomness here (no Gaussian noise, no free units): the
+  // same seed repeats the frames, another seed changes them, and λ = 0 is the mean-field map.
+  const VectorF walk = *ControlPattern(*ControlOnly(), Named("walk"));
+  GeneratorOptions options;
+  options.feedback_noise = 0;
+  const auto mean_field = Generate(ControlOnly(), options, walk, 30);
+  options.feedback_sampling = 0.3f;
+  const auto a = Generate(ControlOnly(), options, walk, 30);
+  const auto b = Generate(ControlOnly(), options, walk, 30);
+  options.seed = 99;
+  const auto c = Generate(ControlOnly(), options, walk, 30);
+  int differing_seed = 0, differing_mean_field = 0;
+  for (int t = 0; t < 30; ++t) {
+    EXPECT_TRUE(BitEqual(a[t], b[t])) << "frame " << t;
+    differing_seed += !BitEqual(a[t], c[t]);
+    differing_mean_field += !BitEqual(a[t], mean_field[t]);
+  }
+  // Frame 0 is decoded before anything is fed back.
+  EXPECT_GT(differing_seed, 25);
+  EXPECT_GT(differing_mean_field, 25);
+}
+
 TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
   for (const auto* model : {&ControlOnly(), &WithFreeHidden()}) {
     for (int n : {1, 3, 64}) {
@@ -91,6 +115,7 @@ TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
         options.start_clip = i % 2 ? "run" : "walk";
         options.start_frame = 3 + i % 17;
         options.init_noise = 0.05f * (i % 3);
+        options.feedback_sampling = i % 3 == 2 ? 0.5f : 0.0f;
         alone.push_back(*Generator::Create(*model, options));
         controls.push_back(*ControlPattern(**model, Gait(static_cast<float>(i % 5) / 4)));
         if (i % 4 == 1) {
@@ -185,6 +210,12 @@ TEST(GeneratorTest, RejectsBadArguments) {
   options = {};
   options.feedback_noise = -1;
   EXPECT_EQ(Generator::Create(model, options).status().code(), absl::StatusCode::kInvalidArgument);
+  for (float bad : {-0.1f, 1.5f, std::nanf("")}) {
+    options = {};
+    options.feedback_sampling = bad;
+    EXPECT_EQ(Generator::Create(model, options).status().code(),
+              absl::StatusCode::kInvalidArgument);
+  }
   EXPECT_EQ(Generator::Create(nullptr, {}).status().code(), absl::StatusCode::kInvalidArgument);
 
   absl::StatusOr<Generator> g = Generator::Create(model, {});

@@ -90,7 +90,12 @@ class Lab {
       auto it = model_->hyper_parameters.find(key);
       if (it != model_->hyper_parameters.end()) o.gibbs_steps = std::stoi(it->second);
     }
+    if (auto it = model_->hyper_parameters.find("generation.feedback_sampling");
+        it != model_->hyper_parameters.end()) {
+      o.feedback_sampling = std::stof(it->second);
+    }
     if (options_.feedback_noise >= 0) o.feedback_noise = options_.feedback_noise;
+    if (options_.feedback_sampling >= 0) o.feedback_sampling = options_.feedback_sampling;
     return o;
   }
 
@@ -833,17 +838,21 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   const MatrixXd walk_p = pca->Project(Stack(walk)), run_p = pca->Project(Stack(run)),
                  bend_p = pca->Project(Stack(bend));
   const VectorXd walk_centre = walk_p.colwise().mean().transpose();
-  // Depth of a bend: progress from the walking centre toward the bend training point farthest
-  // from it (1 = as deep as the deepest training bend).
+  // Depth of a bend: how close the path comes to the bend training point farthest from the
+  // walking centre, 1 - (closest distance) / (walking centre's distance); 1 = as deep as the
+  // deepest training bend, 0 = no closer than walking. A distance, not a projection on the
+  // walk -> bend axis: the running region lies beyond the bend on that axis, so a projection
+  // scored every run as a full bend (all three variants came out at 1.08).
   Eigen::Index far = 0;
   (bend_p.rowwise() - walk_centre.transpose()).rowwise().norm().maxCoeff(&far);
-  const VectorXd axis = bend_p.row(far).transpose() - walk_centre;
+  const VectorXd deepest = bend_p.row(far).transpose();
+  const double walk_to_deepest = (deepest - walk_centre).norm();
   auto depth = [&](const MatrixXd& path, int from, int to) {
-    double best = -std::numeric_limits<double>::infinity();
+    double closest = std::numeric_limits<double>::infinity();
     for (int t = from; t < to; ++t) {
-      best = std::max(best, (path.row(t).transpose() - walk_centre).dot(axis) / axis.squaredNorm());
+      closest = std::min(closest, (path.row(t).transpose() - deepest).norm());
     }
-    return best;
+    return 1 - closest / walk_to_deepest;
   };
   const int walk_frames = 80, run_frames = 160;
   const std::vector<std::pair<std::string, int>> variants = {
@@ -979,9 +988,32 @@ std::vector<CheckResult> Quality(const Lab& lab, const ReferenceWalk& ref) {
       if (span_real(j) >= 5) ratios.push_back(span_gen(j) / span_real(j));  // moving joints only
     }
     range.value = mean(ratios);
+    // The real data's own figures, measured the same way: the training subject's captures and
+    // their decoded (part-RBM mean-field) codes against the held-out subjects. Generated motion
+    // can at best match the decoded training clips.
+    auto range_ratio = [&](const std::vector<MatrixXd>& clips) {
+      if (clips.empty()) return double(NAN);
+      Eigen::VectorXd span = Eigen::VectorXd::Zero(generated.cols());
+      for (const MatrixXd& body : clips) span += analysis::JointRanges(body).span();
+      span /= static_cast<double>(clips.size());
+      std::vector<double> r;
+      for (Eigen::Index j = 0; j < span.size(); ++j) {
+        if (span_real(j) >= 5) r.push_back(span(j) / span_real(j));
+      }
+      return mean(r);
+    };
+    std::vector<MatrixXd> training_real, training_decoded;
+    for (const auto& tc : lab.clips()) {
+      if (tc.label != (walking ? lab.walk_label() : lab.run_label())) continue;
+      training_decoded.push_back(lab.Body(tc.angles));
+      auto real = lab.LoadReal(tc.name);
+      if (real.ok()) training_real.push_back(lab.Body(*real));
+    }
     range.details = {{"joints_compared", double(ratios.size())},
                      {"min_ratio", Percentile(ratios, 0)},
-                     {"max_ratio", Percentile(ratios, 1)}};
+                     {"max_ratio", Percentile(ratios, 1)},
+                     {"training_clips_real_vs_held_out", range_ratio(training_real)},
+                     {"training_clips_decoded_vs_held_out", range_ratio(training_decoded)}};
     for (CheckResult* r : {&npss, &jerk, &range}) {
       Judge(r);
       out.push_back(*r);

@@ -23,6 +23,8 @@ ABSL_FLAG(bool, quick, false, "fewer and shorter runs (for CI)");
 ABSL_FLAG(uint64_t, seed, 1, "base seed of every generator");
 ABSL_FLAG(double, feedback_noise, -1,
           "sigma of the noise on fed-back codes; negative = the model's recipe value");
+ABSL_FLAG(double, feedback_sampling, -1,
+          "fraction of a Bernoulli sample in fed-back codes; negative = the model's recipe value");
 ABSL_FLAG(bool, plots, true, "render PNGs with gnuplot (scripts and data are always written)");
 
 int main(int argc, char** argv) {
@@ -52,6 +54,7 @@ int main(int argc, char** argv) {
   options.quick = absl::GetFlag(FLAGS_quick);
   options.seed = absl::GetFlag(FLAGS_seed);
   options.feedback_noise = static_cast<float>(absl::GetFlag(FLAGS_feedback_noise));
+  options.feedback_sampling = static_cast<float>(absl::GetFlag(FLAGS_feedback_sampling));
   if (absl::GetFlag(FLAGS_plots)) {
     options.terminal = tdbn::experiments::DetectTerminal();
     if (options.terminal.empty()) {
