@@ -24,11 +24,13 @@ struct Expectation {
 constexpr Expectation kChecks[] = {
     {"1_limit_cycle", "the generated walk is not one clean loop: most noisy starts stay off it"},
     {"2_leg_sync", "legs re-lock, but the replay does not shift their phase (check is vacuous)"},
-    {"3_gait_transition", "legs run within 20 frames, but the elbows snap ~80 deg at the switch"},
+    {"3_gait_transition",
+     "legs run within 20 frames, but the run control's bias snaps the elbows ~80 deg in one step"},
     {"4_hysteresis", nullptr},
     {"5_stochastic_paths", nullptr},
     {"6_bend_interruption",
-     "the held bend still sways; after a bend the run does not always start"},
+     "the bend control holds a swaying stand (never half way to the deep bend) that the run "
+     "control often cannot leave"},
 };
 
 // The JSON object of check `name` in summary.json (up to the next check), or "".
