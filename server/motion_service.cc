@@ -164,8 +164,7 @@ class StreamReactor final : public StreamReactorBase {
     service_->registry()->LogEvent(*session_, "attach",
                                    absl::StrCat("from_frame=", attachment->first_frame, " pacing=",
                                                 v1::Pacing_Name(session_->Info(0).pacing())));
-    service_->loop()->Wake();
-    return grpc::Status::OK;
+    return grpc::Status::OK;  // the session wakes the pacing loop itself (SessionWakeups)
   }
 
   grpc::Status HandleControl() {
@@ -183,7 +182,6 @@ class StreamReactor final : public StreamReactorBase {
         break;
       case v1::StreamMotionRequest::kResume:
         applies = session_->Resume(now);
-        service_->loop()->Wake();
         break;
       case v1::StreamMotionRequest::kAttach:
         return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, "attach: already attached");
@@ -206,19 +204,29 @@ class StreamReactor final : public StreamReactorBase {
     if (!pending_.empty()) {
       response_ = std::move(pending_.front());
       pending_.pop_front();
-    } else {
-      if (session_ == nullptr) return;
-      std::vector<SharedFrame> frames = session_->TakeFrames(handle_.get(), chunk_);
-      if (frames.empty()) return;
-      response_.Clear();
-      v1::FrameChunk* chunk = response_.mutable_frames();
-      for (const SharedFrame& f : frames) *chunk->add_frames() = *f;
-      v1::Pacing pacing;
-      if (auto c = session_->stream_counters(&pacing)) chunk->set_lag_ms(c->lag_ms);
-      service_->loop()->Wake();  // the outbox has room again
+      writing_ = true;
+      StartWrite(&response_);
+      return;
     }
+    if (session_ == nullptr) return;
+    // Taking frames wakes the pacing loop if the outbox was full (Session::TakeFrames).
+    session_->TakeFrames(handle_.get(), chunk_, &taken_);
+    if (taken_.empty()) return;
+    // frames_response_ only ever holds frames: its Frame objects are reused write after write,
+    // so a steady stream allocates nothing here.
+    v1::FrameChunk* chunk = frames_response_.mutable_frames();
+    auto* out = chunk->mutable_frames();
+    while (out->size() > static_cast<int>(taken_.size())) out->RemoveLast();
+    for (size_t i = 0; i < taken_.size(); ++i) {
+      v1::Frame* f =
+          i < static_cast<size_t>(out->size()) ? out->Mutable(static_cast<int>(i)) : out->Add();
+      f->CopyFrom(*taken_[i]);
+    }
+    v1::Pacing pacing;
+    if (auto c = session_->stream_counters(&pacing)) chunk->set_lag_ms(c->lag_ms);
+    taken_.clear();  // the frames go back to the session for reuse
     writing_ = true;
-    StartWrite(&response_);
+    StartWrite(&frames_response_);
   }
 
   void FinishLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
@@ -239,7 +247,10 @@ class StreamReactor final : public StreamReactorBase {
   int chunk_ = 1;
 
   tdbn::Mutex mu_;
-  v1::StreamMotionResponse response_ ABSL_GUARDED_BY(mu_);             // the one write outstanding
+  // The one write outstanding is one of these two.
+  v1::StreamMotionResponse response_ ABSL_GUARDED_BY(mu_);         // attached, acks
+  v1::StreamMotionResponse frames_response_ ABSL_GUARDED_BY(mu_);  // frame chunks
+  std::vector<SharedFrame> taken_ ABSL_GUARDED_BY(mu_);
   std::deque<v1::StreamMotionResponse> pending_ ABSL_GUARDED_BY(mu_);  // attached, acks
   bool writing_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;

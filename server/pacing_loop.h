@@ -1,13 +1,23 @@
 // The pacing/batching loop: one thread that steps every session whose next frame is due (REALTIME)
 // or whose reader has room (AS_FAST_AS_READ), all due sessions of a model in one model::StepBatch,
 // then tells the streams. Also evicts idle sessions. RunOnce is the testable, thread-free core.
+//
+// Scheduling: a min-heap of (due time, session) plus the sessions that pushed themselves to the
+// registry's SessionWakeups (attach, resume, a blocked reader made room), so a wake touches only
+// the sessions that are due, not all of them. With a lookahead L, a wake at `now` also steps the
+// sessions due in (now, now + L]: frames are stamped with their scheduled index/time, so such a
+// frame is at most L early, never late, and one wake batches many sessions. L is kept far below a
+// frame period (default 0; the server uses 1 ms of 25 ms), so "a change applies from the next
+// generated frame" still means the next frame due after the change, give or take L.
 #ifndef TDBN_SERVER_PACING_LOOP_H_
 #define TDBN_SERVER_PACING_LOOP_H_
 
+#include <atomic>
 #include <cstdint>
-#include <functional>
-#include <map>
+#include <memory>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "core/util/mutex.h"
 #include "server/session_registry.h"
@@ -18,33 +28,68 @@ namespace tdbn::server {
 int64_t MonotonicNowNs();
 int64_t WallNowUnixNs();
 
+struct PacingOptions {
+  int max_rounds_per_tick = 64;  // frames one session may get per RunOnce (catch-up, chunks)
+  int64_t lookahead_ns = 0;      // see the file comment
+  // Every so often the loop looks at every session anyway, so that a missed wakeup (a bug) costs
+  // a late frame rather than a stalled stream.
+  int64_t rescan_period_ns = 1000000000;
+};
+
 class PacingLoop {
  public:
-  explicit PacingLoop(SessionRegistry* registry, int max_rounds_per_tick = 64);
+  explicit PacingLoop(SessionRegistry* registry, PacingOptions options = {});
   ~PacingLoop();  // Stop()s
 
-  // Steps everything due at `now_ns`; returns when the next frame is due (INT64_MAX if none is
-  // time-driven).
+  // Steps everything due by `now_ns` (+ lookahead); returns when it should run next (`now_ns` if
+  // more work is pending right away).
   int64_t RunOnce(int64_t now_ns);
 
-  void Start();  // runs RunOnce on a thread, sleeping until the next due time or a Wake()
+  void Start();  // runs RunOnce on a thread, sleeping until the next due time or a wakeup
   void Stop();
-  void Wake();  // something changed: a stream attached, a reader made room, a resume
+  // Makes the loop look at every session on its next run (and wakes it). Not needed for sessions
+  // of the registry: they wake the loop themselves when their pacing changes.
+  void Wake();
 
  private:
+  struct Due {
+    int64_t due_ns;
+    std::weak_ptr<Session> session;
+    bool operator>(const Due& other) const { return due_ns > other.due_ns; }
+  };
+  struct ModelBatch {
+    const model::Model* model;
+    std::vector<Session*> sessions;
+    model::BatchStepper stepper;
+    std::vector<model::Frame> frames;
+  };
+
   void Run();
+  void Signal();
+  ModelBatch& BatchFor(const model::Model* model);
 
   SessionRegistry* const registry_;
-  const int max_rounds_;
+  const PacingOptions options_;
   tdbn::Mutex mu_;
   bool woken_ ABSL_GUARDED_BY(mu_) = false;
   bool stop_ ABSL_GUARDED_BY(mu_) = false;
   tdbn::CondVar wake_;
   std::thread thread_;
+  std::atomic<bool> rescan_{true};
+
+  // Touched by RunOnce only (the loop thread): the schedule and reusable buffers.
   int64_t last_eviction_ns_ = 0;
-  // Touched by the loop thread only: reusable buffers per model.
-  std::map<const model::Model*, model::BatchStepper> steppers_;
-  std::map<const model::Model*, std::vector<model::Frame>> frames_;
+  int64_t last_rescan_ns_ = 0;
+  std::vector<Due> heap_;  // min-heap on due_ns
+  std::vector<std::weak_ptr<Session>> woken_sessions_;
+  std::vector<std::shared_ptr<Session>> candidates_;
+  std::vector<Session*> active_;
+  std::vector<Session*> next_active_;
+  std::vector<std::unique_ptr<ModelBatch>> batches_;  // one per model seen; few
+  std::vector<model::Generator*> generators_;
+  std::vector<model::VectorF> controls_;
+  std::vector<Session*> stepping_;
+  std::vector<std::shared_ptr<StreamSink>> to_notify_;
 };
 
 }  // namespace tdbn::server

@@ -30,7 +30,9 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   ro.limits.max_frames_per_chunk = options.max_frames_per_chunk;
   ro.limits.retained_frames = std::max(options.retained_frames, 1);
   s->registry_ = std::make_unique<SessionRegistry>(s->models_.get(), ro, options.log);
-  s->loop_ = std::make_unique<PacingLoop>(s->registry_.get());
+  // Frames due within 1 ms are generated together (at most 1 ms early; see PacingLoop).
+  s->loop_ = std::make_unique<PacingLoop>(s->registry_.get(),
+                                          PacingOptions{.lookahead_ns = 1000000});
   s->service_ = std::make_unique<MotionServiceImpl>(s->models_.get(), s->registry_.get(),
                                                     s->loop_.get(), options.auth_token);
 

@@ -22,7 +22,8 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
                                                          std::shared_ptr<const model::Model> model,
                                                          const v1::CreateSessionRequest& request,
                                                          uint64_t seed, const SessionLimits& limits,
-                                                         int64_t now_ns) {
+                                                         int64_t now_ns,
+                                                         std::shared_ptr<SessionWakeups> wakeups) {
   absl::StatusOr<ResolvedControl> control =
       request.has_initial_control()
           ? ResolveControl(request.initial_control(), *model, "initial_control")
@@ -56,23 +57,32 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
   if (!generator.ok()) {
     return Invalid("start_clip/start_frame", generator.status().message());
   }
-  return std::unique_ptr<Session>(new Session(std::move(id), std::move(model_name),
-                                              std::move(model), *std::move(generator),
-                                              *std::move(control), seed, limits, now_ns));
+  return std::unique_ptr<Session>(
+      new Session(std::move(id), std::move(model_name), std::move(model), *std::move(generator),
+                  *std::move(control), seed, limits, now_ns, std::move(wakeups)));
 }
 
 Session::Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
                  model::Generator generator, ResolvedControl control, uint64_t seed,
-                 const SessionLimits& limits, int64_t now_ns)
+                 const SessionLimits& limits, int64_t now_ns,
+                 std::shared_ptr<SessionWakeups> wakeups)
     : id_(std::move(id)),
       model_name_(std::move(model_name)),
       model_(std::move(model)),
       seed_(seed),
       limits_(limits),
       fps_(model_->fps > 0 ? model_->fps : 40.0),
+      wakeups_(std::move(wakeups)),
       generator_(std::move(generator)),
       control_(std::make_shared<const ResolvedControl>(std::move(control))),
-      last_touched_ns_(now_ns) {}
+      last_touched_ns_(now_ns),
+      scheduled_due_ns_(kNever) {}
+
+void Session::WakeLoopLocked() {
+  if (wakeups_ == nullptr || wake_pushed_) return;
+  wake_pushed_ = true;
+  wakeups_->Push(weak_from_this());
+}
 
 absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::string_view field,
                                             int64_t now_ns) {
@@ -114,6 +124,7 @@ int64_t Session::Resume(int64_t now_ns) {
     paused_ = false;
     schedule_start_ns_ = now_ns;  // the realtime schedule restarts: no burst of "missed" frames
     schedule_first_ = next_frame_;
+    WakeLoopLocked();
   }
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   return next_frame_;
@@ -148,13 +159,14 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
                : std::min(options.max_frames_per_chunk, limits_.max_frames_per_chunk);
   chunk_ = std::max(chunk_, 1);
   outbox_.clear();
-  for (const SharedFrame& f : retained_) {
+  for (const auto& f : retained_) {
     if (f->index() >= first) outbox_.push_back(f);
   }
   schedule_start_ns_ = now_ns;
   schedule_first_ = next_frame_;
   counters_ = StreamCounters{};
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  WakeLoopLocked();
   Attachment a;
   a.first_frame = first;
   a.max_frames_per_chunk = chunk_;
@@ -180,17 +192,24 @@ std::shared_ptr<StreamSink> Session::Close() {
 
 std::vector<SharedFrame> Session::TakeFrames(const StreamSink* sink, int max) {
   std::vector<SharedFrame> out;
+  TakeFrames(sink, max, &out);
+  return out;
+}
+
+void Session::TakeFrames(const StreamSink* sink, int max, std::vector<SharedFrame>* out) {
+  out->clear();
   tdbn::MutexLock lock(&mu_);
-  if (sink_.get() != sink || sink == nullptr) return out;
+  if (sink_.get() != sink || sink == nullptr) return;
   const int n = std::min<int>(max, static_cast<int>(outbox_.size()));
-  out.reserve(n);
+  out->reserve(n);
   for (int i = 0; i < n; ++i) {
-    out.push_back(std::move(outbox_.front()));
+    out->push_back(std::move(outbox_.front()));
     outbox_.pop_front();
   }
   counters_.frames_sent += n;
   unreported_sent_ += n;
-  return out;
+  // Parked (the outbox was full, or AS_FAST_AS_READ had its chunks buffered): there may be room.
+  if (n > 0 && scheduled_due_ns_ == kNever) WakeLoopLocked();
 }
 
 int64_t Session::ScheduleNs(int64_t index) const {
@@ -248,10 +267,20 @@ bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
 
 std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t now_ns,
                                              int64_t wall_unix_ns) {
-  auto proto = std::make_shared<v1::Frame>();
-  model::Frame indexed = frame;
-  indexed.index = next_frame_;
-  ToProtoFrame(indexed, *control_, fps_, model_->layout.root_motion, wall_unix_ns, proto.get());
+  std::shared_ptr<v1::Frame> proto;
+  if (static_cast<int>(retained_.size()) >= limits_.retained_frames &&
+      retained_.front().use_count() == 1) {
+    // Nobody else holds the oldest frame (only the retention and outbox hand out references, and
+    // both under mu_): it is reused rather than freed and a new one allocated.
+    proto = std::move(retained_.front());
+    retained_.pop_front();
+    proto->Clear();
+  } else {
+    proto = std::make_shared<v1::Frame>();
+  }
+  ToProtoFrame(frame, *control_, fps_, model_->layout.root_motion, wall_unix_ns, proto.get());
+  proto->set_index(next_frame_);
+  proto->set_timestamp_ns(static_cast<int64_t>(std::llround(next_frame_ * 1e9 / fps_)));
   proto->set_perturbed(next_frame_ < perturbed_until_);
   if (pacing_ == v1::PACING_REALTIME) {
     const double lag_ms = std::max<double>(0, (now_ns - ScheduleNs(next_frame_)) / 1e6);
@@ -262,14 +291,26 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
       ++unreported_late_;
     }
   }
-  SharedFrame shared = std::move(proto);
-  retained_.push_back(shared);
+  outbox_.push_back(proto);
+  retained_.push_back(std::move(proto));
   while (static_cast<int>(retained_.size()) > limits_.retained_frames) retained_.pop_front();
-  outbox_.push_back(std::move(shared));
   ++next_frame_;
   std::shared_ptr<StreamSink> sink = sink_;
   mu_.Unlock();
   return sink;
+}
+
+int64_t Session::Reschedule(int64_t now_ns) {
+  tdbn::MutexLock lock(&mu_);
+  wake_pushed_ = false;
+  int64_t next_due;
+  scheduled_due_ns_ = FramesWantedLocked(now_ns, &next_due) > 0 ? now_ns : next_due;
+  return scheduled_due_ns_;
+}
+
+bool Session::ScheduledFor(int64_t due_ns) const {
+  tdbn::MutexLock lock(&mu_);
+  return scheduled_due_ns_ == due_ns;
 }
 
 v1::SessionInfo Session::InfoLocked(int64_t now_ns) const {

@@ -13,9 +13,10 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
-#include "core/util/mutex.h"
 #include "core/model/generator.h"
+#include "core/util/mutex.h"
 #include "server/convert.h"
+#include "server/session_wakeups.h"
 #include "tdbn/v1/motion_service.pb.h"
 
 namespace tdbn::server {
@@ -44,14 +45,16 @@ struct StreamCounters {
 
 using SharedFrame = std::shared_ptr<const v1::Frame>;
 
-class Session {
+// Owned through std::shared_ptr when the pacing loop is to be told of its changes (`wakeups`).
+class Session : public std::enable_shared_from_this<Session> {
  public:
-  // Validates the request against the model (INVALID_ARGUMENT naming the field).
-  static absl::StatusOr<std::unique_ptr<Session>> Create(std::string id, std::string model_name,
-                                                         std::shared_ptr<const model::Model> model,
-                                                         const v1::CreateSessionRequest& request,
-                                                         uint64_t seed, const SessionLimits& limits,
-                                                         int64_t now_ns);
+  // Validates the request against the model (INVALID_ARGUMENT naming the field). With `wakeups`,
+  // the session pushes itself there whenever a frame may have become wanted sooner than the
+  // pacing loop scheduled it (attach, resume, a blocked reader made room).
+  static absl::StatusOr<std::unique_ptr<Session>> Create(
+      std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
+      const v1::CreateSessionRequest& request, uint64_t seed, const SessionLimits& limits,
+      int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups = nullptr);
 
   const std::string& id() const { return id_; }
   const std::string& model_name() const { return model_name_; }
@@ -86,6 +89,8 @@ class Session {
 
   // Up to `max` frames for the attached `sink`, oldest first; counts them as sent.
   std::vector<SharedFrame> TakeFrames(const StreamSink* sink, int max);
+  // The same into `out` (cleared first), so the caller can reuse its capacity.
+  void TakeFrames(const StreamSink* sink, int max, std::vector<SharedFrame>* out);
 
   // --- Pacing loop side. ---
   // How many frames may be generated now (0 if detached, paused, closed or the outbox is full),
@@ -95,9 +100,17 @@ class Session {
   // its control. Returns false (and stays unlocked) if no frame is wanted. Every true must be
   // followed by EndStep (which unlocks).
   bool BeginStep(int64_t now_ns, model::Generator** generator, const model::VectorF** control);
-  // Appends the generated frame; returns the sink to notify (unlocked) or null.
+  // Appends the generated frame; returns the sink to notify (unlocked) or null. `now_ns` is the
+  // real time (for lag); the frame may have been generated ahead of it (PacingLoop lookahead).
   std::shared_ptr<StreamSink> EndStep(const model::Frame& frame, int64_t now_ns,
                                       int64_t wall_unix_ns);
+  // The pacing loop's schedule. Reschedule: when the next frame is wanted as seen at `now_ns`
+  // (`now_ns` if already, INT64_MAX if not time-driven: detached, paused, waiting for the
+  // reader); records it as the time the loop will look again. From then until the next
+  // Reschedule, an event that makes a frame wanted earlier pushes the session to the wakeups.
+  int64_t Reschedule(int64_t now_ns);
+  // True if `due_ns` is still the time recorded by the last Reschedule (a heap entry is current).
+  bool ScheduledFor(int64_t due_ns) const;
 
   v1::SessionInfo Info(int64_t now_ns) const;
   bool attached() const;
@@ -111,13 +124,15 @@ class Session {
  private:
   Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
           model::Generator generator, ResolvedControl control, uint64_t seed,
-          const SessionLimits& limits, int64_t now_ns);
+          const SessionLimits& limits, int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups);
 
   v1::SessionInfo InfoLocked(int64_t now_ns) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int FramesWantedLocked(int64_t now_ns, int64_t* next_due_ns) const
       ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int64_t ScheduleNs(int64_t index) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int64_t RetainedFromLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_);
+  // Pushes to the wakeups unless already pushed since the last Reschedule.
+  void WakeLoopLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const std::string id_;
   const std::string model_name_;
@@ -125,6 +140,7 @@ class Session {
   const uint64_t seed_;
   const SessionLimits limits_;
   const double fps_;
+  const std::shared_ptr<SessionWakeups> wakeups_;
 
   mutable tdbn::Mutex mu_;
   model::Generator generator_ ABSL_GUARDED_BY(mu_);
@@ -140,7 +156,9 @@ class Session {
   bool paused_ ABSL_GUARDED_BY(mu_) = false;
   bool closed_ ABSL_GUARDED_BY(mu_) = false;
   int64_t last_touched_ns_ ABSL_GUARDED_BY(mu_);
-  std::deque<SharedFrame> retained_ ABSL_GUARDED_BY(mu_);  // contiguous, ends at next_frame_ - 1
+  // Contiguous, ends at next_frame_ - 1. Mutable frames only so that the oldest one is reused
+  // for the next frame once nobody else holds it: no allocation per frame after warm-up.
+  std::deque<std::shared_ptr<v1::Frame>> retained_ ABSL_GUARDED_BY(mu_);
 
   // The attached stream.
   std::shared_ptr<StreamSink> sink_ ABSL_GUARDED_BY(mu_);
@@ -152,6 +170,10 @@ class Session {
   StreamCounters counters_ ABSL_GUARDED_BY(mu_);
   int64_t unreported_sent_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t unreported_late_ ABSL_GUARDED_BY(mu_) = 0;
+
+  // Pacing loop bookkeeping (see Reschedule).
+  int64_t scheduled_due_ns_ ABSL_GUARDED_BY(mu_);
+  bool wake_pushed_ ABSL_GUARDED_BY(mu_) = false;
 };
 
 }  // namespace tdbn::server

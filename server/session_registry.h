@@ -56,11 +56,14 @@ class SessionRegistry {
   };
   Totals totals();
   const RegistryOptions& options() const { return options_; }
+  // Where the sessions push themselves for the pacing loop (see Session::Create).
+  const std::shared_ptr<SessionWakeups>& wakeups() const { return wakeups_; }
 
  private:
   const ModelRepository* const models_;
   const RegistryOptions options_;
   const EventLog log_;
+  const std::shared_ptr<SessionWakeups> wakeups_ = std::make_shared<SessionWakeups>();
 
   mutable tdbn::Mutex mu_;
   std::map<std::string, std::shared_ptr<Session>, std::less<>> sessions_ ABSL_GUARDED_BY(mu_);
