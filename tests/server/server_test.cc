@@ -3,6 +3,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -346,6 +347,85 @@ TEST_F(ServerTest, RealtimePacingDeliversFramesAtTheModelRate) {
   EXPECT_GE(stats.streams(0).frames_sent(), 41);
   EXPECT_GE(stats.frames_sent(), 41);
   ctx.TryCancel();
+}
+
+// Two sessions with the same seed produce the same frames; perturbing one's left leg mid-stream
+// (the paper's leg experiment, over the wire) changes its left leg from the acknowledged frame on,
+// and nothing before it.
+TEST_F(ServerTest, PerturbMidStreamMovesTheLeftLegFromTheAcknowledgedFrame) {
+  const std::string perturbed_id = CreateSession(stub_.get(), 23);
+  const std::string twin_id = CreateSession(stub_.get(), 23);
+  grpc::ClientContext ctx, twin_ctx;
+  SetDeadline(&ctx);
+  SetDeadline(&twin_ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  auto twin = stub_->StreamMotion(&twin_ctx);
+  ASSERT_TRUE(Attach(stream.get(), perturbed_id, v1::PACING_AS_FAST_AS_READ));
+  ASSERT_TRUE(Attach(twin.get(), twin_id, v1::PACING_AS_FAST_AS_READ));
+  std::vector<v1::Frame> frames = ReadFrames(stream.get(), 100);
+
+  constexpr int kDuration = 20;
+  v1::StreamMotionRequest perturb;
+  perturb.mutable_perturb()->set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.mutable_perturb()->set_delay_frames(22);  // about half a walking cycle
+  perturb.mutable_perturb()->set_duration_frames(kDuration);
+  perturb.set_sequence(3);
+  ASSERT_TRUE(stream->Write(perturb));
+  std::vector<v1::Ack> acks;
+  std::vector<v1::Frame> more = ReadFrames(stream.get(), 1, &acks);
+  frames.insert(frames.end(), more.begin(), more.end());
+  while (acks.empty()) {
+    more = ReadFrames(stream.get(), 1, &acks);
+    ASSERT_FALSE(more.empty()) << "stream ended before the ack";
+    frames.insert(frames.end(), more.begin(), more.end());
+  }
+  ASSERT_EQ(acks[0].sequence(), 3u);
+  const int64_t from = acks[0].applies_from_frame();
+  ASSERT_GE(from, 100);
+  const int64_t end = from + kDuration;
+  const int64_t wanted = end + 1 - static_cast<int64_t>(frames.size());
+  if (wanted > 0) {
+    more = ReadFrames(stream.get(), static_cast<int>(wanted));
+    frames.insert(frames.end(), more.begin(), more.end());
+  }
+  ASSERT_GE(static_cast<int64_t>(frames.size()), end);
+  const std::vector<v1::Frame> twin_frames = ReadFrames(twin.get(), static_cast<int>(end));
+  ASSERT_GE(static_cast<int64_t>(twin_frames.size()), end);  // whole chunks: may read past
+
+  const auto model = testing::WalkRunModel();
+  std::vector<int> leg;  // the left leg's joint channels (its features below the root-motion ones)
+  for (int f : model->layout.part_features[static_cast<int>(data::BodyPart::kLeftLeg)]) {
+    if (f < model->layout.num_joint_channels()) leg.push_back(f);
+  }
+  ASSERT_FALSE(leg.empty());
+  for (int64_t i = 0; i < from; ++i) {
+    ASSERT_EQ(frames[i].index(), i);
+    for (int ch = 0; ch < 59; ++ch) {
+      ASSERT_EQ(frames[i].joint_angles_deg(ch), twin_frames[i].joint_angles_deg(ch))
+          << "frame " << i << " channel " << ch << " differs before the perturbation";
+    }
+  }
+  double first_frame_change = 0, largest_leg_change = 0;
+  for (int ch : leg) {
+    first_frame_change = std::max<double>(
+        first_frame_change,
+        std::abs(frames[from].joint_angles_deg(ch) - twin_frames[from].joint_angles_deg(ch)));
+  }
+  for (int64_t i = from; i < end; ++i) {
+    for (int ch : leg) {
+      largest_leg_change = std::max<double>(
+          largest_leg_change,
+          std::abs(frames[i].joint_angles_deg(ch) - twin_frames[i].joint_angles_deg(ch)));
+    }
+  }
+  std::printf(
+      "left leg against the unperturbed twin: %.2f deg at the acknowledged frame, %.2f deg "
+      "at most during the replay\n",
+      first_frame_change, largest_leg_change);
+  EXPECT_GT(first_frame_change, 1.0);  // the change applies from the acknowledged frame itself
+  EXPECT_GT(largest_leg_change, 5.0);
+  ctx.TryCancel();
+  twin_ctx.TryCancel();
 }
 
 TEST(ServerLimitsTest, SessionLimitAndIdleEviction) {
