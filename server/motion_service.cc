@@ -1,5 +1,8 @@
 #include "server/motion_service.h"
 
+#include <grpc/grpc.h>
+
+#include <algorithm>
 #include <deque>
 #include <utility>
 
@@ -27,7 +30,15 @@ grpc::Status Invalid(const std::string& field, const std::string& what) {
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
-  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+  // The message travels in a trailer and clients refuse metadata over 8 KiB by default: a message
+  // echoing a huge request value would turn the real error into RESOURCE_EXHAUSTED on the client.
+  constexpr size_t kMaxMessage = 1024;
+  const absl::string_view message = status.message();
+  return grpc::Status(
+      static_cast<grpc::StatusCode>(status.code()),
+      message.size() <= kMaxMessage
+          ? std::string(message)
+          : absl::StrCat(message.substr(0, kMaxMessage), "... (", message.size(), " bytes)"));
 }
 
 class StreamReactor;
@@ -39,6 +50,7 @@ class StreamHandle final : public StreamSink {
   explicit StreamHandle(StreamReactor* reactor) : reactor_(reactor) {}
   void OnFramesReady() override;
   void OnSessionEnded(const absl::Status& status) override;
+  void CheckStall(int64_t now_ns, int64_t timeout_ns);
   void Release() {
     tdbn::MutexLock lock(&mu_);
     reactor_ = nullptr;
@@ -52,7 +64,7 @@ class StreamHandle final : public StreamSink {
 class StreamReactor final : public StreamReactorBase {
  public:
   StreamReactor(MotionServiceImpl* service, grpc::CallbackServerContext* ctx)
-      : service_(service), handle_(std::make_shared<StreamHandle>(this)) {
+      : service_(service), ctx_(ctx), handle_(std::make_shared<StreamHandle>(this)) {
     grpc::Status status = service_->CheckCall(ctx);
     if (status.ok() && !service_->Register(handle_)) {
       status = grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down");
@@ -67,7 +79,18 @@ class StreamReactor final : public StreamReactorBase {
   }
 
   void OnReadDone(bool ok) override {
-    if (!ok) return;  // half-close: no more control messages; frames keep flowing until cancel
+    if (!ok) {
+      // gRPC reports a message it cannot parse like a half-close. Before the attach either one
+      // leaves the stream with nothing to do: end it rather than wait for the client's deadline.
+      // After it: no more control messages; frames keep flowing until cancel.
+      if (session_ == nullptr) {
+        tdbn::MutexLock lock(&mu_);
+        FinishLocked(Invalid("attach",
+                             "the stream ended, or its first message could not be "
+                             "parsed, before an attach message"));
+      }
+      return;
+    }
     grpc::Status status = session_ == nullptr ? HandleAttach() : HandleControl();
     tdbn::MutexLock lock(&mu_);
     if (!status.ok()) {
@@ -82,6 +105,7 @@ class StreamReactor final : public StreamReactorBase {
   void OnWriteDone(bool ok) override {
     tdbn::MutexLock lock(&mu_);
     writing_ = false;
+    ++writes_done_;
     // A Finish deferred behind this write must be issued whether or not the write succeeded:
     // otherwise the call never completes and Server::Shutdown waits for it forever.
     if (pending_finish_.has_value()) {
@@ -126,6 +150,42 @@ class StreamReactor final : public StreamReactorBase {
     tdbn::MutexLock lock(&mu_);
     FinishLocked(status);
   }
+  // From the stall watchdog, every period: ends the stream if the same write has been outstanding
+  // since a check at least `timeout_ns` ago. A write held back by flow control never completes on
+  // its own, so the call is cancelled with the status, which gRPC sends ahead of the queued data.
+  void CheckStall(int64_t now_ns, int64_t timeout_ns) {
+    int64_t next_frame = -1;
+    {
+      tdbn::MutexLock lock(&mu_);
+      if (!writing_ || finished_) {
+        stall_since_ns_ = -1;
+        return;
+      }
+      if (stall_since_ns_ < 0 || stall_writes_done_ != writes_done_) {
+        stall_since_ns_ = now_ns;
+        stall_writes_done_ = writes_done_;
+        return;
+      }
+      if (now_ns - stall_since_ns_ < timeout_ns) return;
+      const std::string message =
+          absl::StrCat("stream stalled: no write completed for ",
+                       absl::FormatDuration(absl::Trunc(absl::Nanoseconds(now_ns - stall_since_ns_),
+                                                        absl::Milliseconds(100))),
+                       " (the client stopped reading; --stall_timeout ",
+                       absl::FormatDuration(absl::Nanoseconds(timeout_ns)),
+                       "); the session stays open: re-attach to resume");
+      finished_ = true;
+      pending_finish_ = grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, message);
+      if (session_ != nullptr) next_frame = session_->Info(0).next_frame();
+      stall_message_ = message;
+    }
+    // The caller (StreamHandle) holds its lock, so this reactor is not deleted meanwhile.
+    grpc_call_cancel_with_status(ctx_->c_call(), GRPC_STATUS_DEADLINE_EXCEEDED,
+                                 stall_message_.c_str(), nullptr);
+    if (session_ != nullptr) {
+      service_->registry()->LogEvent(*session_, "stall", absl::StrCat("next_frame=", next_frame));
+    }
+  }
 
  private:
   grpc::Status HandleAttach() {
@@ -143,6 +203,9 @@ class StreamReactor final : public StreamReactorBase {
     if (!session.ok()) return ToGrpcStatus(session.status());
     Session::AttachOptions options;
     if (attach.has_from_frame()) options.from_frame = attach.from_frame();
+    if (attach.has_from_frame() && attach.from_frame() < 0) {
+      return Invalid("attach.from_frame", absl::StrCat("must be >= 0, got ", attach.from_frame()));
+    }
     options.pacing = attach.pacing();
     options.max_frames_per_chunk =
         static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
@@ -240,6 +303,7 @@ class StreamReactor final : public StreamReactorBase {
   }
 
   MotionServiceImpl* const service_;
+  grpc::CallbackServerContext* const ctx_;
   const std::shared_ptr<StreamHandle> handle_;
   bool registered_ = false;
   v1::StreamMotionRequest request_;   // reads are sequential: one outstanding
@@ -255,6 +319,10 @@ class StreamReactor final : public StreamReactorBase {
   bool writing_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   std::optional<grpc::Status> pending_finish_ ABSL_GUARDED_BY(mu_);
+  int64_t writes_done_ ABSL_GUARDED_BY(mu_) = 0;
+  int64_t stall_since_ns_ ABSL_GUARDED_BY(mu_) = -1;  // first check that saw the write pending
+  int64_t stall_writes_done_ ABSL_GUARDED_BY(mu_) = 0;
+  std::string stall_message_;  // written once, by the watchdog, before it cancels the call
 };
 
 void StreamHandle::OnFramesReady() {
@@ -265,6 +333,11 @@ void StreamHandle::OnFramesReady() {
 void StreamHandle::OnSessionEnded(const absl::Status& status) {
   tdbn::MutexLock lock(&mu_);
   if (reactor_ != nullptr) reactor_->End(ToGrpcStatus(status));
+}
+
+void StreamHandle::CheckStall(int64_t now_ns, int64_t timeout_ns) {
+  tdbn::MutexLock lock(&mu_);
+  if (reactor_ != nullptr) reactor_->CheckStall(now_ns, timeout_ns);
 }
 
 MotionServiceImpl::MotionServiceImpl(const ModelRepository* models, SessionRegistry* registry,
@@ -295,6 +368,39 @@ grpc::Status MotionServiceImpl::CheckCall(grpc::CallbackServerContext* ctx) cons
   }
   if (diff != 0) return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "invalid bearer token");
   return grpc::Status::OK;
+}
+
+MotionServiceImpl::~MotionServiceImpl() {
+  {
+    tdbn::MutexLock lock(&watchdog_mu_);
+    watchdog_stop_ = true;
+  }
+  watchdog_wake_.SignalAll();
+  if (watchdog_.joinable()) watchdog_.join();
+}
+
+void MotionServiceImpl::StartStallWatchdog(absl::Duration timeout) {
+  if (timeout <= absl::ZeroDuration() || watchdog_.joinable()) return;
+  watchdog_ = std::thread([this, ns = absl::ToInt64Nanoseconds(timeout)] { RunStallWatchdog(ns); });
+}
+
+void MotionServiceImpl::RunStallWatchdog(int64_t timeout_ns) {
+  const absl::Duration period =
+      std::clamp(absl::Nanoseconds(timeout_ns / 4), absl::Milliseconds(10), absl::Seconds(1));
+  while (true) {
+    {
+      tdbn::MutexLock lock(&watchdog_mu_);
+      if (!watchdog_stop_) watchdog_wake_.WaitWithTimeout(&watchdog_mu_, period);
+      if (watchdog_stop_) return;
+    }
+    std::set<std::shared_ptr<StreamHandle>> streams;
+    {
+      tdbn::MutexLock lock(&mu_);
+      streams = streams_;
+    }
+    const int64_t now = MonotonicNowNs();
+    for (const auto& h : streams) h->CheckStall(now, timeout_ns);
+  }
 }
 
 bool MotionServiceImpl::Register(const std::shared_ptr<StreamHandle>& handle) {

@@ -6,7 +6,9 @@
 #include <memory>
 #include <set>
 #include <string>
+#include <thread>
 
+#include "absl/time/time.h"
 #include "core/util/mutex.h"
 #include "server/model_repository.h"
 #include "server/pacing_loop.h"
@@ -26,6 +28,12 @@ class MotionServiceImpl final : public v1::MotionService::CallbackService {
   // Refuses new calls with UNAVAILABLE and ends every open stream with UNAVAILABLE
   // "server shutting down".
   void BeginShutdown();
+
+  // Ends, from now on, every stream whose write has been outstanding for `timeout` (the client
+  // stopped reading and flow control holds the write back) with DEADLINE_EXCEEDED; the session
+  // stays resumable. Checked on a thread of its own every timeout/4. Zero = never.
+  void StartStallWatchdog(absl::Duration timeout);
+  ~MotionServiceImpl() override;  // stops the watchdog
 
   grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* ctx,
                                        const v1::ListModelsRequest* req,
@@ -59,6 +67,8 @@ class MotionServiceImpl final : public v1::MotionService::CallbackService {
   void Unregister(const std::shared_ptr<StreamHandle>& handle);
 
  private:
+  void RunStallWatchdog(int64_t timeout_ns);
+
   const ModelRepository* const models_;
   SessionRegistry* const registry_;
   PacingLoop* const loop_;
@@ -67,8 +77,13 @@ class MotionServiceImpl final : public v1::MotionService::CallbackService {
   mutable tdbn::Mutex mu_;
   bool shutting_down_ ABSL_GUARDED_BY(mu_) = false;
   std::set<std::shared_ptr<StreamHandle>> streams_ ABSL_GUARDED_BY(mu_);
+  tdbn::Mutex watchdog_mu_;
+  tdbn::CondVar watchdog_wake_;
+  bool watchdog_stop_ ABSL_GUARDED_BY(watchdog_mu_) = false;
+  std::thread watchdog_;
 };
 
+// The same code and message, the message cut at 1 KiB (it travels as metadata).
 grpc::Status ToGrpcStatus(const absl::Status& status);
 
 }  // namespace tdbn::server

@@ -22,6 +22,12 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.tls_cert_pem.empty() != options.tls_key_pem.empty()) {
     return absl::InvalidArgumentError("tls_cert and tls_key must be given together");
   }
+  if (options.stall_timeout < absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("stall_timeout must be >= 0");
+  }
+  if (options.max_receive_message_bytes < 1024) {
+    return absl::InvalidArgumentError("max_receive_message_bytes must be >= 1024");
+  }
   std::unique_ptr<TdbnServer> s(new TdbnServer);
   s->models_ = std::move(models);
   RegistryOptions ro;
@@ -39,6 +45,7 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
+  builder.SetMaxReceiveMessageSize(options.max_receive_message_bytes);
   std::shared_ptr<grpc::ServerCredentials> creds;
   if (!options.tls_cert_pem.empty()) {
     grpc::SslServerCredentialsOptions ssl;
@@ -56,6 +63,7 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   s->server_->GetHealthCheckService()->SetServingStatus(true);
   s->server_->GetHealthCheckService()->SetServingStatus("tdbn.v1.MotionService", true);
   s->loop_->Start();
+  s->service_->StartStallWatchdog(options.stall_timeout);
   return s;
 }
 

@@ -28,7 +28,12 @@ struct ServerOptions {
   std::string tls_cert_pem;  // both empty = plaintext
   std::string tls_key_pem;
   std::string auth_token;  // empty = no authentication
-  EventLog log;            // session events; null = silent
+  // A stream whose write has not completed for this long (its client stopped reading) is ended
+  // with DEADLINE_EXCEEDED; the session stays resumable. Zero = never.
+  absl::Duration stall_timeout = absl::Seconds(20);
+  // Largest request message accepted; a larger one fails with RESOURCE_EXHAUSTED.
+  int max_receive_message_bytes = 4 << 20;
+  EventLog log;  // session events; null = silent
 };
 
 class TdbnServer {

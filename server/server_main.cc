@@ -25,6 +25,11 @@ ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain file (with --tls_key
 ABSL_FLAG(std::string, tls_key, "", "PEM private key file");
 ABSL_FLAG(std::string, auth_token, "",
           "Require 'authorization: Bearer <token>' (default: env TDBN_AUTH_TOKEN; empty = none)");
+ABSL_FLAG(absl::Duration, stall_timeout, absl::Seconds(20),
+          "A stream whose client reads nothing for this long (its write stays blocked) is ended "
+          "with DEADLINE_EXCEEDED; the session stays resumable. 0 = never");
+ABSL_FLAG(int, max_receive_message_bytes, 4 << 20,
+          "Largest request message accepted; larger ones fail with RESOURCE_EXHAUSTED");
 ABSL_FLAG(absl::Duration, shutdown_deadline, absl::Seconds(5),
           "On SIGINT/SIGTERM, open calls are cancelled after this");
 
@@ -56,6 +61,8 @@ int main(int argc, char** argv) {
   options.max_frames_per_chunk = absl::GetFlag(FLAGS_max_frames_per_chunk);
   options.retained_frames = absl::GetFlag(FLAGS_retained_frames);
   options.auth_token = absl::GetFlag(FLAGS_auth_token);
+  options.stall_timeout = absl::GetFlag(FLAGS_stall_timeout);
+  options.max_receive_message_bytes = absl::GetFlag(FLAGS_max_receive_message_bytes);
   if (options.auth_token.empty()) {
     if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.auth_token = env;
   }
