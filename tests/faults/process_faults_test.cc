@@ -251,8 +251,13 @@ TEST(SigtermTest, HundredOpenStreamsAllGetAFinalStatusAndTheServerExitsInTime) {
   EXPECT_EQ(code, 0) << server.process().Stderr();
   EXPECT_LT(exit_seconds, 3.0 + 1.0);
   std::map<std::string, int> outcomes;
+  const std::string log = server.process().Stderr();
   for (int i = 0; i < kStreams; ++i) {
-    EXPECT_GE(frames[i], 5) << i;
+    std::string events;  // the server's log lines of this session, for a failure message
+    for (size_t at = log.find(ids[i]); at != std::string::npos; at = log.find(ids[i], at + 1)) {
+      events += log.substr(at, log.find('\n', at) - at) + "\n";
+    }
+    EXPECT_GE(frames[i], 5) << i << "\n" << events;
     EXPECT_EQ(statuses[i].error_code(), grpc::StatusCode::UNAVAILABLE) << i;
     EXPECT_THAT(statuses[i].error_message(), HasSubstr("server shutting down")) << i;
     ++outcomes[absl::StrCat(statuses[i].error_code(), " ", statuses[i].error_message())];
