@@ -427,70 +427,125 @@ void MotionServiceImpl::BeginShutdown() {
   for (const auto& h : streams) h->OnSessionEnded(status);  // also streams not yet attached
 }
 
+template <class Request, class Response>
+grpc::ServerUnaryReactor* MotionServiceImpl::Unary(grpc::CallbackServerContext* ctx,
+                                                   const grpc::ByteBuffer* raw_request,
+                                                   grpc::ByteBuffer* raw_response,
+                                                   Handler<Request, Response> handler) {
+  grpc::Status status = CheckCall(ctx);
+  if (status.ok()) {
+    Request request;
+    Response response;
+    grpc::ByteBuffer bytes(*raw_request);  // Deserialize consumes its buffer
+    if (!grpc::SerializationTraits<Request>::Deserialize(&bytes, &request).ok()) {
+      status = Invalid("request", absl::StrCat("not a valid ", request.GetTypeName(), " message (",
+                                               raw_request->Length(), " bytes)"));
+    } else {
+      status = (this->*handler)(ctx, &request, &response);
+      bool own_buffer;
+      if (status.ok()) {
+        status =
+            grpc::SerializationTraits<Response>::Serialize(response, raw_response, &own_buffer);
+      }
+    }
+  }
+  return Done(ctx, status);
+}
+
 grpc::ServerUnaryReactor* MotionServiceImpl::ListModels(grpc::CallbackServerContext* ctx,
-                                                        const v1::ListModelsRequest*,
-                                                        v1::ListModelsResponse* resp) {
-  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+                                                        const grpc::ByteBuffer* request,
+                                                        grpc::ByteBuffer* response) {
+  return Unary(ctx, request, response, &MotionServiceImpl::HandleListModels);
+}
+
+grpc::Status MotionServiceImpl::HandleListModels(grpc::CallbackServerContext*,
+                                                 const v1::ListModelsRequest*,
+                                                 v1::ListModelsResponse* resp) {
   for (const std::string& name : models_->Names()) {
     *resp->add_models() = ToModelInfo(name, **models_->Get(name));
   }
-  return Done(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 grpc::ServerUnaryReactor* MotionServiceImpl::GetModel(grpc::CallbackServerContext* ctx,
-                                                      const v1::GetModelRequest* req,
-                                                      v1::GetModelResponse* resp) {
-  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+                                                      const grpc::ByteBuffer* request,
+                                                      grpc::ByteBuffer* response) {
+  return Unary(ctx, request, response, &MotionServiceImpl::HandleGetModel);
+}
+
+grpc::Status MotionServiceImpl::HandleGetModel(grpc::CallbackServerContext*,
+                                               const v1::GetModelRequest* req,
+                                               v1::GetModelResponse* resp) {
   absl::StatusOr<std::shared_ptr<const model::Model>> m = models_->Get(req->model());
-  if (!m.ok()) return Done(ctx, ToGrpcStatus(m.status()));
+  if (!m.ok()) return ToGrpcStatus(m.status());
   *resp->mutable_model() = ToModelInfo(req->model(), **m);
-  return Done(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 grpc::ServerUnaryReactor* MotionServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
-                                                           const v1::CreateSessionRequest* req,
-                                                           v1::CreateSessionResponse* resp) {
-  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+                                                           const grpc::ByteBuffer* request,
+                                                           grpc::ByteBuffer* response) {
+  return Unary(ctx, request, response, &MotionServiceImpl::HandleCreateSession);
+}
+
+grpc::Status MotionServiceImpl::HandleCreateSession(grpc::CallbackServerContext*,
+                                                    const v1::CreateSessionRequest* req,
+                                                    v1::CreateSessionResponse* resp) {
   const int64_t now = MonotonicNowNs();
   absl::StatusOr<std::shared_ptr<Session>> session = registry_->Create(*req, now);
-  if (!session.ok()) return Done(ctx, ToGrpcStatus(session.status()));
+  if (!session.ok()) return ToGrpcStatus(session.status());
   resp->set_session_id((*session)->id());
   *resp->mutable_session() = (*session)->Info(now);
-  return Done(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 grpc::ServerUnaryReactor* MotionServiceImpl::GetSession(grpc::CallbackServerContext* ctx,
-                                                        const v1::GetSessionRequest* req,
-                                                        v1::GetSessionResponse* resp) {
-  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+                                                        const grpc::ByteBuffer* request,
+                                                        grpc::ByteBuffer* response) {
+  return Unary(ctx, request, response, &MotionServiceImpl::HandleGetSession);
+}
+
+grpc::Status MotionServiceImpl::HandleGetSession(grpc::CallbackServerContext*,
+                                                 const v1::GetSessionRequest* req,
+                                                 v1::GetSessionResponse* resp) {
   absl::StatusOr<std::shared_ptr<Session>> session = registry_->Get(req->session_id());
-  if (!session.ok()) return Done(ctx, ToGrpcStatus(session.status()));
+  if (!session.ok()) return ToGrpcStatus(session.status());
   *resp->mutable_session() = (*session)->Info(MonotonicNowNs());
-  return Done(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 grpc::ServerUnaryReactor* MotionServiceImpl::CloseSession(grpc::CallbackServerContext* ctx,
-                                                          const v1::CloseSessionRequest* req,
-                                                          v1::CloseSessionResponse* resp) {
-  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+                                                          const grpc::ByteBuffer* request,
+                                                          grpc::ByteBuffer* response) {
+  return Unary(ctx, request, response, &MotionServiceImpl::HandleCloseSession);
+}
+
+grpc::Status MotionServiceImpl::HandleCloseSession(grpc::CallbackServerContext*,
+                                                   const v1::CloseSessionRequest* req,
+                                                   v1::CloseSessionResponse* resp) {
   absl::StatusOr<int64_t> frames = registry_->Close(req->session_id());
-  if (!frames.ok()) return Done(ctx, ToGrpcStatus(frames.status()));
+  if (!frames.ok()) return ToGrpcStatus(frames.status());
   resp->set_frames_generated(*frames);
-  return Done(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 grpc::ServerUnaryReactor* MotionServiceImpl::UpdateControl(grpc::CallbackServerContext* ctx,
-                                                           const v1::UpdateControlRequest* req,
-                                                           v1::UpdateControlResponse* resp) {
-  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+                                                           const grpc::ByteBuffer* request,
+                                                           grpc::ByteBuffer* response) {
+  return Unary(ctx, request, response, &MotionServiceImpl::HandleUpdateControl);
+}
+
+grpc::Status MotionServiceImpl::HandleUpdateControl(grpc::CallbackServerContext*,
+                                                    const v1::UpdateControlRequest* req,
+                                                    v1::UpdateControlResponse* resp) {
   absl::StatusOr<std::shared_ptr<Session>> session = registry_->Get(req->session_id());
-  if (!session.ok()) return Done(ctx, ToGrpcStatus(session.status()));
-  if (!req->has_control()) return Done(ctx, Invalid("control", "required"));
+  if (!session.ok()) return ToGrpcStatus(session.status());
+  if (!req->has_control()) return Invalid("control", "required");
   absl::StatusOr<int64_t> applies =
       (*session)->SetControl(req->control(), "control", MonotonicNowNs());
-  if (!applies.ok()) return Done(ctx, ToGrpcStatus(applies.status()));
+  if (!applies.ok()) return ToGrpcStatus(applies.status());
   resp->set_applies_from_frame(*applies);
-  return Done(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>*
@@ -499,9 +554,14 @@ MotionServiceImpl::StreamMotion(grpc::CallbackServerContext* ctx) {
 }
 
 grpc::ServerUnaryReactor* MotionServiceImpl::GetStats(grpc::CallbackServerContext* ctx,
-                                                      const v1::GetStatsRequest*,
-                                                      v1::GetStatsResponse* resp) {
-  if (grpc::Status s = CheckCall(ctx); !s.ok()) return Done(ctx, s);
+                                                      const grpc::ByteBuffer* request,
+                                                      grpc::ByteBuffer* response) {
+  return Unary(ctx, request, response, &MotionServiceImpl::HandleGetStats);
+}
+
+grpc::Status MotionServiceImpl::HandleGetStats(grpc::CallbackServerContext*,
+                                               const v1::GetStatsRequest*,
+                                               v1::GetStatsResponse* resp) {
   const SessionRegistry::Totals t = registry_->totals();
   resp->set_sessions(t.sessions);
   resp->set_attached_sessions(t.attached);
@@ -523,7 +583,7 @@ grpc::ServerUnaryReactor* MotionServiceImpl::GetStats(grpc::CallbackServerContex
     st->set_max_lag_ms(c->max_lag_ms);
   }
   resp->set_uptime_seconds((MonotonicNowNs() - start_ns_) / 1e9);
-  return Done(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 }  // namespace tdbn::server

@@ -19,7 +19,20 @@ namespace tdbn::server {
 
 class StreamHandle;
 
-class MotionServiceImpl final : public v1::MotionService::CallbackService {
+// The unary methods are registered raw (bytes in and out) and parsed by MotionServiceImpl, so a
+// request that is not a valid message gets INVALID_ARGUMENT naming its type: gRPC's typed callback
+// handlers answer UNIMPLEMENTED before any code of ours runs. The stream stays typed.
+using MotionServiceBase = v1::MotionService::WithRawCallbackMethod_ListModels<
+    v1::MotionService::WithRawCallbackMethod_GetModel<
+        v1::MotionService::WithRawCallbackMethod_CreateSession<
+            v1::MotionService::WithRawCallbackMethod_GetSession<
+                v1::MotionService::WithRawCallbackMethod_CloseSession<
+                    v1::MotionService::WithRawCallbackMethod_UpdateControl<
+                        v1::MotionService::WithRawCallbackMethod_GetStats<
+                            v1::MotionService::WithCallbackMethod_StreamMotion<
+                                v1::MotionService::Service>>>>>>>>;
+
+class MotionServiceImpl final : public MotionServiceBase {
  public:
   // `auth_token` empty = no authentication.
   MotionServiceImpl(const ModelRepository* models, SessionRegistry* registry, PacingLoop* loop,
@@ -36,28 +49,28 @@ class MotionServiceImpl final : public v1::MotionService::CallbackService {
   ~MotionServiceImpl() override;  // stops the watchdog
 
   grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* ctx,
-                                       const v1::ListModelsRequest* req,
-                                       v1::ListModelsResponse* resp) override;
+                                       const grpc::ByteBuffer* request,
+                                       grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* GetModel(grpc::CallbackServerContext* ctx,
-                                     const v1::GetModelRequest* req,
-                                     v1::GetModelResponse* resp) override;
+                                     const grpc::ByteBuffer* request,
+                                     grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx,
-                                          const v1::CreateSessionRequest* req,
-                                          v1::CreateSessionResponse* resp) override;
+                                          const grpc::ByteBuffer* request,
+                                          grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* ctx,
-                                       const v1::GetSessionRequest* req,
-                                       v1::GetSessionResponse* resp) override;
+                                       const grpc::ByteBuffer* request,
+                                       grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* CloseSession(grpc::CallbackServerContext* ctx,
-                                         const v1::CloseSessionRequest* req,
-                                         v1::CloseSessionResponse* resp) override;
+                                         const grpc::ByteBuffer* request,
+                                         grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* UpdateControl(grpc::CallbackServerContext* ctx,
-                                          const v1::UpdateControlRequest* req,
-                                          v1::UpdateControlResponse* resp) override;
+                                          const grpc::ByteBuffer* request,
+                                          grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx,
+                                     const grpc::ByteBuffer* request,
+                                     grpc::ByteBuffer* response) override;
   grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>* StreamMotion(
       grpc::CallbackServerContext* ctx) override;
-  grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx,
-                                     const v1::GetStatsRequest* req,
-                                     v1::GetStatsResponse* resp) override;
 
   // For reactors.
   grpc::Status CheckCall(grpc::CallbackServerContext* ctx) const;
@@ -67,6 +80,32 @@ class MotionServiceImpl final : public v1::MotionService::CallbackService {
   void Unregister(const std::shared_ptr<StreamHandle>& handle);
 
  private:
+  template <class Request, class Response>
+  using Handler = grpc::Status (MotionServiceImpl::*)(grpc::CallbackServerContext*, const Request*,
+                                                      Response*);
+  // Authenticates, parses the request, runs `handler`, serializes its response, finishes.
+  template <class Request, class Response>
+  grpc::ServerUnaryReactor* Unary(grpc::CallbackServerContext* ctx,
+                                  const grpc::ByteBuffer* raw_request,
+                                  grpc::ByteBuffer* raw_response,
+                                  Handler<Request, Response> handler);
+  grpc::Status HandleListModels(grpc::CallbackServerContext* ctx, const v1::ListModelsRequest* req,
+                                v1::ListModelsResponse* resp);
+  grpc::Status HandleGetModel(grpc::CallbackServerContext* ctx, const v1::GetModelRequest* req,
+                              v1::GetModelResponse* resp);
+  grpc::Status HandleCreateSession(grpc::CallbackServerContext* ctx,
+                                   const v1::CreateSessionRequest* req,
+                                   v1::CreateSessionResponse* resp);
+  grpc::Status HandleGetSession(grpc::CallbackServerContext* ctx, const v1::GetSessionRequest* req,
+                                v1::GetSessionResponse* resp);
+  grpc::Status HandleCloseSession(grpc::CallbackServerContext* ctx,
+                                  const v1::CloseSessionRequest* req,
+                                  v1::CloseSessionResponse* resp);
+  grpc::Status HandleUpdateControl(grpc::CallbackServerContext* ctx,
+                                   const v1::UpdateControlRequest* req,
+                                   v1::UpdateControlResponse* resp);
+  grpc::Status HandleGetStats(grpc::CallbackServerContext* ctx, const v1::GetStatsRequest* req,
+                              v1::GetStatsResponse* resp);
   void RunStallWatchdog(int64_t timeout_ns);
 
   const ModelRepository* const models_;

@@ -208,8 +208,8 @@ grpc::Status StreamGarbage(grpc::GenericStub* stub, const std::string& bytes) {
   return status;
 }
 
-// gRPC 1.51's callback API answers a unary request it cannot parse with UNIMPLEMENTED (and no
-// message) before any handler of ours runs; the stream is ours to answer: INVALID_ARGUMENT.
+// Each one is INVALID_ARGUMENT naming what it should have been (the server parses unary requests
+// itself: gRPC's typed handlers would answer UNIMPLEMENTED with no message).
 TEST_F(MalformedInputTest, GarbageBytesToEveryMethodAreErrorsAndTheServerLivesOn) {
   grpc::GenericStub generic(channel_);
   const std::vector<std::string> unary = {"ListModels", "GetModel",     "CreateSession",
@@ -223,10 +223,9 @@ TEST_F(MalformedInputTest, GarbageBytesToEveryMethodAreErrorsAndTheServerLivesOn
     EXPECT_NE(valid.error_code(), grpc::StatusCode::UNIMPLEMENTED) << method;
     for (const std::string& bytes : Garbage()) {
       const grpc::Status s = UnaryGarbage(&generic, path, bytes);
-      EXPECT_THAT(s.error_code(),
-                  AnyOf(grpc::StatusCode::INTERNAL, grpc::StatusCode::INVALID_ARGUMENT,
-                        grpc::StatusCode::UNIMPLEMENTED))
+      EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT)
           << method << ": " << s.error_message();
+      EXPECT_THAT(s.error_message(), HasSubstr(absl::StrCat("not a valid tdbn.v1.", method)));
       ++codes[absl::StrCat(method, " ", s.error_code(), " ", s.error_message())];
     }
   }
