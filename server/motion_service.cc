@@ -92,17 +92,25 @@ class StreamReactor final : public StreamReactorBase {
       return;
     }
     grpc::Status status = session_ == nullptr ? HandleAttach() : HandleControl();
-    tdbn::MutexLock lock(&mu_);
-    if (!status.ok()) {
-      FinishLocked(status);
-      return;
+    const v1::StreamMotionResponse* write;
+    {
+      tdbn::MutexLock lock(&mu_);
+      if (!status.ok()) {
+        FinishLocked(status);
+        return;
+      }
+      if (finished_) return;
+      write = PrepareWriteLocked();
+      StartRead(&request_);
     }
-    if (finished_) return;
-    TryWriteLocked();
-    StartRead(&request_);
+    if (write != nullptr) StartWrite(write);
   }
 
   void OnWriteDone(bool ok) override {
+    const v1::StreamMotionResponse* write = WriteDoneAndPrepareNext(ok);
+    if (write != nullptr) StartWrite(write);
+  }
+  const v1::StreamMotionResponse* WriteDoneAndPrepareNext(bool ok) {
     tdbn::MutexLock lock(&mu_);
     writing_ = false;
     ++writes_done_;
@@ -111,13 +119,13 @@ class StreamReactor final : public StreamReactorBase {
     if (pending_finish_.has_value()) {
       Finish(*pending_finish_);
       pending_finish_.reset();
-      return;
+      return nullptr;
     }
     if (!ok) {
       FinishLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE, "write failed"));
-      return;
+      return nullptr;
     }
-    TryWriteLocked();
+    return PrepareWriteLocked();
   }
 
   // The client went away (cancelled, deadline, connection lost). With no write outstanding nothing
@@ -143,8 +151,12 @@ class StreamReactor final : public StreamReactorBase {
 
   // From the handle (any thread).
   void FramesReady() {
-    tdbn::MutexLock lock(&mu_);
-    TryWriteLocked();
+    const v1::StreamMotionResponse* write;
+    {
+      tdbn::MutexLock lock(&mu_);
+      write = PrepareWriteLocked();
+    }
+    if (write != nullptr) StartWrite(write);
   }
   void End(const grpc::Status& status) {
     tdbn::MutexLock lock(&mu_);
@@ -262,19 +274,25 @@ class StreamReactor final : public StreamReactorBase {
     return grpc::Status::OK;
   }
 
-  void TryWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    if (writing_ || finished_) return;
+  // The next message to write, if any and no write is outstanding; the caller starts the write
+  // after releasing mu_. gRPC may complete the write (OnWriteDone on another thread) before
+  // StartWrite returns: holding mu_ across it made that thread wait for the lock on every frame.
+  // writing_ stays set until OnWriteDone, so the message is not touched meanwhile and a Finish
+  // is deferred behind it.
+  const v1::StreamMotionResponse* PrepareWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (writing_ || finished_) return nullptr;
     if (!pending_.empty()) {
       response_ = std::move(pending_.front());
       pending_.pop_front();
       writing_ = true;
-      StartWrite(&response_);
-      return;
+      return &response_;
     }
-    if (session_ == nullptr) return;
+    // No frames waiting (the usual case after a REALTIME write): don't contend for the session's
+    // lock, which the pacing loop holds while it steps a batch.
+    if (session_ == nullptr || !session_->HasFramesToTake()) return nullptr;
     // Taking frames wakes the pacing loop if the outbox was full (Session::TakeFrames).
     session_->TakeFrames(handle_.get(), chunk_, &taken_);
-    if (taken_.empty()) return;
+    if (taken_.empty()) return nullptr;
     // frames_response_ only ever holds frames: its Frame objects are reused write after write,
     // so a steady stream allocates nothing here.
     v1::FrameChunk* chunk = frames_response_.mutable_frames();
@@ -285,11 +303,10 @@ class StreamReactor final : public StreamReactorBase {
           i < static_cast<size_t>(out->size()) ? out->Mutable(static_cast<int>(i)) : out->Add();
       f->CopyFrom(*taken_[i]);
     }
-    v1::Pacing pacing;
-    if (auto c = session_->stream_counters(&pacing)) chunk->set_lag_ms(c->lag_ms);
+    chunk->set_lag_ms(session_->last_lag_ms());
     taken_.clear();  // the frames go back to the session for reuse
     writing_ = true;
-    StartWrite(&frames_response_);
+    return &frames_response_;
   }
 
   void FinishLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {

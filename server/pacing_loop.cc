@@ -111,12 +111,15 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
         next_active_.push_back(stepping_[i]);
       }
     }
-    // Tell the streams after each round so that writing overlaps the next round's stepping. A
-    // session is stepped at most once per round, so each sink appears at most once.
-    for (const auto& sink : to_notify_) sink->OnFramesReady();
-    to_notify_.clear();
     std::swap(active_, next_active_);
   }
+  // The streams are told once all rounds are done: a stream told after every round would write
+  // each frame as its own message as soon as it is idle, and AS_FAST_AS_READ would pay gRPC's
+  // per-message cost for every frame instead of once per chunk.
+  std::sort(to_notify_.begin(), to_notify_.end());
+  to_notify_.erase(std::unique(to_notify_.begin(), to_notify_.end()), to_notify_.end());
+  for (const auto& sink : to_notify_) sink->OnFramesReady();
+  to_notify_.clear();
 
   int64_t next = last_eviction_ns_ + eviction_period;
   for (const auto& s : candidates_) {

@@ -162,9 +162,11 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   for (const auto& f : retained_) {
     if (f->index() >= first) outbox_.push_back(f);
   }
+  outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
   schedule_start_ns_ = now_ns;
   schedule_first_ = next_frame_;
   counters_ = StreamCounters{};
+  last_lag_ms_.store(0, std::memory_order_relaxed);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   WakeLoopLocked();
   Attachment a;
@@ -179,6 +181,7 @@ void Session::Detach(const StreamSink* sink, int64_t now_ns) {
   if (sink_.get() != sink || sink == nullptr) return;
   sink_.reset();
   outbox_.clear();
+  outbox_size_.store(0, std::memory_order_release);
   pacing_ = v1::PACING_UNSPECIFIED;
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
 }
@@ -187,6 +190,7 @@ std::shared_ptr<StreamSink> Session::Close() {
   tdbn::MutexLock lock(&mu_);
   closed_ = true;
   outbox_.clear();
+  outbox_size_.store(0, std::memory_order_release);
   return std::exchange(sink_, nullptr);
 }
 
@@ -206,6 +210,7 @@ void Session::TakeFrames(const StreamSink* sink, int max, std::vector<SharedFram
     out->push_back(std::move(outbox_.front()));
     outbox_.pop_front();
   }
+  outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
   counters_.frames_sent += n;
   unreported_sent_ += n;
   // Parked (the outbox was full, or AS_FAST_AS_READ had its chunks buffered): there may be room.
@@ -285,6 +290,7 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
   if (pacing_ == v1::PACING_REALTIME) {
     const double lag_ms = std::max<double>(0, (now_ns - ScheduleNs(next_frame_)) / 1e6);
     counters_.lag_ms = lag_ms;
+    last_lag_ms_.store(lag_ms, std::memory_order_relaxed);
     counters_.max_lag_ms = std::max(counters_.max_lag_ms, lag_ms);
     if (lag_ms > 1e3 / fps_) {
       ++counters_.late_frames;
@@ -292,6 +298,7 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
     }
   }
   outbox_.push_back(proto);
+  outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
   retained_.push_back(std::move(proto));
   while (static_cast<int>(retained_.size()) > limits_.retained_frames) retained_.pop_front();
   ++next_frame_;

@@ -4,6 +4,7 @@
 #ifndef TDBN_SERVER_SESSION_H_
 #define TDBN_SERVER_SESSION_H_
 
+#include <atomic>
 #include <cstdint>
 #include <deque>
 #include <memory>
@@ -91,6 +92,11 @@ class Session : public std::enable_shared_from_this<Session> {
   std::vector<SharedFrame> TakeFrames(const StreamSink* sink, int max);
   // The same into `out` (cleared first), so the caller can reuse its capacity.
   void TakeFrames(const StreamSink* sink, int max, std::vector<SharedFrame>* out);
+  // Lock-free hint: false if the outbox was empty when last changed. A frame appended after this
+  // returned false is followed by the sink's OnFramesReady, so a false never loses a frame.
+  bool HasFramesToTake() const { return outbox_size_.load(std::memory_order_acquire) > 0; }
+  // REALTIME: how late the latest frame was generated, milliseconds (lock-free).
+  double last_lag_ms() const { return last_lag_ms_.load(std::memory_order_relaxed); }
 
   // --- Pacing loop side. ---
   // How many frames may be generated now (0 if detached, paused, closed or the outbox is full),
@@ -165,6 +171,8 @@ class Session : public std::enable_shared_from_this<Session> {
   v1::Pacing pacing_ ABSL_GUARDED_BY(mu_) = v1::PACING_UNSPECIFIED;
   int chunk_ ABSL_GUARDED_BY(mu_) = 1;
   std::deque<SharedFrame> outbox_ ABSL_GUARDED_BY(mu_);
+  std::atomic<int> outbox_size_{0};     // outbox_.size(), stored under mu_ after each change
+  std::atomic<double> last_lag_ms_{0};  // counters_.lag_ms, likewise
   int64_t schedule_start_ns_ ABSL_GUARDED_BY(mu_) = 0;  // REALTIME: frame schedule_first_ due
   int64_t schedule_first_ ABSL_GUARDED_BY(mu_) = 0;
   StreamCounters counters_ ABSL_GUARDED_BY(mu_);
