@@ -1,5 +1,9 @@
 // tdbn-load: opens N concurrent sessions, streams them for S seconds (switching control every so
 // often), and reports throughput, frame lateness, gaps, errors and the client's own CPU use.
+// REALTIME (--pacing realtime): each stream takes S seconds of frames at the model's fps.
+// AS_FAST_AS_READ (--pacing fast): each stream reads as fast as the server sends for S seconds
+// (chunks of --chunk frames); the report's steady rate counts the frames received after the first
+// fifth of the run (at most 1 s), so it measures throughput rather than start-up.
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -30,6 +34,7 @@ ABSL_FLAG(std::string, model, "default", "Model to stream");
 ABSL_FLAG(int, sessions, 10, "Concurrent sessions (streams)");
 ABSL_FLAG(double, seconds, 5, "Seconds of motion per stream");
 ABSL_FLAG(std::string, pacing, "realtime", "realtime | fast");
+ABSL_FLAG(int, chunk, 0, "fast: frames per message to ask for (0 = the server's default cap)");
 ABSL_FLAG(absl::Duration, switch_every, absl::Seconds(2),
           "Alternate every stream between the model's first two controls this often (0 = never)");
 ABSL_FLAG(int, connections, 4, "HTTP/2 connections to spread the streams over");
@@ -43,6 +48,7 @@ struct StreamRecord {
   tdbn::client::Samples lateness;  // written only by the stream's callback
   tdbn::client::Samples steady;    // the same, from the stream's second second on
   int64_t received = 0;
+  std::atomic<int64_t> fast_received{0};  // fast pacing: read by the main thread while streaming
   absl::Status status;
 };
 
@@ -81,11 +87,12 @@ int main(int argc, char** argv) {
   const double seconds = absl::GetFlag(FLAGS_seconds);
   const int num_connections = std::clamp(absl::GetFlag(FLAGS_connections), 1, 64);
   const std::string pacing_name = absl::GetFlag(FLAGS_pacing);
+  const int chunk = absl::GetFlag(FLAGS_chunk);
   if (num_sessions < 1 || num_sessions > 100000 || !(seconds > 0) || seconds > 3600 ||
-      (pacing_name != "realtime" && pacing_name != "fast")) {
+      (pacing_name != "realtime" && pacing_name != "fast") || chunk < 0 || chunk > 4096) {
     std::fprintf(stderr,
                  "tdbn-load: need --sessions in [1, 100000], --seconds in (0, 3600], "
-                 "--pacing realtime|fast\n");
+                 "--pacing realtime|fast, --chunk in [0, 4096]\n");
     return 2;
   }
   const tdbn::v1::Pacing pacing =
@@ -153,17 +160,21 @@ int main(int argc, char** argv) {
   for (int i = 0; i < num_sessions; ++i) {
     StreamRecord& r = records[i];
     if (r.session_id.empty()) continue;
-    r.lateness.Reserve(frames_per_stream);
     tdbn::StreamOptions stream_options;
     stream_options.pacing = pacing;
-    stream_options.max_frames = frames_per_stream;
     if (pacing == tdbn::v1::PACING_REALTIME) {
+      r.lateness.Reserve(frames_per_stream);
+      stream_options.max_frames = frames_per_stream;
       stream_options.on_frame = [&r, fps](const tdbn::ReceivedFrame& f) {
         r.lateness.Add(f.lateness_ms);
         if (r.received++ >= fps) r.steady.Add(f.lateness_ms);
       };
     } else {
-      stream_options.on_frame = [](const tdbn::ReceivedFrame&) {};
+      // Unbounded: the stream runs until the main thread ends it after --seconds.
+      stream_options.max_frames_per_chunk = static_cast<uint32_t>(chunk);
+      stream_options.on_frame = [&r](const tdbn::ReceivedFrame&) {
+        r.fast_received.fetch_add(1, std::memory_order_relaxed);
+      };
     }
     auto stream = clients[i % num_connections]->Stream(r.session_id, std::move(stream_options));
     if (!stream.ok()) {
@@ -173,16 +184,33 @@ int main(int argc, char** argv) {
     r.stream = std::move(*stream);
   }
 
-  // Steer everyone between the first two controls until the streams end on their own.
+  // Steer everyone between the first two controls until the streams end on their own (REALTIME)
+  // or --seconds have passed (fast).
+  const bool realtime = pacing == tdbn::v1::PACING_REALTIME;
   const absl::Duration switch_every = absl::GetFlag(FLAGS_switch_every);
   const bool can_switch = model->controls_size() >= 2 && switch_every > absl::ZeroDuration();
-  const absl::Duration limit = pacing == tdbn::v1::PACING_REALTIME
-                                   ? absl::Seconds(seconds) * 1.5 + absl::Seconds(10)
-                                   : absl::Seconds(seconds) * 10 + absl::Seconds(60);
+  const absl::Duration limit =
+      realtime ? absl::Seconds(seconds) * 1.5 + absl::Seconds(10) : absl::Seconds(seconds);
+  const absl::Duration warmup = std::min(absl::Seconds(seconds) / 5, absl::Seconds(1));
+  auto fast_total = [&records] {
+    int64_t n = 0;
+    for (const StreamRecord& r : records) n += r.fast_received.load(std::memory_order_relaxed);
+    return n;
+  };
   const absl::Time begin = absl::Now();
   int switches = 0;
   absl::Time next_switch = begin + switch_every;
+  bool warm = false;
+  int64_t warm_frames = 0;
+  absl::Time warm_time = begin;
+  double steady_fps = 0;
   for (;;) {
+    const absl::Time now = absl::Now();
+    if (!realtime && !warm && now - begin >= warmup) {
+      warm = true;
+      warm_frames = fast_total();
+      warm_time = absl::Now();
+    }
     bool all_done = true;
     for (StreamRecord& r : records) {
       if (r.stream && !r.stream->WaitDone(absl::ZeroDuration())) {
@@ -190,7 +218,12 @@ int main(int argc, char** argv) {
         break;
       }
     }
-    if (all_done || absl::Now() - begin > limit) break;
+    if (all_done || now - begin >= limit) {
+      if (!realtime && warm) {
+        steady_fps = (fast_total() - warm_frames) / absl::ToDoubleSeconds(absl::Now() - warm_time);
+      }
+      break;
+    }
     if (can_switch && absl::Now() >= next_switch) {
       ++switches;
       const std::string& name = model->controls(switches % 2).name();
@@ -201,7 +234,8 @@ int main(int argc, char** argv) {
       }
       next_switch += switch_every;
     }
-    absl::SleepFor(absl::Milliseconds(20));
+    absl::SleepFor(std::min(absl::Milliseconds(20),
+                            std::max(limit - (absl::Now() - begin), absl::ZeroDuration())));
   }
   tdbn::client::Samples lateness, steady;
   int64_t frames = 0, gaps = 0, repeats = 0, reconnects = 0, short_streams = 0;
@@ -220,7 +254,7 @@ int main(int argc, char** argv) {
     gaps += c.gaps;
     repeats += c.repeats;
     reconnects += c.reconnects;
-    if (c.frames < frames_per_stream) ++short_streams;
+    if (realtime ? c.frames < frames_per_stream : c.frames == 0) ++short_streams;
     if (!r.status.ok()) {
       ++stream_errors;
       note_error(r.status);
@@ -239,6 +273,13 @@ int main(int argc, char** argv) {
     }
     r.stream.reset();
   }
+  // The server's own view, before the sessions close: frames it generated more than a frame
+  // period after their due time (so lateness it caused, as opposed to delivery or the client).
+  int64_t server_late = -1, server_sent = -1;
+  if (auto stats = clients[0]->GetStats(); stats.ok()) {
+    server_late = stats->late_frames();
+    server_sent = stats->frames_sent();
+  }
   {
     std::vector<std::thread> closers;
     next = 0;
@@ -255,7 +296,7 @@ int main(int argc, char** argv) {
   }
 
   const int errors = create_errors + stream_errors;
-  const bool realtime = pacing == tdbn::v1::PACING_REALTIME;
+  const int64_t expected_frames = realtime ? frames_per_stream * (num_sessions - create_errors) : 0;
   if (absl::GetFlag(FLAGS_json)) {
     std::string json = absl::StrFormat(
         "{\"sessions\":%d,\"seconds\":%g,\"pacing\":\"%s\",\"connections\":%d,\"frames\":%d,"
@@ -264,22 +305,31 @@ int main(int argc, char** argv) {
         "\"steady_lateness_ms\":{\"p50\":%.3f,\"p99\":%.3f,\"max\":%.3f},"
         "\"gaps\":%d,\"repeats\":%d,\"short_streams\":%d,\"reconnects\":%d,\"switches\":%d,"
         "\"errors\":%d,\"first_error\":\"%s\",\"cpu_user_seconds\":%.3f,"
-        "\"cpu_system_seconds\":%.3f,\"cpu_percent_of_one_core\":%.1f}",
-        num_sessions, seconds, pacing_name, num_connections, frames,
-        frames_per_stream * (num_sessions - create_errors), wall, frames / wall,
-        realtime ? lateness.Percentile(50) : 0.0, realtime ? lateness.Percentile(99) : 0.0,
-        realtime ? lateness.max() : 0.0, lateness.count(), steady.Percentile(50),
-        steady.Percentile(99), steady.max(), gaps, repeats, short_streams, reconnects, switches,
-        errors, absl::StrReplaceAll(first_error, {{"\"", "'"}, {"\\", "/"}}), cpu_user, cpu_system,
-        100 * (cpu_user + cpu_system) / wall);
+        "\"cpu_system_seconds\":%.3f,\"cpu_percent_of_one_core\":%.1f,"
+        "\"steady_frames_per_second\":%.1f,\"chunk\":%d,\"server_frames_sent\":%d,"
+        "\"server_late_frames\":%d}",
+        num_sessions, seconds, pacing_name, num_connections, frames, expected_frames, wall,
+        frames / wall, realtime ? lateness.Percentile(50) : 0.0,
+        realtime ? lateness.Percentile(99) : 0.0, realtime ? lateness.max() : 0.0, lateness.count(),
+        steady.Percentile(50), steady.Percentile(99), steady.max(), gaps, repeats, short_streams,
+        reconnects, switches, errors, absl::StrReplaceAll(first_error, {{"\"", "'"}, {"\\", "/"}}),
+        cpu_user, cpu_system, 100 * (cpu_user + cpu_system) / wall, steady_fps, chunk, server_sent,
+        server_late);
     std::printf("%s\n", json.c_str());
   } else {
     std::printf("tdbn-load: %d sessions x %g s (%s pacing) over %d connections\n", num_sessions,
                 seconds, pacing_name.c_str(), num_connections);
-    std::printf("  frames      %lld of %lld expected in %.2f s wall = %.0f frames/s\n",
-                static_cast<long long>(frames),
-                static_cast<long long>(frames_per_stream * (num_sessions - create_errors)), wall,
-                frames / wall);
+    if (realtime) {
+      std::printf("  frames      %lld of %lld expected in %.2f s wall = %.0f frames/s\n",
+                  static_cast<long long>(frames), static_cast<long long>(expected_frames), wall,
+                  frames / wall);
+    } else {
+      std::printf("  frames      %lld in %.2f s wall = %.0f frames/s overall\n",
+                  static_cast<long long>(frames), wall, frames / wall);
+      std::printf("  steady      %.0f frames/s (after the first %.2f s; chunk %s)\n", steady_fps,
+                  absl::ToDoubleSeconds(warmup),
+                  chunk == 0 ? "server default" : absl::StrCat(chunk).c_str());
+    }
     if (realtime) {
       std::printf("  lateness    p50 %.2f ms  p99 %.2f ms  max %.2f ms  (%lld frames)\n",
                   lateness.Percentile(50), lateness.Percentile(99), lateness.max(),
@@ -295,6 +345,11 @@ int main(int argc, char** argv) {
                 first_error.empty() ? "" : "  first: ", first_error.c_str());
     std::printf("  client CPU  user %.2f s  system %.2f s  = %.0f%% of one core\n", cpu_user,
                 cpu_system, 100 * (cpu_user + cpu_system) / wall);
+    if (server_sent >= 0) {
+      std::printf(
+          "  server      %lld frames sent in all, %lld generated over a frame period late\n",
+          static_cast<long long>(server_sent), static_cast<long long>(server_late));
+    }
   }
   return errors == 0 && gaps == 0 && repeats == 0 && short_streams == 0 ? 0 : 1;
 }
