@@ -1,6 +1,7 @@
 // A child process for integration tests: argv exec'd with stdout/stderr captured to files, stdin
-// from /dev/null or a pipe; always killed and reaped on destruction, so a failing test leaves no
-// stray server behind. Plus the helpers tests use to find the binaries and a server's port.
+// from /dev/null or a pipe; always killed and reaped on destruction, and killed by the kernel if
+// the creating thread dies first (PR_SET_PDEATHSIG), so a failing or crashing test leaves no stray
+// server behind. Plus the helpers tests use to find the binaries and a server's port.
 #ifndef TDBN_TESTS_COMMON_SUBPROCESS_H_
 #define TDBN_TESTS_COMMON_SUBPROCESS_H_
 

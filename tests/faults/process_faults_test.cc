@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "client/motion_client.h"
 #include "core/io/model_file.h"
 #include "core/util/file.h"
 #include "gmock/gmock.h"
@@ -205,66 +206,73 @@ TEST(StalledReaderTest, MemoryStaysBoundedAndTheStreamEndsWithAClearStatus) {
   Drain(stream.get());
 }
 
-// SIGTERM while 100 clients stream: each stream gets a final UNAVAILABLE, the process exits 0
-// within --shutdown_deadline.
+// SIGTERM while 100 clients stream (the client library, four connections): each stream gets a
+// final UNAVAILABLE "server shutting down", the process exits 0 within --shutdown_deadline.
 TEST(SigtermTest, HundredOpenStreamsAllGetAFinalStatusAndTheServerExitsInTime) {
   TempDir dir;
   WriteTestModel(dir.path() / "models");
   ServerProcess server(dir.path() / "models", dir.path(), {"--shutdown_deadline=3s"});
   ASSERT_NE(server.port(), 0) << server.process().Stderr();
-  constexpr int kStreams = 100;
-  // A few channels (connections), 25 streams each.
-  std::vector<std::unique_ptr<Stub>> stubs;
-  for (int i = 0; i < 4; ++i) stubs.push_back(Connect(server.port()));
-  std::vector<std::string> ids;
-  for (int i = 0; i < kStreams; ++i) ids.push_back(CreateSession(stubs[i % 4].get()));
-  std::atomic<int> streaming{0};
-  std::vector<grpc::Status> statuses(kStreams);
-  std::vector<int> frames(kStreams, 0);
-  std::vector<std::thread> readers;
-  for (int i = 0; i < kStreams; ++i) {
-    readers.emplace_back([&, i] {
-      grpc::ClientContext ctx;
-      SetDeadline(&ctx, seconds(30));
-      auto stream = stubs[i % 4]->StreamMotion(&ctx);
-      v1::Attached attached;
-      if (!Attach(stream.get(), ids[i], v1::PACING_REALTIME, std::nullopt, &attached)) {
-        statuses[i] = stream->Finish();
-        ++streaming;
-        return;
-      }
-      v1::StreamMotionResponse resp;
-      while (stream->Read(&resp)) {
-        if (frames[i] < 5 && (frames[i] += resp.frames().frames_size()) >= 5) ++streaming;
-      }
-      if (frames[i] < 5) ++streaming;
-      statuses[i] = stream->Finish();
-    });
+  constexpr int kStreams = 100, kClients = 4;
+  std::vector<std::unique_ptr<MotionClient>> clients;
+  for (int i = 0; i < kClients; ++i) {
+    ClientOptions options;
+    options.target = server.address();
+    options.max_reconnect_attempts = 0;  // report the server's status instead of retrying
+    auto client = MotionClient::Connect(options);
+    ASSERT_TRUE(client.ok()) << client.status();
+    clients.push_back(*std::move(client));
   }
-  const bool all_streaming = WaitFor([&] { return streaming == kStreams; }, seconds(20));
+  std::vector<std::string> ids;
+  std::vector<std::unique_ptr<std::atomic<int>>> frames;
+  std::vector<std::unique_ptr<MotionStream>> streams;
+  for (int i = 0; i < kStreams; ++i) {
+    v1::CreateSessionRequest request;
+    request.set_model("default");
+    auto created = clients[i % kClients]->CreateSession(request);
+    ASSERT_TRUE(created.ok()) << created.status();
+    ids.push_back(created->session_id());
+    frames.push_back(std::make_unique<std::atomic<int>>(0));
+    StreamOptions options;
+    options.pacing = v1::PACING_REALTIME;
+    options.on_frame = [counter = frames.back().get()](const ReceivedFrame&) { ++*counter; };
+    auto stream = clients[i % kClients]->Stream(ids.back(), options);
+    ASSERT_TRUE(stream.ok()) << stream.status();
+    streams.push_back(*std::move(stream));
+  }
+  const bool all_streaming = WaitFor(
+      [&] {
+        for (const auto& f : frames) {
+          if (*f < 5) return false;
+        }
+        return true;
+      },
+      seconds(20));
   EXPECT_TRUE(all_streaming);
   const auto t0 = Clock::now();
   server.process().Signal(SIGTERM);
   const int code = server.process().Wait(seconds(10));
   const double exit_seconds = SecondsSince(t0);
-  for (auto& r : readers) r.join();
   EXPECT_EQ(code, 0) << server.process().Stderr();
   EXPECT_LT(exit_seconds, 3.0 + 1.0);
-  std::map<std::string, int> outcomes;
   const std::string log = server.process().Stderr();
+  std::map<std::string, int> outcomes;
   for (int i = 0; i < kStreams; ++i) {
+    ASSERT_TRUE(streams[i]->WaitDone(absl::Seconds(5))) << i;
+    const absl::Status s = streams[i]->Finish();
     std::string events;  // the server's log lines of this session, for a failure message
     for (size_t at = log.find(ids[i]); at != std::string::npos; at = log.find(ids[i], at + 1)) {
       events += log.substr(at, log.find('\n', at) - at) + "\n";
     }
-    EXPECT_GE(frames[i], 5) << i << "\n" << events;
-    EXPECT_EQ(statuses[i].error_code(), grpc::StatusCode::UNAVAILABLE) << i;
-    EXPECT_THAT(statuses[i].error_message(), HasSubstr("server shutting down")) << i;
-    ++outcomes[absl::StrCat(statuses[i].error_code(), " ", statuses[i].error_message())];
+    EXPECT_GE(*frames[i], 5) << i << "\n" << events;
+    EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable) << i << " " << s;
+    EXPECT_THAT(std::string(s.message()), HasSubstr("server shutting down")) << i;
+    ++outcomes[s.ToString()];
   }
   EXPECT_EQ(outcomes.size(), 1u);
-  EXPECT_THAT(server.process().Stderr(), HasSubstr("stopped"));
-  std::printf("SIGTERM with %d open streams: exit %d after %.3f s\n", kStreams, code, exit_seconds);
+  EXPECT_THAT(log, HasSubstr("stopped"));
+  std::printf("SIGTERM with %d open streams: exit %d after %.3f s; %s\n", kStreams, code,
+              exit_seconds, outcomes.begin()->first.c_str());
 }
 
 // A corrupt and a truncated model among good ones: the good ones are served, the bad ones named
