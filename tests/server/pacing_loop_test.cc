@@ -1,0 +1,162 @@
+// The pacing loop's schedule without gRPC, with time driven by the test: the lookahead batch, the
+// due-time heap (RunOnce's answer), and sessions woken through SessionWakeups rather than found
+// by a scan.
+#include "server/pacing_loop.h"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gtest/gtest.h"
+#include "server/model_repository.h"
+#include "server/session_registry.h"
+#include "tests/common/test_model.h"
+
+namespace tdbn::server {
+namespace {
+
+constexpr int64_t kSec = 1000000000;
+constexpr int64_t kMs = 1000000;
+constexpr int64_t kFrame = kSec / 40;  // the test model's frame period
+
+class CountingSink : public StreamSink {
+ public:
+  void OnFramesReady() override { ++ready; }
+  void OnSessionEnded(const absl::Status& s) override { ended = s; }
+  int ready = 0;
+  absl::Status ended;
+};
+
+class PacingLoopTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(models_.Add("walkrun", testing::WalkRunModel()).ok());
+    RegistryOptions ro;
+    ro.max_sessions = 8;
+    ro.idle_ttl_ns = 1000 * kSec;  // eviction out of the way
+    ro.limits.max_frames_per_chunk = 4;
+    registry_ = std::make_unique<SessionRegistry>(&models_, ro, nullptr);
+  }
+
+  // Loop options for these tests: the scan fallback off, so only the heap and wakeups count.
+  static PacingOptions NoRescan(int64_t lookahead_ns) {
+    PacingOptions o;
+    o.lookahead_ns = lookahead_ns;
+    o.rescan_period_ns = 1000 * kSec;
+    return o;
+  }
+
+  std::shared_ptr<Session> Attached(const std::shared_ptr<StreamSink>& sink, int64_t at_ns,
+                                    v1::Pacing pacing = v1::PACING_REALTIME) {
+    v1::CreateSessionRequest req;
+    req.set_model("walkrun");
+    req.set_seed(9);
+    auto s = registry_->Create(req, at_ns);
+    EXPECT_TRUE(s.ok()) << s.status();
+    if (!s.ok()) return nullptr;
+    Session::AttachOptions opts;
+    opts.pacing = pacing;
+    EXPECT_TRUE((*s)->Attach(sink, opts, at_ns).ok());
+    return *s;
+  }
+
+  std::vector<int64_t> Take(Session& s, const StreamSink* sink) {
+    std::vector<int64_t> out;
+    for (const auto& f : s.TakeFrames(sink, 1000)) out.push_back(f->index());
+    return out;
+  }
+
+  ModelRepository models_;
+  std::unique_ptr<SessionRegistry> registry_;
+  const int64_t t0_ = 500 * kSec;
+};
+
+TEST_F(PacingLoopTest, LookaheadStepsFramesDueWithinItAndNoEarlier) {
+  PacingLoop loop(registry_.get(), NoRescan(1 * kMs));
+  auto sink = std::make_shared<CountingSink>();
+  auto s = Attached(sink, t0_);
+  loop.RunOnce(t0_);  // frame 0 is due at the attach
+  EXPECT_EQ(Take(*s, sink.get()), std::vector<int64_t>({0}));
+  // Frame 1 is due at t0 + 25 ms: not yet 1.1 ms before, yes 1 ms before (at most 1 ms early).
+  loop.RunOnce(t0_ + kFrame - 1100000);
+  EXPECT_TRUE(Take(*s, sink.get()).empty());
+  loop.RunOnce(t0_ + kFrame - 1 * kMs);
+  auto frames = s->TakeFrames(sink.get(), 10);
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_EQ(frames[0]->index(), 1);
+  EXPECT_EQ(frames[0]->timestamp_ns(), kFrame);  // stamped with its schedule, not its making
+  v1::Pacing pacing;
+  EXPECT_EQ(s->stream_counters(&pacing)->late_frames, 0);
+}
+
+TEST_F(PacingLoopTest, RunOnceAnswersTheEarliestDueTimeAndBatchesWhatFallsInTheLookahead) {
+  PacingLoop loop(registry_.get(), NoRescan(1 * kMs));
+  auto sink_a = std::make_shared<CountingSink>();
+  auto sink_b = std::make_shared<CountingSink>();
+  auto sink_c = std::make_shared<CountingSink>();
+  auto a = Attached(sink_a, t0_);
+  auto b = Attached(sink_b, t0_ + kMs / 2);
+  auto c = Attached(sink_c, t0_ + 5 * kMs);
+  // Frame 0 of all three is due by t0 + 5 ms.
+  EXPECT_EQ(loop.RunOnce(t0_ + 5 * kMs), t0_ + kFrame);  // a's frame 1 is the earliest due
+  EXPECT_EQ(Take(*a, sink_a.get()).size(), 1u);
+  EXPECT_EQ(Take(*b, sink_b.get()).size(), 1u);
+  EXPECT_EQ(Take(*c, sink_c.get()).size(), 1u);
+  // Woken when a's frame 1 is due: b's (0.5 ms later) comes in the same batch, c's does not.
+  EXPECT_EQ(loop.RunOnce(t0_ + kFrame), t0_ + 5 * kMs + kFrame);
+  EXPECT_EQ(Take(*a, sink_a.get()), std::vector<int64_t>({1}));
+  EXPECT_EQ(Take(*b, sink_b.get()), std::vector<int64_t>({1}));
+  EXPECT_TRUE(Take(*c, sink_c.get()).empty());
+  EXPECT_EQ(sink_a->ready, 2);
+  EXPECT_EQ(sink_c->ready, 1);
+}
+
+TEST_F(PacingLoopTest, SessionsWakeTheLoopThemselvesWithoutAScan) {
+  PacingLoop loop(registry_.get(), NoRescan(0));
+  loop.RunOnce(t0_);  // the first run's scan: nothing attached yet
+  // Attached after that scan: only its wakeup can bring it to the loop.
+  auto sink = std::make_shared<CountingSink>();
+  auto s = Attached(sink, t0_ + kSec, v1::PACING_AS_FAST_AS_READ);
+  loop.RunOnce(t0_ + kSec);
+  // AS_FAST_AS_READ buffers two chunks (4 frames each here), then the session is parked.
+  std::vector<int64_t> got = Take(*s, sink.get());
+  ASSERT_EQ(got.size(), 8u);
+  // Parked, it is in no heap: the reader taking frames is what woke it for two more chunks, and
+  // without another take nothing more is made.
+  loop.RunOnce(t0_ + kSec);
+  loop.RunOnce(t0_ + kSec);
+  for (int64_t i : Take(*s, sink.get())) got.push_back(i);
+  ASSERT_EQ(got.size(), 16u);
+  for (size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], static_cast<int64_t>(i));
+
+  // Pause parks it too; Resume wakes it.
+  s->Pause(t0_ + 2 * kSec);
+  loop.RunOnce(t0_ + 2 * kSec);
+  Take(*s, sink.get());
+  loop.RunOnce(t0_ + 2 * kSec);
+  EXPECT_TRUE(Take(*s, sink.get()).empty());
+  s->Resume(t0_ + 3 * kSec);
+  loop.RunOnce(t0_ + 3 * kSec);
+  EXPECT_EQ(Take(*s, sink.get()).size(), 8u);
+}
+
+TEST_F(PacingLoopTest, AStaleHeapEntryDoesNotDelayAReattachedStream) {
+  PacingLoop loop(registry_.get(), NoRescan(0));
+  auto sink = std::make_shared<CountingSink>();
+  auto s = Attached(sink, t0_);
+  loop.RunOnce(t0_);  // frame 0; frame 1 goes into the heap for t0 + 25 ms
+  s->Detach(sink.get(), t0_ + 10 * kMs);
+  // Re-attached 10 ms later: its schedule restarts, frame 1 is due now, not at t0 + 25 ms.
+  auto sink2 = std::make_shared<CountingSink>();
+  ASSERT_TRUE(s->Attach(sink2, {}, t0_ + 10 * kMs).ok());
+  loop.RunOnce(t0_ + 10 * kMs);
+  std::vector<int64_t> got = Take(*s, sink2.get());
+  ASSERT_FALSE(got.empty());
+  EXPECT_EQ(got.back(), 1);
+  // The old entry (t0 + 25 ms) is stale: nothing is stepped then; the next is at t0 + 35 ms.
+  EXPECT_EQ(loop.RunOnce(t0_ + kFrame), t0_ + 10 * kMs + kFrame);
+  EXPECT_TRUE(Take(*s, sink2.get()).empty());
+}
+
+}  // namespace
+}  // namespace tdbn::server
