@@ -103,29 +103,22 @@ class StreamReactor final : public StreamReactorBase {
       write = PrepareWriteLocked();
       StartRead(&request_);
     }
-    if (write != nullptr) StartWrite(write);
+    PumpWrites(write);
   }
 
   void OnWriteDone(bool ok) override {
-    const v1::StreamMotionResponse* write = WriteDoneAndPrepareNext(ok);
-    if (write != nullptr) StartWrite(write);
-  }
-  const v1::StreamMotionResponse* WriteDoneAndPrepareNext(bool ok) {
-    tdbn::MutexLock lock(&mu_);
-    writing_ = false;
-    ++writes_done_;
-    // A Finish deferred behind this write must be issued whether or not the write succeeded:
-    // otherwise the call never completes and Server::Shutdown waits for it forever.
-    if (pending_finish_.has_value()) {
-      Finish(*pending_finish_);
-      pending_finish_.reset();
-      return nullptr;
+    const v1::StreamMotionResponse* write;
+    {
+      tdbn::MutexLock lock(&mu_);
+      writing_ = false;
+      last_write_ok_ = ok;
+      ++writes_done_;
+      // The thread that started this write has not yet returned from StartWrite: it does what
+      // follows (see PumpWrites), so the message is not touched while it may still be in use.
+      if (starting_) return;
+      write = AfterWriteLocked();
     }
-    if (!ok) {
-      FinishLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE, "write failed"));
-      return nullptr;
-    }
-    return PrepareWriteLocked();
+    PumpWrites(write);
   }
 
   // The client went away (cancelled, deadline, connection lost). With no write outstanding nothing
@@ -156,7 +149,7 @@ class StreamReactor final : public StreamReactorBase {
       tdbn::MutexLock lock(&mu_);
       write = PrepareWriteLocked();
     }
-    if (write != nullptr) StartWrite(write);
+    PumpWrites(write);
   }
   void End(const grpc::Status& status) {
     tdbn::MutexLock lock(&mu_);
@@ -274,17 +267,47 @@ class StreamReactor final : public StreamReactorBase {
     return grpc::Status::OK;
   }
 
-  // The next message to write, if any and no write is outstanding; the caller starts the write
-  // after releasing mu_. gRPC may complete the write (OnWriteDone on another thread) before
-  // StartWrite returns: holding mu_ across it made that thread wait for the lock on every frame.
-  // writing_ stays set until OnWriteDone, so the message is not touched meanwhile and a Finish
-  // is deferred behind it.
+  // Writes are started outside mu_: gRPC may complete a write (OnWriteDone on another thread)
+  // before StartWrite returns, and with mu_ held across StartWrite that thread waited for the lock
+  // on every frame. Whoever starts a write sets writing_ (until OnWriteDone) and starting_ (until
+  // StartWrite returns); a completion that comes while starting_ leaves the follow-up (the next
+  // write, a deferred Finish) to the starting thread, so a message is only ever changed under mu_
+  // after the thread that wrote it is done with it, which ThreadSanitizer can see.
+  void PumpWrites(const v1::StreamMotionResponse* write) ABSL_LOCKS_EXCLUDED(mu_) {
+    while (write != nullptr) {
+      StartWrite(write);
+      tdbn::MutexLock lock(&mu_);
+      starting_ = false;
+      if (writing_) return;  // OnWriteDone will follow up
+      write = AfterWriteLocked();
+    }
+  }
+
+  // After a write completed (last_write_ok_): a deferred Finish, or the next write.
+  const v1::StreamMotionResponse* AfterWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    // A Finish deferred behind this write must be issued whether or not the write succeeded:
+    // otherwise the call never completes and Server::Shutdown waits for it forever.
+    if (pending_finish_.has_value()) {
+      Finish(*pending_finish_);
+      pending_finish_.reset();
+      return nullptr;
+    }
+    if (!last_write_ok_) {
+      FinishLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE, "write failed"));
+      return nullptr;
+    }
+    return PrepareWriteLocked();
+  }
+
+  // The next message to write, if any and no write is outstanding (sets writing_ and starting_:
+  // the caller passes it to PumpWrites after releasing mu_).
   const v1::StreamMotionResponse* PrepareWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    if (writing_ || finished_) return nullptr;
+    if (writing_ || starting_ || finished_) return nullptr;
     if (!pending_.empty()) {
       response_ = std::move(pending_.front());
       pending_.pop_front();
       writing_ = true;
+      starting_ = true;
       return &response_;
     }
     // No frames waiting (the usual case after a REALTIME write): don't contend for the session's
@@ -306,13 +329,14 @@ class StreamReactor final : public StreamReactorBase {
     chunk->set_lag_ms(session_->last_lag_ms());
     taken_.clear();  // the frames go back to the session for reuse
     writing_ = true;
+    starting_ = true;
     return &frames_response_;
   }
 
   void FinishLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (finished_) return;
     finished_ = true;
-    if (writing_) {
+    if (writing_ || starting_) {  // a write still to complete, or its starter not yet back
       pending_finish_ = status;
     } else {
       Finish(status);
@@ -333,7 +357,9 @@ class StreamReactor final : public StreamReactorBase {
   v1::StreamMotionResponse frames_response_ ABSL_GUARDED_BY(mu_);  // frame chunks
   std::vector<SharedFrame> taken_ ABSL_GUARDED_BY(mu_);
   std::deque<v1::StreamMotionResponse> pending_ ABSL_GUARDED_BY(mu_);  // attached, acks
-  bool writing_ ABSL_GUARDED_BY(mu_) = false;
+  bool writing_ ABSL_GUARDED_BY(mu_) = false;   // a write started and not completed
+  bool starting_ ABSL_GUARDED_BY(mu_) = false;  // a thread is in (or about to call) StartWrite
+  bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   std::optional<grpc::Status> pending_finish_ ABSL_GUARDED_BY(mu_);
   int64_t writes_done_ ABSL_GUARDED_BY(mu_) = 0;
