@@ -275,6 +275,60 @@ TEST(SigtermTest, HundredOpenStreamsAllGetAFinalStatusAndTheServerExitsInTime) {
               exit_seconds, outcomes.begin()->first.c_str());
 }
 
+// SIGTERM while clients read nothing: their writes are blocked behind flow control, so no status
+// can reach them; gRPC cancels their calls at --shutdown_deadline and the server still exits 0
+// within it. Their streams end with UNAVAILABLE (the connection closing), not a hang.
+TEST(SigtermTest, StalledStreamsEndWithinTheShutdownDeadline) {
+  TempDir dir;
+  WriteTestModel(dir.path() / "models");
+  ServerProcess server(dir.path() / "models", dir.path(), {"--shutdown_deadline=2s"});
+  ASSERT_NE(server.port(), 0) << server.process().Stderr();
+  auto stub = Connect(server.port());
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);  // see StalledReaderTest
+  auto readers = v1::MotionService::NewStub(
+      grpc::CreateCustomChannel(server.address(), grpc::InsecureChannelCredentials(), args));
+  constexpr int kStreams = 10;
+  std::vector<std::string> ids;
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  std::vector<std::unique_ptr<Stream>> streams;
+  for (int i = 0; i < kStreams; ++i) {
+    ids.push_back(CreateSession(stub.get()));
+    contexts.push_back(std::make_unique<grpc::ClientContext>());
+    SetDeadline(contexts.back().get(), seconds(30));
+    streams.push_back(readers->StreamMotion(contexts.back().get()));
+    ASSERT_TRUE(Attach(streams.back().get(), ids.back(), v1::PACING_AS_FAST_AS_READ));
+  }
+  // Wait until generation has stopped: every write is held back.
+  std::vector<int64_t> before(kStreams, -1);
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        std::vector<int64_t> now;
+        for (const std::string& id : ids) {
+          v1::SessionInfo info;
+          if (!GetSession(stub.get(), id, &info).ok()) return false;
+          now.push_back(info.next_frame());
+        }
+        const bool still = now == before && now[0] > 0;
+        before = now;
+        if (!still) std::this_thread::sleep_for(milliseconds(200));
+        return still;
+      },
+      seconds(10)));
+  const auto t0 = Clock::now();
+  server.process().Signal(SIGTERM);
+  const int code = server.process().Wait(seconds(10));
+  const double exit_seconds = SecondsSince(t0);
+  EXPECT_EQ(code, 0) << server.process().Stderr();
+  EXPECT_LT(exit_seconds, 2.0 + 1.0) << server.process().Stderr();
+  for (auto& stream : streams) {
+    const grpc::Status s = Drain(stream.get());
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
+  }
+  std::printf("SIGTERM with %d stalled streams: exit %d after %.3f s\n", kStreams, code,
+              exit_seconds);
+}
+
 // A corrupt and a truncated model among good ones: the good ones are served, the bad ones named
 // in the log, and the server runs.
 TEST(BadModelFilesTest, GoodModelsAreServedAndBadOnesReported) {
