@@ -35,7 +35,7 @@ while [[ $# -gt 0 ]]; do
     --rss-slack-mb) slack_mb="$2"; shift 2 ;;
     --rss-slack-percent) slack_percent="$2"; shift 2 ;;
     --max-p99-ms) max_p99="$2"; shift 2 ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
     *) echo "soak.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
