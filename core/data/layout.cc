@@ -52,6 +52,20 @@ const char* BodyPartName(BodyPart part) {
   return "?";
 }
 
+void CacheChannelIndex(const mocap::Skeleton& skeleton, ChannelLayout* layout) {
+  const std::vector<mocap::Channel> channels = skeleton.Channels();
+  layout->channel_index.assign(layout->joint_channels.size(), -1);
+  for (size_t i = 0; i < layout->joint_channels.size(); ++i) {
+    const mocap::Channel& c = layout->joint_channels[i];
+    for (size_t index = 0; index < channels.size(); ++index) {
+      if (channels[index].bone == c.bone && channels[index].dof == c.dof) {
+        layout->channel_index[i] = static_cast<int>(index);
+        break;
+      }
+    }
+  }
+}
+
 absl::StatusOr<ChannelLayout> MakeLayout(const mocap::Skeleton& skeleton, bool root_motion) {
   if (skeleton.bones.empty() || skeleton.bones[0].name != "root") {
     return absl::InvalidArgumentError("skeleton has no root bone");

@@ -47,6 +47,11 @@ struct ChannelLayout {
 // clavicle..thumb; legs: l/r hipjoint..toes). Fails on a skeleton whose bones it cannot assign.
 absl::StatusOr<ChannelLayout> MakeLayout(const mocap::Skeleton& skeleton, bool root_motion);
 
+// Fills `layout->channel_index` from the skeleton (e.g. after reading a model file, which does not
+// store the cache), so that generation does not search the skeleton for every channel of every
+// frame. Channels the skeleton lacks get -1 (a checked model has none).
+void CacheChannelIndex(const mocap::Skeleton& skeleton, ChannelLayout* layout);
+
 // True when `other` has the same joint channels (bone names and dofs) as the layout's skeleton, so
 // its clips can be learned together (e.g. CMU subjects 35 and 13).
 absl::Status CheckCompatible(const mocap::Skeleton& layout_skeleton, const mocap::Skeleton& other);

@@ -6,6 +6,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "core/data/layout.h"
 #include "core/io/model_check.h"
 #include "core/io/model_proto.h"
 #include "core/util/file.h"
@@ -135,6 +136,7 @@ absl::StatusOr<model::Model> ParseModelFile(std::string_view bytes) {
   absl::StatusOr<model::Model> model = ModelFromProto(proto);
   if (!model.ok()) return model.status();
   if (absl::Status s = CheckAll(*model); !s.ok()) return s;
+  data::CacheChannelIndex(model->skeleton, &model->layout);
   return model;
 }
 

@@ -87,6 +87,14 @@ TEST(ModelFileTest, RoundTripThroughFileKeepsEveryField) {
   absl::StatusOr<model::Model> read = ReadModelFile(path);
   ASSERT_TRUE(read.ok()) << read.status();
   ExpectModelsEqual(original, *read);
+  // The skeleton index of every joint channel, a cache the file does not store, is rebuilt.
+  const std::vector<mocap::Channel> channels = read->skeleton.Channels();
+  ASSERT_EQ(read->layout.channel_index.size(), read->layout.joint_channels.size());
+  for (size_t i = 0; i < read->layout.joint_channels.size(); ++i) {
+    const int index = read->layout.channel_index[i];
+    ASSERT_GE(index, 0) << "channel " << i;
+    EXPECT_EQ(channels[index], read->layout.joint_channels[i]) << "channel " << i;
+  }
   // Nothing but the file itself is left in the directory (no temporaries).
   EXPECT_EQ(std::distance(fs::directory_iterator(dir.path()), fs::directory_iterator()), 1);
 }
