@@ -48,6 +48,13 @@ for b in "$server_bin" "$load_bin"; do
   [[ -x "$b" ]] || { echo "soak.sh: $b not built (scripts/build.sh, or --build DIR)" >&2; exit 2; }
 done
 
+# A fresh clone has no trained model: train the default one (cached, as scripts/demo.sh does).
+if [[ "$model" == default ]] &&
+  { [[ ! -f models/default.tdbn ]] || [[ models/default.recipe -nt models/default.tdbn ]]; }; then
+  echo "soak.sh: training models/default.tdbn (once)"
+  "$build/tools/train/tdbn-train" --recipe models/default.recipe --out models/default.tdbn
+fi
+
 work=$(mktemp -d /tmp/tdbn-soak.XXXXXX)
 server_pid=""
 load_pid=""
