@@ -13,6 +13,7 @@ option(TDBN_BUILD_TESTS "Build the tests" ON)
 option(TDBN_BUILD_BENCH "Build the benchmarks" ON)
 option(TDBN_SANITIZE "Sanitizers to build with: address;undefined or thread" "")
 option(TDBN_FUZZ "Build the libFuzzer harnesses in tests/fuzz (clang only)" OFF)
+set(TDBN_TEST_TIMEOUT_SCALE 1 CACHE STRING "Multiplies every test's TIMEOUT (sanitizer presets)")
 
 # Debian 12 packages: Protobuf has no CMake config (FindProtobuf module), gRPC, absl, Eigen, GTest
 # and benchmark do.
@@ -61,6 +62,7 @@ function(tdbn_test name label)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
   endif()
+  math(EXPR T_TIMEOUT "${T_TIMEOUT} * ${TDBN_TEST_TIMEOUT_SCALE}")
   set_tests_properties(${name} PROPERTIES LABELS ${label} TIMEOUT ${T_TIMEOUT}
                        ENVIRONMENT "TDBN_SOURCE_DIR=${PROJECT_SOURCE_DIR};TDBN_BINARY_DIR=${PROJECT_BINARY_DIR}")
 endfunction()

@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Builds and tests the sanitizer presets: asan (AddressSanitizer + UBSan; unit and integration
-# tests) and tsan (ThreadSanitizer; integration tests). Any sanitizer report fails the run: the
-# builds use -fno-sanitize-recover=all and the test presets set halt_on_error / exitcode, with the
-# third-party suppressions in tests/sanitizers/. Usage: scripts/sanitize.sh [asan|tsan|all]
+# Builds and tests the sanitizer presets: asan (AddressSanitizer + UBSan + LeakSanitizer; the unit
+# and integration tests) and tsan (ThreadSanitizer; the server_* and client_* tests). Each build
+# compiles only the test binaries its test preset runs (plus the CLIs they spawn), at -O1 -g1.
+# Any sanitizer report fails the run, including one from a child process a test spawned (whose
+# stderr the test captures): reports go to files under build/<preset>/sanitizer-reports/, which
+# must stay empty. Third-party suppressions are in tests/sanitizers/.
+# Usage: scripts/sanitize.sh [asan|tsan|all]   (JOBS=n to change the parallelism)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 which=${1:-all}
@@ -14,10 +17,38 @@ case "$which" in
 esac
 scripts/install-deps.sh
 jobs=${JOBS:-$(nproc)}
+summary=()
 for preset in "${presets[@]}"; do
   start=$(date +%s)
   cmake --preset "$preset" >/dev/null
-  cmake --build --preset "$preset" -j "$jobs"
+  # The test binaries are named after their tests; their add_dependencies bring the CLIs.
+  mapfile -t targets < <(ctest --preset "$preset" -N | sed -n 's/^ *Test *#[0-9]*: //p')
+  [ ${#targets[@]} -gt 0 ] || { echo "sanitize: $preset selects no tests" >&2; exit 1; }
+  cmake --build "build/$preset" -j "$jobs" --target "${targets[@]}"
+  built=$(date +%s)
+  reports=$PWD/build/$preset/sanitizer-reports
+  rm -rf "$reports"
+  mkdir -p "$reports"
+  # Spliced into the presets' ASAN/UBSAN/TSAN_OPTIONS: every process writes its reports to
+  # $reports/<tool>.<pid> instead of stderr.
+  export TDBN_SANITIZER_LOG_OPTIONS="log_path=$reports/report"
+  set +e
   ctest --preset "$preset" -j "$jobs"
-  echo "sanitize: $preset passed in $(( $(date +%s) - start )) s"
+  rc=$?
+  set -e
+  unset TDBN_SANITIZER_LOG_OPTIONS
+  found=$(find "$reports" -type f | wc -l)
+  if [ "$found" -gt 0 ]; then
+    echo "sanitize: $preset: $found sanitizer report file(s):" >&2
+    for f in "$reports"/*; do
+      echo "==== $f" >&2
+      cat "$f" >&2
+    done
+  fi
+  end=$(date +%s)
+  line="$preset: ${#targets[@]} tests, build $((built - start)) s, tests $((end - built)) s, $found report(s)"
+  echo "sanitize: $line"
+  summary+=("$line")
+  [ "$rc" -eq 0 ] && [ "$found" -eq 0 ] || { echo "sanitize: $preset FAILED" >&2; exit 1; }
 done
+printf 'sanitize: passed: %s\n' "${summary[@]}"

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The README's test command: installs what is missing, builds, runs every CTest label
-# (unit, integration, behaviour), then the container test (scripts/docker-test.sh).
+# (unit, integration, behaviour), the unit and integration tests again under ASan + UBSan
+# (scripts/sanitize.sh asan), then the container test (scripts/docker-test.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh release
 ctest --preset release -j "$(nproc)"
+scripts/sanitize.sh asan  # ASan + UBSan build of the unit and integration tests, zero reports
 scripts/docker-test.sh
