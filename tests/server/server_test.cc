@@ -140,9 +140,13 @@ TEST_F(ServerTest, ControlChangeMidStreamChangesTheMotion) {
   set.mutable_set_control()->set_named("run");
   set.set_sequence(7);
   ASSERT_TRUE(stream->Write(set));
+  // The ack comes after the frames already queued for this fast reader, however many those are.
   std::vector<v1::Ack> acks;
-  std::vector<v1::Frame> more = ReadFrames(stream.get(), 300, &acks);
-  frames.insert(frames.end(), more.begin(), more.end());
+  while (acks.empty() && frames.size() < 100000) {
+    std::vector<v1::Frame> more = ReadFrames(stream.get(), 50, &acks);
+    ASSERT_FALSE(more.empty()) << "stream ended before the ack";
+    frames.insert(frames.end(), more.begin(), more.end());
+  }
   ASSERT_EQ(acks.size(), 1u);
   EXPECT_EQ(acks[0].sequence(), 7u);
   const int64_t switch_at = acks[0].applies_from_frame();
@@ -189,7 +193,14 @@ TEST_F(ServerTest, RemoteUpdateControlSteersAnotherConnectionsStream) {
   up.mutable_control()->set_gait(1.0f);
   v1::UpdateControlResponse ur;
   ASSERT_TRUE(other->UpdateControl(&uctx, up, &ur).ok());
-  std::vector<v1::Frame> frames = ReadFrames(stream.get(), 300);
+  // Read past the change, however many frames were queued for this fast reader before it.
+  std::vector<v1::Frame> frames;
+  while (frames.size() < 100000 &&
+         (frames.empty() || frames.back().index() <= ur.applies_from_frame() + 50)) {
+    std::vector<v1::Frame> more = ReadFrames(stream.get(), 50);
+    ASSERT_FALSE(more.empty()) << "stream ended before the change";
+    frames.insert(frames.end(), more.begin(), more.end());
+  }
   bool saw_gait = false;
   for (const auto& f : frames) {
     if (f.index() >= ur.applies_from_frame()) {
