@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # The README's test command: installs what is missing, builds, runs every CTest label
-# (unit, integration, behaviour), the unit and integration tests again under ASan + UBSan
+# (unit, integration, behaviour), a 30 s soak of 200 REALTIME sessions (scripts/soak.sh: no gaps,
+# no errors, flat server RSS), the unit and integration tests again under ASan + UBSan
 # (scripts/sanitize.sh asan), then the container test (scripts/docker-test.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh release
 ctest --preset release -j "$(nproc)"
+scripts/soak.sh --sessions 200 --seconds 30
 scripts/sanitize.sh asan  # ASan + UBSan build of the unit and integration tests, zero reports
 scripts/docker-test.sh
