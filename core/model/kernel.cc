@@ -5,22 +5,7 @@
 namespace tdbn::model {
 namespace {
 
-constexpr int kColumnBlock = 8;
-
-}  // namespace
-
-// Each kernel is compiled twice, for AVX2 and for the x86-64 baseline, and the loader picks one
-// per process (GNU ifunc): a binary built for any x86-64 uses the wide units of the machine it
-// runs on. Not FMA: a fused multiply-add rounds once instead of twice, and frames must not depend
-// on the CPU. Both paths evaluate the same per-element expressions (vectorised over rows), so they
-// agree to the bit (tests/model/kernel_test.cc), and Step and StepBatch stay bit-identical.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(TDBN_NO_CLONES)
-#define TDBN_KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define TDBN_KERNEL_CLONES
-#endif
-
-namespace {  // output columns sharing one pass over a's columns
+constexpr int kColumnBlock = 8;  // output columns sharing one pass over a's columns
 
 // o += a0*x0 + a1*x1 + a2*x2 + a3*x3, evaluated left to right (no reassociation), vectorised over
 // rows.
@@ -65,8 +50,7 @@ inline void Axpy1(int rows, const float* __restrict a0, float x0, float* __restr
 
 }  // namespace
 
-TDBN_KERNEL_CLONES void AddProducts(ConstView a, const float* x, int ldx, int n, float* out,
-                                    int ldo) {
+void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
   const int k4 = a.cols - a.cols % 4;
   for (int j0 = 0; j0 < n; j0 += kColumnBlock) {
     const int jn = std::min(kColumnBlock, n - j0);
@@ -101,8 +85,7 @@ TDBN_KERNEL_CLONES void AddProducts(ConstView a, const float* x, int ldx, int n,
   }
 }
 
-TDBN_KERNEL_CLONES void AddTransposedProducts(ConstView a, const float* x, int ldx, int n,
-                                              float* out, int ldo) {
+void AddTransposedProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
   const int r8 = a.rows - a.rows % 8;
   for (int j = 0; j < n; ++j) {
     const float* xj = x + static_cast<long>(j) * ldx;

@@ -1,5 +1,6 @@
-// The generator's kernels against a plain scalar evaluation of the same sums: equal to the bit
-// whichever code path (AVX2 or baseline) the loader picked, so frames do not depend on the CPU.
+// The generator's kernels against a plain scalar evaluation of the same sums in the documented
+// order: equal to the bit (no reassociation, no fused multiply-add), so frames depend neither on
+// how the compiler vectorised the kernel nor on the batch a stream is stepped in.
 #include "core/model/kernel.h"
 
 #include <cstring>
