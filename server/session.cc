@@ -47,12 +47,17 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
                      absl::StrCat("no seed clip or label \"", request.start_clip(), "\""));
     }
   }
-  model::GeneratorOptions options;
+  if (request.has_feedback_sampling() &&
+      !(request.feedback_sampling() >= 0 && request.feedback_sampling() <= 1)) {
+    return Invalid("feedback_sampling", "must be in [0, 1]");
+  }
+  model::GeneratorOptions options = model::ModelGeneratorOptions(*model);
   options.seed = seed;
   options.start_clip = request.start_clip();
   options.start_frame = std::max(request.start_frame(), model->crbm.order);
   options.init_noise = request.init_noise();
   if (request.has_feedback_noise()) options.feedback_noise = request.feedback_noise();
+  if (request.has_feedback_sampling()) options.feedback_sampling = request.feedback_sampling();
   absl::StatusOr<model::Generator> generator = model::Generator::Create(model, options);
   if (!generator.ok()) {
     return Invalid("start_clip/start_frame", generator.status().message());

@@ -142,6 +142,12 @@ absl::Status CheckModel(const model::Model& m) {
     if (absl::Status s = CheckMatrix(rbm.w, visible, rbm.w.cols(), what + " w"); !s.ok()) return s;
     if (absl::Status s = CheckVector(rbm.b, visible, what + " b"); !s.ok()) return s;
     if (absl::Status s = CheckVector(rbm.c, rbm.w.cols(), what + " c"); !s.ok()) return s;
+    if (const model::LinearDecoder& d = m.decoders[part]; !d.tied() || d.b.size() != 0) {
+      if (absl::Status s = CheckMatrix(d.w, visible, rbm.w.cols(), what + " decoder_w"); !s.ok()) {
+        return s;
+      }
+      if (absl::Status s = CheckVector(d.b, visible, what + " decoder_b"); !s.ok()) return s;
+    }
     code_size += static_cast<int>(rbm.w.cols());
   }
 

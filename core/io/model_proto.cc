@@ -118,6 +118,10 @@ void ModelToProto(const model::Model& m, tdbn::file::v1::Model* p) {
     ToProto(m.parts[part].w, rbm->mutable_w());
     ToRepeated(m.parts[part].b, rbm->mutable_b());
     ToRepeated(m.parts[part].c, rbm->mutable_c());
+    if (!m.decoders[part].tied() || m.decoders[part].b.size() != 0) {
+      ToProto(m.decoders[part].w, rbm->mutable_decoder_w());
+      ToRepeated(m.decoders[part].b, rbm->mutable_decoder_b());
+    }
   }
 
   tdbn::file::v1::Crbm* crbm = p->mutable_crbm();
@@ -227,6 +231,12 @@ absl::StatusOr<model::Model> ModelFromProto(const tdbn::file::v1::Model& p) {
     m.parts[part].w = *std::move(w);
     m.parts[part].b = FromRepeated(rbm.b());
     m.parts[part].c = FromRepeated(rbm.c());
+    if (rbm.has_decoder_w() || rbm.decoder_b_size() > 0) {
+      auto decoder_w = FromProto(rbm.decoder_w(), what + " decoder_w");
+      if (!decoder_w.ok()) return decoder_w.status();
+      m.decoders[part].w = *std::move(decoder_w);
+      m.decoders[part].b = FromRepeated(rbm.decoder_b());
+    }
   }
 
   const tdbn::file::v1::Crbm& crbm = p.crbm();

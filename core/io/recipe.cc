@@ -222,6 +222,18 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
                             layers, "free_hidden", "layers.", &t.num_free_hidden));
   TDBN_RETURN_IF_ERROR(
       Pick(l.has_order(), l.order(), t.order, 1, 100, layers, "order", "layers.", &t.order));
+  switch (l.part_decoder()) {
+    case tdbn::file::v1::PART_DECODER_UNSPECIFIED:
+    case tdbn::file::v1::PART_DECODER_TIED:
+      t.part_decoder = model::PartDecoder::kTied;
+      break;
+    case tdbn::file::v1::PART_DECODER_LEAST_SQUARES:
+      t.part_decoder = model::PartDecoder::kLeastSquares;
+      break;
+    default:
+      return Error(layers.At("part_decoder"),
+                   absl::StrCat("unknown part_decoder value ", l.part_decoder()));
+  }
   const Locator control = at.Nested("control");
   const tdbn::file::v1::ControlLayer& c = proto.control();
   TDBN_RETURN_IF_ERROR(Pick(c.has_gait_units(), c.gait_units(), t.gait_control_units, 1, 10000,
@@ -240,6 +252,9 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
                             gen, "feedback_noise", "generation.", &r.feedback_noise));
   TDBN_RETURN_IF_ERROR(Pick(g.has_gibbs_steps(), g.gibbs_steps(), r.gibbs_steps, 1, 1000, gen,
                             "gibbs_steps", "generation.", &r.gibbs_steps));
+  TDBN_RETURN_IF_ERROR(Pick(g.has_feedback_sampling(), g.feedback_sampling(), r.feedback_sampling,
+                            0.f, 1.f, gen, "feedback_sampling", "generation.",
+                            &r.feedback_sampling));
   return r;
 }
 
@@ -259,6 +274,8 @@ std::map<std::string, std::string> RecipeHyperParameters(const Recipe& recipe) {
   h["layers.part_hidden"] = absl::StrCat(t.part_hidden);
   h["layers.free_hidden"] = absl::StrCat(t.num_free_hidden);
   h["layers.order"] = absl::StrCat(t.order);
+  h["layers.part_decoder"] =
+      t.part_decoder == model::PartDecoder::kLeastSquares ? "least_squares" : "tied";
   h["control.gait_units"] = absl::StrCat(t.gait_control_units);
   h["control.units_per_motion"] = absl::StrCat(t.control_units_per_motion);
   for (auto [prefix, cd] : {std::pair{"part_rbm.", &t.part_rbm}, std::pair{"crbm.", &t.crbm}}) {
@@ -275,6 +292,7 @@ std::map<std::string, std::string> RecipeHyperParameters(const Recipe& recipe) {
   }
   h["generation.feedback_noise"] = absl::StrCat(recipe.feedback_noise);
   h["generation.gibbs_steps"] = absl::StrCat(recipe.gibbs_steps);
+  h["generation.feedback_sampling"] = absl::StrCat(recipe.feedback_sampling);
   return h;
 }
 

@@ -32,6 +32,7 @@ struct Recipe {
   model::TrainingConfig training;
   float feedback_noise = 0.05f;  // generation defaults, stored in the model's hyper-parameters
   int gibbs_steps = 3;
+  float feedback_sampling = 0;
 };
 
 struct RecipeOptions {

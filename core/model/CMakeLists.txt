@@ -1,4 +1,4 @@
-add_library(tdbn_model STATIC model.cc rbm.cc crbm.cc tdbn.cc kernel.cc generator.cc)
+add_library(tdbn_model STATIC model.cc rbm.cc crbm.cc decoder.cc tdbn.cc kernel.cc generator.cc)
 tdbn_strict(tdbn_model)
 target_include_directories(tdbn_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tdbn_model PUBLIC absl::status absl::statusor absl::strings absl::span

@@ -45,6 +45,24 @@ ControlMix Named(std::string name) { return {{{std::move(name), 1.0f}}}; }
 
 ControlMix Gait(float g) { return {{{"#0", 1.0f - g}, {"#1", g}}}; }
 
+GeneratorOptions ModelGeneratorOptions(const Model& model) {
+  GeneratorOptions options;
+  auto get = [&](const char* key, float lo, float hi, float* out) {
+    auto it = model.hyper_parameters.find(key);
+    float value = 0;
+    if (it != model.hyper_parameters.end() && absl::SimpleAtof(it->second, &value) && value >= lo &&
+        value <= hi) {
+      *out = value;
+    }
+  };
+  get("generation.feedback_noise", 0, 10, &options.feedback_noise);
+  get("generation.feedback_sampling", 0, 1, &options.feedback_sampling);
+  float gibbs = static_cast<float>(options.gibbs_steps);
+  get("generation.gibbs_steps", 1, 1000, &gibbs);
+  options.gibbs_steps = static_cast<int>(gibbs);
+  return options;
+}
+
 absl::StatusOr<VectorF> ControlPattern(const Model& model, const ControlMix& mix) {
   VectorF pattern = VectorF::Zero(model.crbm.num_control);
   for (const auto& [name, weight] : mix.weights) {
@@ -331,14 +349,15 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
     g.head_ = (g.head_ + 1) % order;
   }
 
-  // Decode with the part RBMs' expected values, then destandardise.
+  // Decode each part's code (the RBM's expected value or the refit readout), then destandardise.
   const int ld_part = static_cast<int>(s->part_out.rows());
   for (int p = 0, offset = 0; p < data::kNumBodyParts; ++p) {
     const RbmParams& rbm = m.parts[p];
     const auto& index = m.layout.part_features[p];
     const int rows = static_cast<int>(index.size());
-    for (int j = 0; j < n; ++j) s->part_out.col(j).head(rows) = rbm.b;
-    AddProducts(View(rbm.w), s->visible.data() + offset, nv, n, s->part_out.data(), ld_part);
+    for (int j = 0; j < n; ++j) s->part_out.col(j).head(rows) = m.decoder_b(p);
+    AddProducts(View(m.decoder_w(p)), s->visible.data() + offset, nv, n, s->part_out.data(),
+                ld_part);
     for (int j = 0; j < n; ++j) {
       for (int i = 0; i < rows; ++i) {
         const int f = index[i];

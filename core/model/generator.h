@@ -41,6 +41,11 @@ struct GeneratorOptions {
   int gibbs_steps = 3;  // only matters with free hidden units
 };
 
+// GeneratorOptions with the model's own generation settings (the recipe's `generation` block,
+// stored as hyper-parameters "generation.feedback_noise", ".feedback_sampling", ".gibbs_steps");
+// a setting that is missing or out of range keeps the struct's default.
+GeneratorOptions ModelGeneratorOptions(const Model& model);
+
 struct Frame {
   int64_t index = 0;
   std::vector<float> joint_angles_deg;  // layout.num_joint_channels(), model channel order

@@ -74,6 +74,12 @@ absl::Status Model::Validate() const {
     TDBN_RETURN_IF_ERROR(Finite(name + ".w", rbm.w));
     TDBN_RETURN_IF_ERROR(Finite(name + ".b", rbm.b));
     TDBN_RETURN_IF_ERROR(Finite(name + ".c", rbm.c));
+    if (const LinearDecoder& d = decoders[p]; !d.tied() || d.b.size() != 0) {
+      TDBN_RETURN_IF_ERROR(Shape(name + ".decoder_w", d.w.rows(), d.w.cols(), nv, nh));
+      TDBN_RETURN_IF_ERROR(Shape(name + ".decoder_b", d.b.size(), 1, nv, 1));
+      TDBN_RETURN_IF_ERROR(Finite(name + ".decoder_w", d.w));
+      TDBN_RETURN_IF_ERROR(Finite(name + ".decoder_b", d.b));
+    }
   }
   for (int f = 0; f < num_features; ++f) {
     if (!seen[f]) {

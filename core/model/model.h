@@ -25,6 +25,17 @@ struct RbmParams {
   VectorF c;  // hidden bias
 };
 
+// How a part's code becomes its standardised features in generation: features = w code + b. Empty
+// (the paper's, and the default for hand-made models) = the RBM's own mean E[v | h] = W h + b; a
+// refit decoder is the least-squares readout of the real frames from their mean-field codes,
+// which keeps the range of motion the unit-variance RBM's mean shrinks (see TrainingConfig).
+struct LinearDecoder {
+  MatrixF w;  // visible x hidden; empty = tied to the part RBM
+  VectorF b;  // visible
+
+  bool tied() const { return w.size() == 0; }
+};
+
 // Binary visible (the parts' codes), `order` past-visible layers with directed edges to the visible
 // (A) and hidden (B) layers. Hidden = control units (clamped to a pattern) then free units.
 struct CrbmParams {
@@ -59,6 +70,7 @@ struct Model {
   data::Normalizer normalizer;
   double fps = 40.0;
   std::array<RbmParams, data::kNumBodyParts> parts;
+  std::array<LinearDecoder, data::kNumBodyParts> decoders;  // per part; tied unless refit
   CrbmParams crbm;
   std::vector<ControlDef> controls;
   // Encoded (mean-field) training sequences, per clip, to seed generators and replay parts.
@@ -71,7 +83,10 @@ struct Model {
   std::map<std::string, std::string> hyper_parameters;  // as trained, for the record
   Provenance provenance;
 
-  int code_size() const;          // Σ part hidden sizes (150)
+  int code_size() const;  // Σ part hidden sizes (150)
+  // The matrix and bias that decode part p's code (the refit decoder, or the RBM's own).
+  const MatrixF& decoder_w(int p) const { return decoders[p].tied() ? parts[p].w : decoders[p].w; }
+  const VectorF& decoder_b(int p) const { return decoders[p].tied() ? parts[p].b : decoders[p].b; }
   absl::Status Validate() const;  // every shape consistent; run once on load
 };
 

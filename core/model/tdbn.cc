@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/model/crbm.h"
+#include "core/model/decoder.h"
 
 namespace tdbn::model {
 namespace {
@@ -135,6 +136,17 @@ absl::StatusOr<Model> TrainTdbn(const data::Dataset& dataset, const TrainingConf
                                                             rbm.status().message()));
     }
     model.parts[p] = *std::move(rbm);
+    if (config.part_decoder == PartDecoder::kLeastSquares) {
+      MatrixF hidden;
+      RbmHiddenProbabilities(model.parts[p], frames, &hidden);
+      absl::StatusOr<LinearDecoder> decoder = FitLinearDecoder(hidden, frames);
+      if (!decoder.ok()) {
+        return absl::Status(decoder.status().code(),
+                            absl::StrCat("fitting the decoder of part ", kPartNames[p], ": ",
+                                         decoder.status().message()));
+      }
+      model.decoders[p] = *std::move(decoder);
+    }
   }
 
   // CRBM on the mean-field codes of each clip.
@@ -172,6 +184,7 @@ absl::StatusOr<Model> TrainTdbn(const data::Dataset& dataset, const TrainingConf
   hp["num_control"] = absl::StrCat(shape.num_control);
   hp["num_free_hidden"] = absl::StrCat(config.num_free_hidden);
   hp["training_frames"] = absl::StrCat(num_frames);
+  hp["part_decoder"] = config.part_decoder == PartDecoder::kLeastSquares ? "least_squares" : "tied";
   RecordCd("part_rbm", config.part_rbm, &hp);
   RecordCd("crbm", config.crbm, &hp);
   if (absl::Status s = model.Validate(); !s.ok()) {

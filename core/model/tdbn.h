@@ -14,6 +14,12 @@
 
 namespace tdbn::model {
 
+// How generated codes are turned back into features (see LinearDecoder).
+enum class PartDecoder {
+  kTied,          // the part RBM's mean E[v | h], as in the paper
+  kLeastSquares,  // a linear readout fitted to the training frames after the RBM is trained
+};
+
 struct TrainingConfig {
   uint64_t seed = 1;
   int part_hidden = 30;  // hidden units per part RBM
@@ -27,6 +33,7 @@ struct TrainingConfig {
   int gait_control_units = 20;        // two labels: one gait parameter shared by this many units
   int control_units_per_motion = 10;  // three or more labels: one group per label, one-hot
   int num_free_hidden = 0;
+  PartDecoder part_decoder = PartDecoder::kTied;
 };
 
 struct TrainingProgress {

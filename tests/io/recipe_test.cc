@@ -45,6 +45,8 @@ TEST(RecipeTest, MinimalRecipeTakesTheDefaultsAndResolvesAgainstTheRecipeDirecto
   EXPECT_TRUE(r->dataset.root_motion);
   EXPECT_EQ(r->training.part_hidden, defaults.part_hidden);
   EXPECT_EQ(r->training.order, defaults.order);
+  EXPECT_EQ(r->training.part_decoder, model::PartDecoder::kTied);  // the paper's decoding
+  EXPECT_EQ(r->feedback_sampling, 0.f);
   EXPECT_EQ(r->training.part_rbm.epochs, defaults.part_rbm.epochs);
   EXPECT_EQ(r->training.crbm.learning_rate, defaults.crbm.learning_rate);
   EXPECT_EQ(r->feedback_noise, 0.05f);
@@ -59,7 +61,7 @@ TEST(RecipeTest, EveryFieldIsRead) {
         root_motion: false
         stddev_floor: 0.25
         clips { skeleton: "/abs/35.asf" motion: "x.amc" label: "walk" name: "mine" capture_fps: 60 }
-        layers { part_hidden: 12 free_hidden: 4 order: 2 }
+        layers { part_hidden: 12 free_hidden: 4 order: 2 part_decoder: PART_DECODER_LEAST_SQUARES }
         control { gait_units: 8 units_per_motion: 3 }
         part_rbm {
           epochs: 7
@@ -74,7 +76,7 @@ TEST(RecipeTest, EveryFieldIsRead) {
         }
         crbm { epochs: 11 cd_k: 5 }
         seed: 99
-        generation { feedback_noise: 0.5 gibbs_steps: 7 }
+        generation { feedback_noise: 0.5 gibbs_steps: 7 feedback_sampling: 0.25 }
       )pb",
       "r.recipe", {.data_root = "/data", .require_files = false});
   ASSERT_TRUE(r.ok()) << r.status();
@@ -88,6 +90,7 @@ TEST(RecipeTest, EveryFieldIsRead) {
   EXPECT_EQ(r->training.part_hidden, 12);
   EXPECT_EQ(r->training.num_free_hidden, 4);
   EXPECT_EQ(r->training.order, 2);
+  EXPECT_EQ(r->training.part_decoder, model::PartDecoder::kLeastSquares);
   EXPECT_EQ(r->training.gait_control_units, 8);
   EXPECT_EQ(r->training.control_units_per_motion, 3);
   const model::CdOptions& p = r->training.part_rbm;
@@ -106,10 +109,13 @@ TEST(RecipeTest, EveryFieldIsRead) {
   EXPECT_EQ(r->training.seed, 99u);
   EXPECT_EQ(r->feedback_noise, 0.5f);
   EXPECT_EQ(r->gibbs_steps, 7);
+  EXPECT_EQ(r->feedback_sampling, 0.25f);
   const auto h = RecipeHyperParameters(*r);
   EXPECT_EQ(h.at("part_rbm.epochs"), "7");
   EXPECT_EQ(h.at("crbm.cd_k"), "5");
   EXPECT_EQ(h.at("generation.gibbs_steps"), "7");
+  EXPECT_EQ(h.at("generation.feedback_sampling"), "0.25");
+  EXPECT_EQ(h.at("layers.part_decoder"), "least_squares");
   EXPECT_EQ(h.at("root_motion"), "false");
 }
 
@@ -160,6 +166,11 @@ INSTANTIATE_TEST_SUITE_P(
                 "models/bad.recipe:3:", "part_hidden"},
         BadCase{"negative_noise", "name: \"x\"\n" CLIP "generation { feedback_noise: -1 }\n",
                 "models/bad.recipe:3:", "feedback_noise"},
+        BadCase{"sampling_above_one",
+                "name: \"x\"\n" CLIP "generation { feedback_sampling: 1.5 }\n",
+                "models/bad.recipe:3:", "feedback_sampling is 1.5"},
+        BadCase{"unknown_decoder", "name: \"x\"\n" CLIP "layers { part_decoder: 7 }\n",
+                "models/bad.recipe:3:", "part_decoder"},
         BadCase{"zero_fps", "name: \"x\"\nfps: 0\n" CLIP, "models/bad.recipe:2:", "fps is 0"},
         BadCase{"no_name", CLIP, "models/bad.recipe:", "no name"},
         BadCase{"no_clips", "name: \"x\"\nfps: 40\n", "models/bad.recipe:", "no clips"},

@@ -90,6 +90,8 @@ model::Model MakeTestModel() {
   for (int p = 0; p < data::kNumBodyParts; ++p) {
     const int visible = static_cast<int>(l.part_features[p].size());
     m.parts[p] = {fill.Matrix(visible, hidden[p]), fill.Vector(visible), fill.Vector(hidden[p])};
+    // Parts 1 and 3 carry a refit decoder; the others decode with their RBM (tied).
+    if (p == 1 || p == 3) m.decoders[p] = {fill.Matrix(visible, hidden[p]), fill.Vector(visible)};
     code_size += hidden[p];
   }
 
@@ -170,6 +172,9 @@ void ExpectModelsEqual(const model::Model& e, const model::Model& a) {
     ExpectMatrixEq(e.parts[p].w, a.parts[p].w, "part w " + std::to_string(p));
     ExpectVectorEq(e.parts[p].b, a.parts[p].b, "part b " + std::to_string(p));
     ExpectVectorEq(e.parts[p].c, a.parts[p].c, "part c " + std::to_string(p));
+    EXPECT_EQ(e.decoders[p].tied(), a.decoders[p].tied()) << "part " << p;
+    ExpectMatrixEq(e.decoders[p].w, a.decoders[p].w, "decoder w " + std::to_string(p));
+    ExpectVectorEq(e.decoders[p].b, a.decoders[p].b, "decoder b " + std::to_string(p));
   }
   EXPECT_EQ(e.crbm.order, a.crbm.order);
   EXPECT_EQ(e.crbm.num_control, a.crbm.num_control);

@@ -104,6 +104,50 @@ TEST(GeneratorTest, SampledFeedbackIsSeededAndStaysDeterministic) {
   EXPECT_GT(differing_mean_field, 25);
 }
 
+TEST(GeneratorTest, FramesAreDecodedWithTheModelsDecoders) {
+  // A refit decoder that ignores the code (w = 0, b = 1 for every feature): each joint angle is
+  // then exactly mean + stddev, whatever the CRBM generates.
+  Model m = *ControlOnly();
+  for (int p = 0; p < data::kNumBodyParts; ++p) {
+    const auto rows = static_cast<Eigen::Index>(m.layout.part_features[p].size());
+    m.decoders[p].w = MatrixF::Zero(rows, m.parts[p].c.size());
+    m.decoders[p].b = VectorF::Ones(rows);
+  }
+  ASSERT_TRUE(m.Validate().ok()) << m.Validate();
+  auto model = std::make_shared<const Model>(std::move(m));
+  const auto frames =
+      Generate(model, GeneratorOptions(), *ControlPattern(*model, Named("walk")), 5);
+  for (const auto& frame : frames) {
+    for (size_t j = 0; j < frame.size(); ++j) {
+      EXPECT_FLOAT_EQ(frame[j], model->normalizer.mean(j) + model->normalizer.stddev(j)) << j;
+    }
+  }
+  // A decoder of the wrong shape does not validate.
+  Model bad = *model;
+  bad.decoders[2].b = VectorF::Ones(bad.decoders[2].b.size() + 1);
+  EXPECT_FALSE(bad.Validate().ok());
+}
+
+TEST(GeneratorTest, ModelGeneratorOptionsReadTheRecipesGenerationSettings) {
+  Model m = *ControlOnly();
+  m.hyper_parameters["generation.feedback_noise"] = "0.125";
+  m.hyper_parameters["generation.feedback_sampling"] = "0.05";
+  m.hyper_parameters["generation.gibbs_steps"] = "7";
+  GeneratorOptions o = ModelGeneratorOptions(m);
+  EXPECT_EQ(o.feedback_noise, 0.125f);
+  EXPECT_EQ(o.feedback_sampling, 0.05f);
+  EXPECT_EQ(o.gibbs_steps, 7);
+  // Unparsable or out-of-range values keep the defaults.
+  m.hyper_parameters["generation.feedback_noise"] = "lots";
+  m.hyper_parameters["generation.feedback_sampling"] = "1.5";
+  m.hyper_parameters["generation.gibbs_steps"] = "0";
+  o = ModelGeneratorOptions(m);
+  const GeneratorOptions defaults;
+  EXPECT_EQ(o.feedback_noise, defaults.feedback_noise);
+  EXPECT_EQ(o.feedback_sampling, defaults.feedback_sampling);
+  EXPECT_EQ(o.gibbs_steps, defaults.gibbs_steps);
+}
+
 TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
   for (const auto* model : {&ControlOnly(), &WithFreeHidden()}) {
     for (int n : {1, 3, 64}) {

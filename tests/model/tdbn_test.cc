@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <memory>
 #include <vector>
 
@@ -83,6 +84,49 @@ TEST(TdbnTest, RegeneratesTheTrainingPeriod) {
   // And it keeps moving: the joint swings over most of the training range (about ±1.2).
   const auto [lo, hi] = std::minmax_element(leg.begin(), leg.end());
   EXPECT_GT(*hi - *lo, 1.2f);
+}
+
+// The least-squares readout is the best affine decoder of the training frames from their codes,
+// so it reconstructs them at least as well as the RBM's own (tied) mean, which is one such map;
+// everything else in the model is trained identically.
+TEST(TdbnTest, LeastSquaresDecoderReconstructsTheTrainingFramesBetter) {
+  const data::Dataset dataset = PeriodicDataset({20, 12});
+  TrainingConfig config = SmallConfig(60);
+  absl::StatusOr<Model> tied = TrainTdbn(dataset, config);
+  config.part_decoder = PartDecoder::kLeastSquares;
+  absl::StatusOr<Model> refit = TrainTdbn(dataset, config);
+  ASSERT_TRUE(tied.ok() && refit.ok());
+  EXPECT_EQ(refit->hyper_parameters.at("part_decoder"), "least_squares");
+  EXPECT_EQ(tied->hyper_parameters.at("part_decoder"), "tied");
+  double tied_error = 0, refit_error = 0;
+  for (int p = 0; p < data::kNumBodyParts; ++p) {
+    EXPECT_TRUE(tied->decoders[p].tied());
+    ASSERT_FALSE(refit->decoders[p].tied()) << p;
+    EXPECT_EQ(refit->parts[p].w, tied->parts[p].w) << "the RBMs themselves are unchanged";
+  }
+  EXPECT_EQ(refit->crbm.w, tied->crbm.w);
+  for (const data::Clip& clip : dataset.clips) {
+    const MatrixF codes = EncodeFrames(*refit, clip.features);
+    for (const Model* m : {&*tied, &*refit}) {
+      double error = 0;
+      for (int p = 0, offset = 0; p < data::kNumBodyParts; ++p) {
+        const auto& index = m->layout.part_features[p];
+        const MatrixF w = m->decoder_w(p);
+        const MatrixF decoded =
+            (w * codes.middleRows(offset, w.cols())).colwise() + m->decoder_b(p);
+        for (size_t i = 0; i < index.size(); ++i) {
+          error += (decoded.row(i).transpose().cast<double>() -
+                    clip.features.col(index[i]).cast<double>())
+                       .squaredNorm();
+        }
+        offset += static_cast<int>(w.cols());
+      }
+      (m == &*tied ? tied_error : refit_error) += error;
+    }
+  }
+  EXPECT_LT(refit_error, tied_error);
+  std::printf("training-frame squared error: tied %.1f, least squares %.1f\n", tied_error,
+              refit_error);
 }
 
 TEST(TdbnTest, RejectsBadDatasets) {

@@ -256,6 +256,17 @@ TEST_F(SessionTest, CreateValidatesFields) {
   req.set_init_noise(-1);
   EXPECT_THAT(registry_->Create(req, now_).status().message(), ::testing::HasSubstr("init_noise"));
   req.set_init_noise(0);
+  req.set_feedback_noise(std::nanf(""));
+  EXPECT_THAT(registry_->Create(req, now_).status().message(),
+              ::testing::HasSubstr("feedback_noise"));
+  req.clear_feedback_noise();
+  for (float bad : {-0.1f, 1.5f, std::nanf("")}) {
+    req.set_feedback_sampling(bad);
+    absl::StatusOr<std::shared_ptr<Session>> r = registry_->Create(req, now_);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_THAT(r.status().message(), ::testing::HasSubstr("feedback_sampling")) << bad;
+  }
+  req.clear_feedback_sampling();
   req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
   req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
   EXPECT_THAT(registry_->Create(req, now_).status().message(),

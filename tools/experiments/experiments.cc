@@ -79,21 +79,9 @@ class Lab {
       const std::function<absl::Status(int, Generator*)>& before_step = nullptr) const;
 
   GeneratorOptions BaseOptions(uint64_t seed_offset) const {
-    GeneratorOptions o;
+    // The recipe's generation settings, as the server uses them.
+    GeneratorOptions o = model::ModelGeneratorOptions(*model_);
     o.seed = options_.seed * 1000003ULL + seed_offset;
-    // The recipe's generation settings (tdbn-train stores them under "generation.").
-    for (const char* key : {"generation.feedback_noise", "feedback_noise"}) {
-      auto it = model_->hyper_parameters.find(key);
-      if (it != model_->hyper_parameters.end()) o.feedback_noise = std::stof(it->second);
-    }
-    for (const char* key : {"generation.gibbs_steps", "gibbs_steps"}) {
-      auto it = model_->hyper_parameters.find(key);
-      if (it != model_->hyper_parameters.end()) o.gibbs_steps = std::stoi(it->second);
-    }
-    if (auto it = model_->hyper_parameters.find("generation.feedback_sampling");
-        it != model_->hyper_parameters.end()) {
-      o.feedback_sampling = std::stof(it->second);
-    }
     if (options_.feedback_noise >= 0) o.feedback_noise = options_.feedback_noise;
     if (options_.feedback_sampling >= 0) o.feedback_sampling = options_.feedback_sampling;
     return o;
@@ -150,7 +138,7 @@ class Lab {
   double classifier_accuracy_ = 0;
 };
 
-// Decodes codes (code_size x frames) to joint angles (frames x joints) with the part RBMs' means.
+// Decodes codes (code_size x frames) to joint angles (frames x joints) with the model's decoders.
 MatrixXd Decode(const Model& m, const model::MatrixF& codes) {
   const int joints = m.layout.num_joint_channels();
   MatrixXd out(codes.cols(), joints);
@@ -158,11 +146,11 @@ MatrixXd Decode(const Model& m, const model::MatrixF& codes) {
   for (Eigen::Index t = 0; t < codes.cols(); ++t) {
     int offset = 0;
     for (int p = 0; p < data::kNumBodyParts; ++p) {
-      const model::RbmParams& rbm = m.parts[p];
-      const Eigen::VectorXf v = rbm.w * codes.col(t).segment(offset, rbm.w.cols()) + rbm.b;
+      const model::MatrixF& w = m.decoder_w(p);
+      const Eigen::VectorXf v = w * codes.col(t).segment(offset, w.cols()) + m.decoder_b(p);
       const std::vector<int>& idx = m.layout.part_features[p];
       for (size_t i = 0; i < idx.size(); ++i) features(idx[i]) = v(i);
-      offset += static_cast<int>(rbm.w.cols());
+      offset += static_cast<int>(w.cols());
     }
     for (int j = 0; j < joints; ++j) {
       out(t, j) = m.normalizer.mean(j) + m.normalizer.stddev(j) * features(j);
