@@ -24,7 +24,7 @@ struct Expectation {
 };
 constexpr Expectation kChecks[] = {
     {"1_limit_cycle", nullptr},
-    {"2_leg_sync", "legs re-lock, but the replay does not shift their phase (check is vacuous)"},
+    {"2_leg_sync", nullptr},
     {"3_gait_transition",
      "legs run within 20 frames, but the run control's bias snaps the elbows ~80 deg in one step"},
     {"4_hysteresis", nullptr},

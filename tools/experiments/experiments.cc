@@ -476,43 +476,67 @@ CheckResult LegSync(const Lab& lab, const ReferenceWalk& ref) {
                                : absl::OkStatus();
       });
   if (!trace.ok()) return Failed(c, trace.status());
+  // The same walk without the perturbation (same seed), to see which leg's phase moved.
+  auto twin = lab.Run(o, frames, [&](int) { return lab.GaitMix(0); });
+  if (!twin.ok()) return Failed(c, twin.status());
   const VectorXd left = trace->angles.col(lab.left_hip());
   const VectorXd right = trace->angles.col(lab.right_hip());
+  const VectorXd twin_left = twin->angles.col(lab.left_hip());
+  const VectorXd twin_right = twin->angles.col(lab.right_hip());
   const double p = ref.period;
   const int w = static_cast<int>(std::ceil(p)) + 4;  // one cycle and a little
-  auto phase = [&](int start, int len) {
-    return analysis::PhaseDifference(left.segment(start, len), right.segment(start, len), p);
+  auto lag = [&](const VectorXd& a, const VectorXd& b, int start, int len) {
+    return analysis::PhaseDifference(a.segment(start, len), b.segment(start, len), p);
   };
+  auto phase = [&](int start, int len) { return lag(left, right, start, len); };
   const int before_start = std::max(3, perturb_at - 2 * w);
   auto before = phase(before_start, perturb_at - before_start);
   auto during = phase(perturb_at, w);
   auto after = phase(frames - 2 * w, 2 * w);
-  if (!before.ok()) return Failed(c, before.status());
-  if (!during.ok()) return Failed(c, during.status());
-  if (!after.ok()) return Failed(c, after.status());
+  // How far each leg is from its unperturbed twin: right after the replay, and at the end.
+  const int replay_end = perturb_at + duration;
+  auto left_shift = lag(twin_left, left, replay_end, w);
+  auto left_shift_end = lag(twin_left, left, frames - 2 * w, 2 * w);
+  auto right_shift_end = lag(twin_right, right, frames - 2 * w, 2 * w);
+  for (const auto* r : {&before, &during, &after, &left_shift, &left_shift_end, &right_shift_end}) {
+    if (!r->ok()) return Failed(c, r->status());
+  }
   c.value = analysis::CircularDistance(*after, *before);
   const double shift = analysis::CircularDistance(*during, *before);
+  const double left_moved = analysis::CircularDistance(*left_shift, 0);
   // How many frames after the replay the phase is back within tolerance (sliding cycle window).
   int relock = -1;
-  for (int s = perturb_at + duration; s + w <= frames; ++s) {
+  for (int s = replay_end; s + w <= frames; ++s) {
     auto ph = phase(s, w);
     if (ph.ok() && analysis::CircularDistance(*ph, *before) <= c.threshold) {
-      relock = s + w - (perturb_at + duration);
+      relock = s + w - replay_end;
       break;
     }
   }
-  c.details = {{"walking_period_frames", p},           {"delay_frames", double(delay)},
-               {"duration_frames", double(duration)},  {"phase_before", *before},
-               {"phase_during_perturbation", *during}, {"phase_last_cycles", *after},
-               {"shift_by_perturbation", shift},       {"frames_to_relock", double(relock)}};
-  // The check is only meaningful if the perturbation visibly broke the phase relation.
-  c.conditions.push_back({"perturbation shifted the phase by >= 0.1 cycle", shift >= 0.1});
+  c.details = {{"walking_period_frames", p},
+               {"delay_frames", double(delay)},
+               {"duration_frames", double(duration)},
+               {"phase_before", *before},
+               {"phase_during_perturbation", *during},
+               {"phase_last_cycles", *after},
+               {"relative_shift_in_first_cycle", shift},
+               {"left_shift_vs_twin_after_replay", *left_shift},
+               {"left_shift_vs_twin_at_end", *left_shift_end},
+               {"right_shift_vs_twin_at_end", *right_shift_end},
+               {"frames_to_relock", double(relock)}};
+  // The check is only meaningful if the replay moved the left leg's phase (the paper's Fig. 5:
+  // "the green line shifted its phase at frame 100"). Against the unperturbed twin, not against
+  // the right leg: the right leg may follow within the same cycle, which hides the shift from
+  // the legs' relative phase.
+  c.conditions.push_back(
+      {"the replay shifted the left leg's phase by >= 0.1 cycle (vs an unperturbed twin)",
+       left_moved >= 0.1});
   Judge(&c);
   Plot plot;
   plot.title = absl::StrFormat(
-      "Leg synchronisation: left leg replayed %d frames late at frame %d (phase %.2f -> %.2f -> "
-      "%.2f)",
-      delay, perturb_at, *before, *during, *after);
+      "Leg synchronisation: left leg replayed %d frames late at frame %d (left moved %.2f cycle; "
+      "legs' phase %.2f -> %.2f)",
+      delay, perturb_at, left_moved, *before, *after);
   plot.xlabel = "frame (40 fps)";
   plot.ylabel = "hip flexion femur.rx (degrees)";
   plot.series.push_back(Lines("left hip", {TimeSeries(left)}, "#2ca02c", 2));
