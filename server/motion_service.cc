@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <deque>
+#include <set>
 #include <utility>
 
 #include "absl/strings/match.h"
@@ -50,6 +51,8 @@ class StreamHandle final : public StreamSink {
   explicit StreamHandle(StreamReactor* reactor) : reactor_(reactor) {}
   void OnFramesReady() override;
   void OnSessionEnded(const absl::Status& status) override;
+  // One session of an attach_many stream ended (the stream goes on with the others).
+  void OnSlotEnded(uint32_t slot, const absl::Status& status);
   void CheckStall(int64_t now_ns, int64_t timeout_ns);
   void Release() {
     tdbn::MutexLock lock(&mu_);
@@ -60,6 +63,25 @@ class StreamHandle final : public StreamSink {
   tdbn::Mutex mu_;
   StreamReactor* reactor_ ABSL_GUARDED_BY(mu_);
 };
+
+// What a session of an attach_many stream holds: its own identity (the session tells sinks apart
+// by pointer) in front of the stream's one handle.
+class SlotSink final : public StreamSink {
+ public:
+  SlotSink(std::shared_ptr<StreamHandle> handle, uint32_t slot)
+      : handle_(std::move(handle)), slot_(slot) {}
+  void OnFramesReady() override { handle_->OnFramesReady(); }
+  void OnSessionEnded(const absl::Status& status) override { handle_->OnSlotEnded(slot_, status); }
+
+ private:
+  const std::shared_ptr<StreamHandle> handle_;
+  const uint32_t slot_;
+};
+
+// Limits of attach_many: sessions per stream, and frames per message (at ~350 bytes a frame,
+// 2048 keep a message far below the 4 MiB clients accept by default).
+constexpr int kMaxSessionsPerStream = 4096;
+constexpr int kMaxFramesPerMessage = 2048;
 
 class StreamReactor final : public StreamReactorBase {
  public:
@@ -83,7 +105,7 @@ class StreamReactor final : public StreamReactorBase {
       // gRPC reports a message it cannot parse like a half-close. Before the attach either one
       // leaves the stream with nothing to do: end it rather than wait for the client's deadline.
       // After it: no more control messages; frames keep flowing until cancel.
-      if (session_ == nullptr) {
+      if (sessions_.empty()) {
         tdbn::MutexLock lock(&mu_);
         FinishLocked(Invalid("attach",
                              "the stream ended, or its first message could not be "
@@ -91,7 +113,7 @@ class StreamReactor final : public StreamReactorBase {
       }
       return;
     }
-    grpc::Status status = session_ == nullptr ? HandleAttach() : HandleControl();
+    grpc::Status status = sessions_.empty() ? HandleAttach() : HandleControl();
     const v1::StreamMotionResponse* write;
     {
       tdbn::MutexLock lock(&mu_);
@@ -130,12 +152,14 @@ class StreamReactor final : public StreamReactorBase {
 
   void OnDone() override {
     handle_->Release();
-    if (session_ != nullptr) {
-      const bool was_attached = session_->attached();
-      session_->Detach(handle_.get(), MonotonicNowNs());
-      if (was_attached && !session_->closed()) {
-        service_->registry()->LogEvent(*session_, "detach",
-                                       absl::StrCat("next_frame=", session_->Info(0).next_frame()));
+    const int64_t now = MonotonicNowNs();
+    for (size_t slot = 0; slot < sessions_.size(); ++slot) {
+      Session& session = *sessions_[slot];
+      const bool was_attached = session.attached();
+      session.Detach(sinks_[slot].get(), now);
+      if (was_attached && !session.closed()) {
+        service_->registry()->LogEvent(session, "detach",
+                                       absl::StrCat("next_frame=", session.Info(0).next_frame()));
       }
     }
     if (registered_) service_->Unregister(handle_);
@@ -154,6 +178,28 @@ class StreamReactor final : public StreamReactorBase {
   void End(const grpc::Status& status) {
     tdbn::MutexLock lock(&mu_);
     FinishLocked(status);
+  }
+  void SlotEnded(uint32_t slot, const absl::Status& status) {
+    const v1::StreamMotionResponse* write;
+    {
+      tdbn::MutexLock lock(&mu_);
+      if (finished_ || slot >= slot_ended_.size() || slot_ended_[slot]) return;
+      slot_ended_[slot] = true;
+      if (++slots_ended_ == static_cast<int>(slot_ended_.size())) {
+        FinishLocked(
+            grpc::Status(grpc::StatusCode::CANCELLED, "every session of the stream has ended"));
+        return;
+      }
+      const grpc::Status wire = ToGrpcStatus(status);
+      v1::StreamMotionResponse response;
+      v1::SessionEnded* ended = response.mutable_session_ended();
+      ended->set_slot(slot);
+      ended->set_code(static_cast<int32_t>(wire.error_code()));
+      ended->set_message(wire.error_message());
+      pending_.push_back(std::move(response));
+      write = PrepareWriteLocked();
+    }
+    PumpWrites(write);
   }
   // From the stall watchdog, every period: ends the stream if the same write has been outstanding
   // since a check at least `timeout_ns` ago. A write held back by flow control never completes on
@@ -181,77 +227,177 @@ class StreamReactor final : public StreamReactorBase {
                        "); the session stays open: re-attach to resume");
       finished_ = true;
       pending_finish_ = grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, message);
-      if (session_ != nullptr) next_frame = session_->Info(0).next_frame();
+      if (!sessions_.empty()) next_frame = sessions_[0]->Info(0).next_frame();
       stall_message_ = message;
     }
     // The caller (StreamHandle) holds its lock, so this reactor is not deleted meanwhile.
     grpc_call_cancel_with_status(ctx_->c_call(), GRPC_STATUS_DEADLINE_EXCEEDED,
                                  stall_message_.c_str(), nullptr);
-    if (session_ != nullptr) {
-      service_->registry()->LogEvent(*session_, "stall", absl::StrCat("next_frame=", next_frame));
+    for (size_t slot = 0; slot < sessions_.size(); ++slot) {
+      service_->registry()->LogEvent(
+          *sessions_[slot], "stall",
+          absl::StrCat("next_frame=",
+                       slot == 0 ? next_frame : sessions_[slot]->Info(0).next_frame()));
     }
   }
 
  private:
   grpc::Status HandleAttach() {
+    if (request_.kind_case() == v1::StreamMotionRequest::kAttachMany) return HandleAttachMany();
     if (request_.kind_case() != v1::StreamMotionRequest::kAttach) {
-      return Invalid("attach", "the first message must be attach");
+      return Invalid("attach", "the first message must be attach or attach_many");
     }
-    const v1::Attach& attach = request_.attach();
-    if (attach.session_id().empty()) return Invalid("attach.session_id", "required");
+    absl::StatusOr<AttachedSession> attached =
+        AttachOne(request_.attach(), "attach", handle_, MonotonicNowNs());
+    if (!attached.ok()) return ToGrpcStatus(attached.status());
+    v1::StreamMotionResponse response;
+    *response.mutable_attached() = attached->wire;
+    std::shared_ptr<Session> session = attached->session;
+    {
+      tdbn::MutexLock lock(&mu_);
+      pending_.push_back(std::move(response));
+      sessions_ = {session};
+      sinks_ = {handle_};
+      chunks_ = {attached->chunk};
+      slot_ended_.assign(1, false);
+    }
+    LogAttach(*session, attached->wire.first_frame());
+    return grpc::Status::OK;  // the session wakes the pacing loop itself (SessionWakeups)
+  }
+
+  grpc::Status HandleAttachMany() {
+    const v1::AttachMany& many = request_.attach_many();
+    const int n = many.sessions_size();
+    if (n < 1 || n > kMaxSessionsPerStream) {
+      return Invalid("attach_many.sessions",
+                     absl::StrCat("needs 1 to ", kMaxSessionsPerStream, " sessions, got ", n));
+    }
+    std::set<absl::string_view> ids;
+    for (int i = 0; i < n; ++i) {
+      if (!ids.insert(many.sessions(i).session_id()).second) {
+        return Invalid(absl::StrCat("attach_many.sessions[", i, "].session_id"),
+                       "the session is already in this attach_many");
+      }
+    }
+    // All at the same instant: sessions attached together share their REALTIME schedule, so the
+    // pacing loop steps them in one batch and this stream sends them in one message per tick.
+    const int64_t now = MonotonicNowNs();
+    std::vector<AttachedSession> attached;
+    std::vector<std::shared_ptr<StreamSink>> sinks;
+    attached.reserve(n);
+    for (int i = 0; i < n; ++i) {
+      auto sink = std::make_shared<SlotSink>(handle_, static_cast<uint32_t>(i));
+      absl::StatusOr<AttachedSession> one =
+          AttachOne(many.sessions(i), absl::StrCat("attach_many.sessions[", i, "]"), sink, now);
+      if (!one.ok()) {
+        for (size_t j = 0; j < attached.size(); ++j)
+          attached[j].session->Detach(sinks[j].get(), now);
+        return ToGrpcStatus(one.status());
+      }
+      attached.push_back(*std::move(one));
+      sinks.push_back(std::move(sink));
+    }
+    v1::StreamMotionResponse response;
+    v1::AttachedMany* wire = response.mutable_attached_many();
+    std::vector<std::shared_ptr<Session>> sessions;
+    std::vector<int> chunks;
+    for (AttachedSession& a : attached) {
+      *wire->add_sessions() = a.wire;
+      sessions.push_back(a.session);
+      chunks.push_back(a.chunk);
+    }
+    {
+      tdbn::MutexLock lock(&mu_);
+      pending_.push_back(std::move(response));
+      sessions_ = std::move(sessions);
+      sinks_ = std::move(sinks);
+      chunks_ = std::move(chunks);
+      slot_ended_.assign(n, false);
+      multi_ = true;
+    }
+    for (int i = 0; i < n; ++i) LogAttach(*sessions_[i], wire->sessions(i).first_frame());
+    return grpc::Status::OK;
+  }
+
+  struct AttachedSession {
+    std::shared_ptr<Session> session;
+    int chunk = 1;
+    v1::Attached wire;
+  };
+  // Validates one Attach (errors name `field`.session_id and so on) and attaches `sink`.
+  absl::StatusOr<AttachedSession> AttachOne(const v1::Attach& attach, const std::string& field,
+                                            std::shared_ptr<StreamSink> sink, int64_t now) {
+    auto invalid = [&](absl::string_view sub, const std::string& what) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ".", sub, ": ", what));
+    };
+    if (attach.session_id().empty()) return invalid("session_id", "required");
     if (attach.pacing() != v1::PACING_UNSPECIFIED && attach.pacing() != v1::PACING_REALTIME &&
         attach.pacing() != v1::PACING_AS_FAST_AS_READ) {
-      return Invalid("attach.pacing", absl::StrCat("unknown pacing ", attach.pacing()));
+      return invalid("pacing", absl::StrCat("unknown pacing ", attach.pacing()));
+    }
+    if (attach.has_from_frame() && attach.from_frame() < 0) {
+      return invalid("from_frame", absl::StrCat("must be >= 0, got ", attach.from_frame()));
     }
     absl::StatusOr<std::shared_ptr<Session>> session =
         service_->registry()->Get(attach.session_id());
-    if (!session.ok()) return ToGrpcStatus(session.status());
+    if (!session.ok()) return session.status();
     Session::AttachOptions options;
     if (attach.has_from_frame()) options.from_frame = attach.from_frame();
-    if (attach.has_from_frame() && attach.from_frame() < 0) {
-      return Invalid("attach.from_frame", absl::StrCat("must be >= 0, got ", attach.from_frame()));
-    }
     options.pacing = attach.pacing();
     options.max_frames_per_chunk =
         static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
     absl::StatusOr<Session::Attachment> attachment =
-        (*session)->Attach(handle_, options, MonotonicNowNs());
-    if (!attachment.ok()) return ToGrpcStatus(attachment.status());
-    session_ = *std::move(session);
-    chunk_ = attachment->max_frames_per_chunk;
-    v1::StreamMotionResponse response;
-    v1::Attached* a = response.mutable_attached();
-    *a->mutable_session() = attachment->info;
-    a->set_first_frame(attachment->first_frame);
-    a->set_max_frames_per_chunk(chunk_);
-    a->set_fps(session_->model().fps);
-    {
-      tdbn::MutexLock lock(&mu_);
-      pending_.push_back(std::move(response));
-    }
-    service_->registry()->LogEvent(*session_, "attach",
-                                   absl::StrCat("from_frame=", attachment->first_frame, " pacing=",
-                                                v1::Pacing_Name(session_->Info(0).pacing())));
-    return grpc::Status::OK;  // the session wakes the pacing loop itself (SessionWakeups)
+        (*session)->Attach(std::move(sink), options, now);
+    if (!attachment.ok()) return attachment.status();
+    AttachedSession out;
+    out.session = *std::move(session);
+    out.chunk = attachment->max_frames_per_chunk;
+    *out.wire.mutable_session() = attachment->info;
+    out.wire.set_first_frame(attachment->first_frame);
+    out.wire.set_max_frames_per_chunk(out.chunk);
+    out.wire.set_fps(out.session->model().fps);
+    return out;
+  }
+
+  void LogAttach(const Session& session, int64_t first_frame) {
+    service_->registry()->LogEvent(
+        session, "attach",
+        absl::StrCat("from_frame=", first_frame, " pacing=",
+                     v1::Pacing_Name(session.Info(0).pacing()), multi_ ? " (attach_many)" : ""));
   }
 
   grpc::Status HandleControl() {
     const int64_t now = MonotonicNowNs();
+    const uint32_t slot = request_.slot();
+    if (slot >= sessions_.size()) {
+      return Invalid("slot",
+                     multi_ ? absl::StrCat("must be below ", sessions_.size(), ", got ", slot)
+                            : absl::StrCat("must be 0 on a single-session stream, got ", slot));
+    }
+    {
+      tdbn::MutexLock lock(&mu_);
+      if (slot_ended_[slot]) {
+        return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                            absl::StrCat("slot ", slot, ": the session has ended"));
+      }
+    }
+    Session& session = *sessions_[slot];
     absl::StatusOr<int64_t> applies;
     switch (request_.kind_case()) {
       case v1::StreamMotionRequest::kSetControl:
-        applies = session_->SetControl(request_.set_control(), "set_control", now);
+        applies = session.SetControl(request_.set_control(), "set_control", now);
         break;
       case v1::StreamMotionRequest::kPerturb:
-        applies = session_->Perturb(request_.perturb(), "perturb", now);
+        applies = session.Perturb(request_.perturb(), "perturb", now);
         break;
       case v1::StreamMotionRequest::kPause:
-        applies = session_->Pause(now);
+        applies = session.Pause(now);
         break;
       case v1::StreamMotionRequest::kResume:
-        applies = session_->Resume(now);
+        applies = session.Resume(now);
         break;
       case v1::StreamMotionRequest::kAttach:
+      case v1::StreamMotionRequest::kAttachMany:
         return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, "attach: already attached");
       default:
         return Invalid("kind", "one of set_control, perturb, pause, resume is required");
@@ -261,6 +407,7 @@ class StreamReactor final : public StreamReactorBase {
       v1::StreamMotionResponse response;
       response.mutable_ack()->set_sequence(request_.sequence());
       response.mutable_ack()->set_applies_from_frame(*applies);
+      if (multi_) response.mutable_ack()->set_slot(slot);
       tdbn::MutexLock lock(&mu_);
       pending_.push_back(std::move(response));
     }
@@ -310,15 +457,55 @@ class StreamReactor final : public StreamReactorBase {
       starting_ = true;
       return &response_;
     }
+    if (sessions_.empty()) return nullptr;  // not attached yet
+    if (multi_) return PrepareSessionFramesLocked();
+    Session& session = *sessions_[0];
     // No frames waiting (the usual case after a REALTIME write): don't contend for the session's
     // lock, which the pacing loop holds while it steps a batch.
-    if (session_ == nullptr || !session_->HasFramesToTake()) return nullptr;
+    if (!session.HasFramesToTake()) return nullptr;
     // Taking frames wakes the pacing loop if the outbox was full (Session::TakeFrames).
-    session_->TakeFrames(handle_.get(), chunk_, &taken_);
+    session.TakeFrames(handle_.get(), chunks_[0], &taken_);
     if (taken_.empty()) return nullptr;
     // frames_response_ only ever holds frames: its Frame objects are reused write after write,
     // so a steady stream allocates nothing here.
-    v1::FrameChunk* chunk = frames_response_.mutable_frames();
+    FillChunkLocked(session, frames_response_.mutable_frames());
+    writing_ = true;
+    starting_ = true;
+    return &frames_response_;
+  }
+
+  // attach_many: one message with every session's ready frames, at most kMaxFramesPerMessage,
+  // starting where the previous message stopped so that no session waits behind the others.
+  const v1::StreamMotionResponse* PrepareSessionFramesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    auto* chunks = session_frames_response_.mutable_session_frames()->mutable_chunks();
+    const size_t n = sessions_.size();
+    int used = 0, frames = 0;
+    size_t visited = 0;
+    for (; visited < n && frames < kMaxFramesPerMessage; ++visited) {
+      const size_t slot = (next_slot_ + visited) % n;
+      if (slot_ended_[slot]) continue;
+      Session& session = *sessions_[slot];
+      if (!session.HasFramesToTake()) continue;
+      session.TakeFrames(sinks_[slot].get(), std::min(chunks_[slot], kMaxFramesPerMessage - frames),
+                         &taken_);
+      if (taken_.empty()) continue;
+      frames += static_cast<int>(taken_.size());
+      v1::SlotChunk* chunk = used < chunks->size() ? chunks->Mutable(used) : chunks->Add();
+      ++used;
+      chunk->set_slot(static_cast<uint32_t>(slot));
+      FillChunkLocked(session, chunk->mutable_chunk());
+    }
+    next_slot_ = (next_slot_ + visited) % n;
+    while (chunks->size() > used) chunks->RemoveLast();
+    if (used == 0) return nullptr;
+    writing_ = true;
+    starting_ = true;
+    return &session_frames_response_;
+  }
+
+  // Copies taken_ into `chunk`, reusing its Frame objects, and hands the frames back.
+  void FillChunkLocked(const Session& session, v1::FrameChunk* chunk)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     auto* out = chunk->mutable_frames();
     while (out->size() > static_cast<int>(taken_.size())) out->RemoveLast();
     for (size_t i = 0; i < taken_.size(); ++i) {
@@ -326,11 +513,8 @@ class StreamReactor final : public StreamReactorBase {
           i < static_cast<size_t>(out->size()) ? out->Mutable(static_cast<int>(i)) : out->Add();
       f->CopyFrom(*taken_[i]);
     }
-    chunk->set_lag_ms(session_->last_lag_ms());
+    chunk->set_lag_ms(session.last_lag_ms());
     taken_.clear();  // the frames go back to the session for reuse
-    writing_ = true;
-    starting_ = true;
-    return &frames_response_;
   }
 
   void FinishLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
@@ -347,14 +531,22 @@ class StreamReactor final : public StreamReactorBase {
   grpc::CallbackServerContext* const ctx_;
   const std::shared_ptr<StreamHandle> handle_;
   bool registered_ = false;
-  v1::StreamMotionRequest request_;   // reads are sequential: one outstanding
-  std::shared_ptr<Session> session_;  // set once, by the first read
-  int chunk_ = 1;
+  v1::StreamMotionRequest request_;  // reads are sequential: one outstanding
+  // Set once, under mu_, by the attach (the first read): one entry per slot (one for `attach`).
+  // Only the reading thread writes them, so it reads them unlocked.
+  std::vector<std::shared_ptr<Session>> sessions_;
+  std::vector<std::shared_ptr<StreamSink>> sinks_;  // handle_ itself for a single attach
+  std::vector<int> chunks_;
+  bool multi_ = false;
 
   tdbn::Mutex mu_;
   // The one write outstanding is one of these two.
-  v1::StreamMotionResponse response_ ABSL_GUARDED_BY(mu_);         // attached, acks
-  v1::StreamMotionResponse frames_response_ ABSL_GUARDED_BY(mu_);  // frame chunks
+  v1::StreamMotionResponse response_ ABSL_GUARDED_BY(mu_);                 // attached, acks
+  v1::StreamMotionResponse frames_response_ ABSL_GUARDED_BY(mu_);          // frame chunks
+  v1::StreamMotionResponse session_frames_response_ ABSL_GUARDED_BY(mu_);  // attach_many frames
+  std::vector<bool> slot_ended_ ABSL_GUARDED_BY(mu_);
+  int slots_ended_ ABSL_GUARDED_BY(mu_) = 0;
+  size_t next_slot_ ABSL_GUARDED_BY(mu_) = 0;
   std::vector<SharedFrame> taken_ ABSL_GUARDED_BY(mu_);
   std::deque<v1::StreamMotionResponse> pending_ ABSL_GUARDED_BY(mu_);  // attached, acks
   bool writing_ ABSL_GUARDED_BY(mu_) = false;   // a write started and not completed
@@ -376,6 +568,11 @@ void StreamHandle::OnFramesReady() {
 void StreamHandle::OnSessionEnded(const absl::Status& status) {
   tdbn::MutexLock lock(&mu_);
   if (reactor_ != nullptr) reactor_->End(ToGrpcStatus(status));
+}
+
+void StreamHandle::OnSlotEnded(uint32_t slot, const absl::Status& status) {
+  tdbn::MutexLock lock(&mu_);
+  if (reactor_ != nullptr) reactor_->SlotEnded(slot, status);
 }
 
 void StreamHandle::CheckStall(int64_t now_ns, int64_t timeout_ns) {
