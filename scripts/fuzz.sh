@@ -10,16 +10,22 @@ shift || true
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(asf amc bvh model_file recipe server_request)
 command -v clang++ >/dev/null || {
-  echo "fuzz: needs clang++ and libFuzzer: apt-get install -y clang libclang-rt-14-dev" >&2
+  echo "fuzz: needs clang++ and libFuzzer: scripts/install-deps.sh (clang libclang-rt-14-dev)" >&2
   exit 1
 }
+start=$SECONDS
 cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz -j "${JOBS:-$(nproc)}"
+echo "fuzz: harnesses built in $((SECONDS - start)) s; ${seconds} s per target"
 export TDBN_SOURCE_DIR=$PWD
 # Leaks are reported at exit by LeakSanitizer; protobuf's and gRPC's one-time globals are not ours.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1}
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/sanitizers/lsan.supp}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+# Reports with file:line (llvm-14 from scripts/install-deps.sh).
+for s in /usr/lib/llvm-14/bin/llvm-symbolizer "$(command -v llvm-symbolizer || true)"; do
+  if [ -x "$s" ]; then export ASAN_SYMBOLIZER_PATH=${ASAN_SYMBOLIZER_PATH:-$s}; break; fi
+done
 failed=0
 printf '%-16s %12s %8s %8s\n' target executions crashes corpus
 for t in "${targets[@]}"; do
@@ -40,4 +46,5 @@ for t in "${targets[@]}"; do
   printf '%-16s %12s %8s %8s\n' "$t" "${execs:-?}" "$crashes" "$(ls "$work" | wc -l)"
   [ "$rc" -eq 0 ] || echo "  see $log and $artifacts/"
 done
+echo "fuzz: $((SECONDS - start)) s in all"
 exit $failed
