@@ -9,6 +9,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "core/util/tsan_annotations.h"
 #include "server/convert.h"
 
 namespace tdbn::server {
@@ -97,10 +98,15 @@ class StreamReactor final : public StreamReactorBase {
       FinishLocked(status);
       return;
     }
+    TDBN_HAPPENS_BEFORE(this);
     StartRead(&request_);
   }
 
+  // gRPC hands the reactor from the thread that called Start*/Finish to the one that runs the
+  // reaction through its own (uninstrumented) queues: each reaction acquires what was released
+  // before those calls (core/util/tsan_annotations.h).
   void OnReadDone(bool ok) override {
+    TDBN_HAPPENS_AFTER(this);
     if (!ok) {
       // gRPC reports a message it cannot parse like a half-close. Before the attach either one
       // leaves the stream with nothing to do: end it rather than wait for the client's deadline.
@@ -123,12 +129,14 @@ class StreamReactor final : public StreamReactorBase {
       }
       if (finished_) return;
       write = PrepareWriteLocked();
+      TDBN_HAPPENS_BEFORE(this);
       StartRead(&request_);
     }
     PumpWrites(write);
   }
 
   void OnWriteDone(bool ok) override {
+    TDBN_HAPPENS_AFTER(this);
     const v1::StreamMotionResponse* write;
     {
       tdbn::MutexLock lock(&mu_);
@@ -146,11 +154,13 @@ class StreamReactor final : public StreamReactorBase {
   // The client went away (cancelled, deadline, connection lost). With no write outstanding nothing
   // else would complete the call, so finish it here; the session stays resumable.
   void OnCancel() override {
+    TDBN_HAPPENS_AFTER(this);
     tdbn::MutexLock lock(&mu_);
     FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled"));
   }
 
   void OnDone() override {
+    TDBN_HAPPENS_AFTER(this);
     handle_->Release();
     const int64_t now = MonotonicNowNs();
     for (size_t slot = 0; slot < sessions_.size(); ++slot) {
@@ -231,6 +241,7 @@ class StreamReactor final : public StreamReactorBase {
       stall_message_ = message;
     }
     // The caller (StreamHandle) holds its lock, so this reactor is not deleted meanwhile.
+    TDBN_HAPPENS_BEFORE(this);
     grpc_call_cancel_with_status(ctx_->c_call(), GRPC_STATUS_DEADLINE_EXCEEDED,
                                  stall_message_.c_str(), nullptr);
     for (size_t slot = 0; slot < sessions_.size(); ++slot) {
@@ -422,6 +433,7 @@ class StreamReactor final : public StreamReactorBase {
   // after the thread that wrote it is done with it, which ThreadSanitizer can see.
   void PumpWrites(const v1::StreamMotionResponse* write) ABSL_LOCKS_EXCLUDED(mu_) {
     while (write != nullptr) {
+      TDBN_HAPPENS_BEFORE(this);
       StartWrite(write);
       tdbn::MutexLock lock(&mu_);
       starting_ = false;
@@ -435,6 +447,7 @@ class StreamReactor final : public StreamReactorBase {
     // A Finish deferred behind this write must be issued whether or not the write succeeded:
     // otherwise the call never completes and Server::Shutdown waits for it forever.
     if (pending_finish_.has_value()) {
+      TDBN_HAPPENS_BEFORE(this);
       Finish(*pending_finish_);
       pending_finish_.reset();
       return nullptr;
@@ -523,6 +536,7 @@ class StreamReactor final : public StreamReactorBase {
     if (writing_ || starting_) {  // a write still to complete, or its starter not yet back
       pending_finish_ = status;
     } else {
+      TDBN_HAPPENS_BEFORE(this);
       Finish(status);
     }
   }
