@@ -15,6 +15,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/util/file.h"
 #include "core/util/mutex.h"
+#include "core/util/tsan_annotations.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tdbn/v1/motion_service.grpc.pb.h"
 
@@ -183,6 +184,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   void Start() {
     state_->client->Prepare(&context_, /*with_deadline=*/false);
     state_->client->stub->async()->StreamMotion(&context_, this);
+    TDBN_HAPPENS_BEFORE(this);
     AddHold();
     StartWrite(&write_);
     StartRead(&read_);
@@ -226,13 +228,18 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   static void Perform(MotionStream::State* state, const Action& action) {
     Attempt* a = action.attempt;
     if (a == nullptr) return;
+    TDBN_HAPPENS_BEFORE(a);
     if (action.cancel) a->context_.TryCancel();
     if (action.write) a->StartWrite(&a->write_);
     if (action.read) a->StartRead(&a->read_);
     a->Release(state);
   }
 
+  // gRPC hands the reactor from the thread that called Start*/TryCancel/RemoveHold to the one
+  // that runs the reaction through its own (uninstrumented) queues: each reaction acquires what
+  // was released before those calls (core/util/tsan_annotations.h).
   void OnWriteDone(bool ok) override {
+    TDBN_HAPPENS_AFTER(this);
     Action action;
     {
       tdbn::MutexLock lock(&state_->mu);
@@ -243,6 +250,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   }
 
   void OnReadDone(bool ok) override {
+    TDBN_HAPPENS_AFTER(this);
     if (!ok) {
       bool remove_hold = false;
       {
@@ -250,6 +258,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
         closing_ = true;
         remove_hold = MaybeRemoveHoldLocked();
       }
+      TDBN_HAPPENS_BEFORE(this);
       if (remove_hold) RemoveHold();
       return;
     }
@@ -268,11 +277,13 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     if (state_->options.on_frame) {
       for (const ReceivedFrame& frame : deliver) state_->options.on_frame(frame);
     }
+    TDBN_HAPPENS_BEFORE(this);
     if (limit_reached) context_.TryCancel();
     if (read_again) StartRead(&read_);
   }
 
   void OnDone(const grpc::Status& status) override {
+    TDBN_HAPPENS_AFTER(this);
     std::shared_ptr<MotionStream::State> state = state_;
     bool delete_now = false;
     {
@@ -333,6 +344,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       remove_hold = MaybeRemoveHoldLocked();
       delete_now = done_ && in_use_ == 0;
     }
+    TDBN_HAPPENS_BEFORE(this);
     if (remove_hold) RemoveHold();
     if (delete_now) delete this;
   }
