@@ -13,6 +13,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "client/multi_stream.h"
 #include "core/util/file.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
@@ -237,9 +238,10 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
 
   // gRPC hands the reactor from the thread that called Start*/TryCancel/RemoveHold to the one
   // that runs the reaction through its own (uninstrumented) queues: each reaction acquires what
-  // was released before those calls (core/util/tsan_annotations.h).
+  // was released before those calls, and releases on return for OnDone
+  // (core/util/tsan_annotations.h).
   void OnWriteDone(bool ok) override {
-    TDBN_HAPPENS_AFTER(this);
+    TDBN_TSAN_REACTION(this);
     Action action;
     {
       tdbn::MutexLock lock(&state_->mu);
@@ -250,7 +252,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   }
 
   void OnReadDone(bool ok) override {
-    TDBN_HAPPENS_AFTER(this);
+    TDBN_TSAN_REACTION(this);
     if (!ok) {
       bool remove_hold = false;
       {
@@ -411,6 +413,9 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
         s.cv.SignalAll();
         break;
       }
+      case StreamResponse::kAttachedMany:  // only sent to attach_many streams (MultiStream)
+      case StreamResponse::kSessionFrames:
+      case StreamResponse::kSessionEnded:
       case StreamResponse::KIND_NOT_SET:
         break;
     }
@@ -751,6 +756,22 @@ absl::StatusOr<std::unique_ptr<MotionStream>> MotionClient::Stream(const std::st
   }
   state->StartAttempt(state);
   return std::unique_ptr<MotionStream>(new MotionStream(std::move(state)));
+}
+
+absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
+    const std::vector<std::string>& session_ids, MultiStreamOptions options) {
+  if (session_ids.empty() || session_ids.size() > 4096) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("StreamMany: needs 1 to 4096 sessions, got ", session_ids.size()));
+  }
+  if (!options.on_frame) return absl::InvalidArgumentError("StreamMany: on_frame is required");
+  if (options.max_frames_per_session < 0) {
+    return absl::InvalidArgumentError("StreamMany: max_frames_per_session < 0");
+  }
+  auto context = std::make_unique<grpc::ClientContext>();
+  impl_->Prepare(context.get(), /*with_deadline=*/false);
+  return internal::StartMultiStream(impl_->stub.get(), std::move(context), session_ids,
+                                    std::move(options));
 }
 
 // ---------------------------------------------------------------------------------------------

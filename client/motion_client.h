@@ -83,6 +83,8 @@ struct StreamOptions {
 };
 
 class MotionClient;
+class MultiStream;          // client/multi_stream.h
+struct MultiStreamOptions;  // client/multi_stream.h
 
 class MotionStream {
  public:
@@ -143,6 +145,10 @@ class MotionClient {
   // Finish()).
   absl::StatusOr<std::unique_ptr<MotionStream>> Stream(const std::string& session_id,
                                                        StreamOptions options);
+  // Attaches to several sessions over one call (attach_many; client/multi_stream.h). Fails only on
+  // bad options (no sessions, more than 4096, no on_frame); attach errors end the stream.
+  absl::StatusOr<std::unique_ptr<MultiStream>> StreamMany(
+      const std::vector<std::string>& session_ids, MultiStreamOptions options);
 
   const ClientOptions& options() const;
 

@@ -24,6 +24,7 @@
 #include "absl/strings/str_replace.h"
 #include "absl/time/time.h"
 #include "client/motion_client.h"
+#include "client/multi_stream.h"
 #include "client/stats.h"
 
 ABSL_FLAG(std::string, server, "localhost:50051", "Server address host:port");
@@ -38,6 +39,10 @@ ABSL_FLAG(int, chunk, 0, "fast: frames per message to ask for (0 = the server's 
 ABSL_FLAG(absl::Duration, switch_every, absl::Seconds(2),
           "Alternate every stream between the model's first two controls this often (0 = never)");
 ABSL_FLAG(int, connections, 4, "HTTP/2 connections to spread the streams over");
+ABSL_FLAG(int, sessions_per_stream, 1,
+          "Sessions per StreamMotion call: > 1 attaches them together (attach_many), so each "
+          "server message carries a tick of all of them, as a game server hosting many characters "
+          "would stream");
 ABSL_FLAG(bool, json, false, "Print the report as one JSON object");
 
 namespace {
@@ -50,6 +55,9 @@ struct StreamRecord {
   int64_t received = 0;
   std::atomic<int64_t> fast_received{0};  // fast pacing: read by the main thread while streaming
   absl::Status status;
+  // With --sessions_per_stream > 1: the shared stream (index into the groups) and the slot in it.
+  int group = -1;
+  uint32_t slot = 0;
 };
 
 double CpuSeconds(const timeval& t) { return t.tv_sec + t.tv_usec / 1e6; }
@@ -73,7 +81,7 @@ std::vector<std::string> NormalizeFlagNames(int argc, char** argv) {
 int main(int argc, char** argv) {
   absl::SetProgramUsageMessage(
       "tdbn-load --sessions N --seconds S [--pacing realtime|fast] [--switch-every 2s] "
-      "[--model default] [--connections 4] [--json] [--server host:port]");
+      "[--model default] [--connections 4] [--sessions-per-stream K] [--json] [--server host:port]");
   std::vector<std::string> normalized = NormalizeFlagNames(argc, argv);
   std::vector<char*> normalized_argv;
   for (std::string& a : normalized) normalized_argv.push_back(a.data());
@@ -88,6 +96,11 @@ int main(int argc, char** argv) {
   const int num_connections = std::clamp(absl::GetFlag(FLAGS_connections), 1, 64);
   const std::string pacing_name = absl::GetFlag(FLAGS_pacing);
   const int chunk = absl::GetFlag(FLAGS_chunk);
+  const int per_stream = absl::GetFlag(FLAGS_sessions_per_stream);
+  if (per_stream < 1 || per_stream > 4096) {
+    std::fprintf(stderr, "tdbn-load: need --sessions_per_stream in [1, 4096]\n");
+    return 2;
+  }
   if (num_sessions < 1 || num_sessions > 100000 || !(seconds > 0) || seconds > 3600 ||
       (pacing_name != "realtime" && pacing_name != "fast") || chunk < 0 || chunk > 4096) {
     std::fprintf(stderr,
@@ -157,31 +170,73 @@ int main(int argc, char** argv) {
   rusage usage_before;
   getrusage(RUSAGE_SELF, &usage_before);
   const auto start = std::chrono::steady_clock::now();
-  for (int i = 0; i < num_sessions; ++i) {
+  // What every delivered frame of session i does to its record (one stream's frames, hence one
+  // record's, are delivered one at a time).
+  auto on_frame = [&records, fps, pacing](int i, const tdbn::ReceivedFrame& f) {
     StreamRecord& r = records[i];
-    if (r.session_id.empty()) continue;
-    tdbn::StreamOptions stream_options;
-    stream_options.pacing = pacing;
     if (pacing == tdbn::v1::PACING_REALTIME) {
-      r.lateness.Reserve(frames_per_stream);
-      stream_options.max_frames = frames_per_stream;
-      stream_options.on_frame = [&r, fps](const tdbn::ReceivedFrame& f) {
-        r.lateness.Add(f.lateness_ms);
-        if (r.received++ >= fps) r.steady.Add(f.lateness_ms);
-      };
+      r.lateness.Add(f.lateness_ms);
+      if (r.received++ >= fps) r.steady.Add(f.lateness_ms);
     } else {
-      // Unbounded: the stream runs until the main thread ends it after --seconds.
-      stream_options.max_frames_per_chunk = static_cast<uint32_t>(chunk);
-      stream_options.on_frame = [&r](const tdbn::ReceivedFrame&) {
-        r.fast_received.fetch_add(1, std::memory_order_relaxed);
+      r.fast_received.fetch_add(1, std::memory_order_relaxed);
+    }
+  };
+  std::vector<std::unique_ptr<tdbn::MultiStream>> groups;
+  std::vector<absl::Status> group_status;
+  for (int i = 0; i < num_sessions; ++i) {
+    if (pacing == tdbn::v1::PACING_REALTIME) records[i].lateness.Reserve(frames_per_stream);
+  }
+  if (per_stream == 1) {
+    for (int i = 0; i < num_sessions; ++i) {
+      StreamRecord& r = records[i];
+      if (r.session_id.empty()) continue;
+      tdbn::StreamOptions stream_options;
+      stream_options.pacing = pacing;
+      // REALTIME: S seconds of frames; fast: unbounded, ended by the main thread after --seconds.
+      if (pacing == tdbn::v1::PACING_REALTIME) stream_options.max_frames = frames_per_stream;
+      if (pacing != tdbn::v1::PACING_REALTIME) {
+        stream_options.max_frames_per_chunk = static_cast<uint32_t>(chunk);
+      }
+      stream_options.on_frame = [&on_frame, i](const tdbn::ReceivedFrame& f) { on_frame(i, f); };
+      auto stream = clients[i % num_connections]->Stream(r.session_id, std::move(stream_options));
+      if (!stream.ok()) {
+        r.status = stream.status();
+        continue;
+      }
+      r.stream = std::move(*stream);
+    }
+  } else {
+    std::vector<int> members;
+    for (int begin = 0; begin < num_sessions; begin += per_stream) {
+      members.clear();
+      std::vector<std::string> ids;
+      for (int i = begin; i < std::min(num_sessions, begin + per_stream); ++i) {
+        if (records[i].session_id.empty()) continue;
+        records[i].group = static_cast<int>(groups.size());
+        records[i].slot = static_cast<uint32_t>(ids.size());
+        members.push_back(i);
+        ids.push_back(records[i].session_id);
+      }
+      if (ids.empty()) continue;
+      tdbn::MultiStreamOptions options;
+      options.pacing = pacing;
+      if (pacing == tdbn::v1::PACING_REALTIME) options.max_frames_per_session = frames_per_stream;
+      if (pacing != tdbn::v1::PACING_REALTIME) {
+        options.max_frames_per_chunk = static_cast<uint32_t>(chunk);
+      }
+      options.on_frame = [&on_frame, members](uint32_t slot, const tdbn::ReceivedFrame& f) {
+        on_frame(members[slot], f);
       };
+      const int connection = static_cast<int>(groups.size()) % num_connections;
+      auto stream = clients[connection]->StreamMany(ids, std::move(options));
+      if (!stream.ok()) {
+        note_error(stream.status());
+        for (int i : members) records[i].group = -1;
+        continue;
+      }
+      groups.push_back(std::move(*stream));
     }
-    auto stream = clients[i % num_connections]->Stream(r.session_id, std::move(stream_options));
-    if (!stream.ok()) {
-      r.status = stream.status();
-      continue;
-    }
-    r.stream = std::move(*stream);
+    group_status.resize(groups.size());
   }
 
   // Steer everyone between the first two controls until the streams end on their own (REALTIME)
@@ -218,6 +273,9 @@ int main(int argc, char** argv) {
         break;
       }
     }
+    for (auto& g : groups) {
+      if (all_done && !g->WaitDone(absl::ZeroDuration())) all_done = false;
+    }
     if (all_done || now - begin >= limit) {
       if (!realtime && warm) {
         steady_fps = (fast_total() - warm_frames) / absl::ToDoubleSeconds(absl::Now() - warm_time);
@@ -231,6 +289,7 @@ int main(int argc, char** argv) {
       control.set_named(name);
       for (StreamRecord& r : records) {
         if (r.stream) r.stream->SetControl(control).IgnoreError();
+        if (r.group >= 0) groups[r.group]->SetControl(r.slot, control).IgnoreError();
       }
       next_switch += switch_every;
     }
@@ -240,7 +299,24 @@ int main(int argc, char** argv) {
   tdbn::client::Samples lateness, steady;
   int64_t frames = 0, gaps = 0, repeats = 0, reconnects = 0, short_streams = 0;
   int stream_errors = 0;
+  std::vector<std::vector<tdbn::StreamCounters>> group_counters(groups.size());
+  for (size_t g = 0; g < groups.size(); ++g) {
+    group_status[g] = groups[g]->Finish();
+    group_counters[g] = groups[g]->counters();
+    if (!group_status[g].ok()) {
+      ++stream_errors;
+      note_error(group_status[g]);
+    }
+  }
   for (StreamRecord& r : records) {
+    if (r.group >= 0) {
+      const tdbn::StreamCounters& c = group_counters[r.group][r.slot];
+      frames += c.frames;
+      gaps += c.gaps;
+      repeats += c.repeats;
+      if (realtime ? c.frames < frames_per_stream : c.frames == 0) ++short_streams;
+      continue;
+    }
     if (!r.stream) {
       if (!r.session_id.empty()) {
         ++stream_errors;
@@ -267,12 +343,13 @@ int main(int argc, char** argv) {
   const double cpu_user = CpuSeconds(usage_after.ru_utime) - CpuSeconds(usage_before.ru_utime);
   const double cpu_system = CpuSeconds(usage_after.ru_stime) - CpuSeconds(usage_before.ru_stime);
   for (StreamRecord& r : records) {
-    if (r.stream) {
+    if (r.stream || r.group >= 0) {
       lateness.Merge(r.lateness);
       steady.Merge(r.steady);
     }
     r.stream.reset();
   }
+  groups.clear();
   // The server's own view, before the sessions close: frames it generated more than a frame
   // period after their due time (so lateness it caused, as opposed to delivery or the client).
   int64_t server_late = -1, server_sent = -1;
@@ -307,18 +384,18 @@ int main(int argc, char** argv) {
         "\"errors\":%d,\"first_error\":\"%s\",\"cpu_user_seconds\":%.3f,"
         "\"cpu_system_seconds\":%.3f,\"cpu_percent_of_one_core\":%.1f,"
         "\"steady_frames_per_second\":%.1f,\"chunk\":%d,\"server_frames_sent\":%d,"
-        "\"server_late_frames\":%d}",
+        "\"server_late_frames\":%d,\"sessions_per_stream\":%d}",
         num_sessions, seconds, pacing_name, num_connections, frames, expected_frames, wall,
         frames / wall, realtime ? lateness.Percentile(50) : 0.0,
         realtime ? lateness.Percentile(99) : 0.0, realtime ? lateness.max() : 0.0, lateness.count(),
         steady.Percentile(50), steady.Percentile(99), steady.max(), gaps, repeats, short_streams,
         reconnects, switches, errors, absl::StrReplaceAll(first_error, {{"\"", "'"}, {"\\", "/"}}),
         cpu_user, cpu_system, 100 * (cpu_user + cpu_system) / wall, steady_fps, chunk, server_sent,
-        server_late);
+        server_late, per_stream);
     std::printf("%s\n", json.c_str());
   } else {
-    std::printf("tdbn-load: %d sessions x %g s (%s pacing) over %d connections\n", num_sessions,
-                seconds, pacing_name.c_str(), num_connections);
+    std::printf("tdbn-load: %d sessions x %g s (%s pacing) over %d connections, %d per stream\n",
+                num_sessions, seconds, pacing_name.c_str(), num_connections, per_stream);
     if (realtime) {
       std::printf("  frames      %lld of %lld expected in %.2f s wall = %.0f frames/s\n",
                   static_cast<long long>(frames), static_cast<long long>(expected_frames), wall,

@@ -183,12 +183,33 @@ v1::ModelInfo ToModelInfo(const std::string& name, const model::Model& model) {
   return info;
 }
 
+namespace {
+
+// True if copying `b` over `a` would change nothing (the named and gait cases, which are what
+// streams carry; a mix is always copied).
+bool SameControl(const v1::Control& a, const v1::Control& b) {
+  if (a.kind_case() != b.kind_case()) return false;
+  switch (a.kind_case()) {
+    case v1::Control::kNamed:
+      return a.named() == b.named();
+    case v1::Control::kGait:
+      return a.gait() == b.gait();
+    default:
+      return false;
+  }
+}
+
+}  // namespace
+
 void ToProtoFrame(const model::Frame& frame, const ResolvedControl& control, double fps,
                   bool root_motion, int64_t server_time_unix_ns, v1::Frame* out) {
   out->set_index(frame.index);
   out->set_timestamp_ns(static_cast<int64_t>(std::llround(frame.index * 1e9 / fps)));
   out->set_server_time_unix_ns(server_time_unix_ns);
-  *out->mutable_control() = control.proto;
+  // `out` is usually a reused frame (Session::EndStep): overwrite rather than Clear(), which
+  // would free and reallocate the sub-messages and strings of every frame.
+  if (!SameControl(out->control(), control.proto)) *out->mutable_control() = control.proto;
+  out->clear_control_weights();  // keeps the elements for the add_ below
   for (const auto& [name, weight] : control.mix.weights) {
     v1::ControlWeight* w = out->add_control_weights();
     w->set_name(name);
@@ -199,7 +220,10 @@ void ToProtoFrame(const model::Frame& frame, const ResolvedControl& control, dou
   if (root_motion) {
     *out->mutable_root()->mutable_position() = ToVec3(frame.root_position);
     out->mutable_root()->set_heading_deg(frame.root_heading_deg);
+  } else {
+    out->clear_root();
   }
+  out->set_perturbed(false);
 }
 
 }  // namespace tdbn::server

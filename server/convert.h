@@ -38,7 +38,8 @@ v1::Dof ToProtoDof(mocap::Dof dof);
 
 v1::ModelInfo ToModelInfo(const std::string& name, const model::Model& model);
 
-// Fills `out` from a generated frame; `control` is the control that produced it.
+// Sets every field of `out` (which may be a reused frame) from a generated frame; `control` is
+// the control that produced it.
 void ToProtoFrame(const model::Frame& frame, const ResolvedControl& control, double fps,
                   bool root_motion, int64_t server_time_unix_ns, v1::Frame* out);
 

@@ -283,8 +283,7 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
     // Nobody else holds the oldest frame (only the retention and outbox hand out references, and
     // both under mu_): it is reused rather than freed and a new one allocated.
     proto = std::move(retained_.front());
-    retained_.pop_front();
-    proto->Clear();
+    retained_.pop_front();  // ToProtoFrame overwrites every field
   } else {
     proto = std::make_shared<v1::Frame>();
   }

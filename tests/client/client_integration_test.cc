@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <mutex>
 #include <set>
 #include <string>
 #include <thread>
@@ -19,6 +20,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "client/motion_client.h"
+#include "client/multi_stream.h"
 #include "core/io/model_file.h"
 #include "core/mocap/bvh.h"
 #include "core/util/file.h"
@@ -164,6 +166,71 @@ TEST(MotionClientTest, StreamsContiguousFramesAndSteers) {
   EXPECT_EQ(frames.back().control().named(), "run");
   EXPECT_EQ(frames.back().joint_angles_deg_size(), 59);
   EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
+TEST(MotionClientTest, StreamManyDeliversEverySessionAndSteersBySlot) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client),
+                                             CreateSession(*client, "run")};
+  std::mutex mu;
+  std::vector<std::vector<v1::Frame>> frames(3);
+  MultiStreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames_per_session = 60;
+  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
+    std::lock_guard<std::mutex> lock(mu);
+    frames.at(slot).push_back(f.frame);
+  };
+  auto stream = client->StreamMany(sessions, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  EXPECT_EQ((*stream)->SetControl(3, v1::Control()).code(), absl::StatusCode::kInvalidArgument);
+  v1::Control run;
+  run.set_named("run");
+  ASSERT_TRUE((*stream)->SetControl(1, run).ok());
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(20)));
+  EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
+  const std::vector<StreamCounters> counters = (*stream)->counters();
+  ASSERT_EQ(counters.size(), 3u);
+  EXPECT_EQ((*stream)->attached().sessions_size(), 3);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(counters[i].frames, 60) << i;
+    EXPECT_EQ(counters[i].gaps, 0) << i;
+    EXPECT_EQ(counters[i].repeats, 0) << i;
+    ASSERT_EQ(frames[i].size(), 60u) << i;
+    for (size_t t = 0; t < frames[i].size(); ++t) EXPECT_EQ(frames[i][t].index(), t) << i;
+  }
+  EXPECT_EQ(frames[0].back().control().named(), "walk");
+  EXPECT_EQ(frames[1].front().control().named(), "walk");
+  EXPECT_EQ(frames[1].back().control().named(), "run");
+  EXPECT_EQ(frames[2].front().control().named(), "run");
+  // Bad options fail before any call.
+  EXPECT_EQ(client->StreamMany({}, options).status().code(), absl::StatusCode::kInvalidArgument);
+  MultiStreamOptions no_callback;
+  EXPECT_EQ(client->StreamMany(sessions, no_callback).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  // An unknown session ends the stream with NOT_FOUND.
+  const std::string fresh = CreateSession(*client);
+  auto missing = client->StreamMany({fresh, "no-such-session"}, options);
+  ASSERT_TRUE(missing.ok());
+  ASSERT_TRUE((*missing)->WaitDone(absl::Seconds(10)));
+  EXPECT_EQ((*missing)->Finish().code(), absl::StatusCode::kNotFound);
+  for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
+  EXPECT_TRUE(client->CloseSession(fresh).ok());
+}
+
+TEST(TdbnLoadTest, SessionsPerStreamShareCallsWithoutGaps) {
+  Environment& env = Environment::Get();
+  Process load(
+      {BinaryDir() + "/client/tdbn-load", "--server", env.address(), "--sessions", "60",
+       "--seconds", "1.5", "--sessions-per-stream", "25", "--switch-every", "500ms", "--json"},
+      env.dir);
+  ASSERT_EQ(load.Wait(), 0) << load.Stdout() << load.Stderr();
+  const std::string out = load.Stdout();
+  EXPECT_THAT(out, HasSubstr("\"frames\":3600,"));
+  EXPECT_THAT(out, HasSubstr("\"gaps\":0,"));
+  EXPECT_THAT(out, HasSubstr("\"short_streams\":0,"));
+  EXPECT_THAT(out, HasSubstr("\"errors\":0,"));
+  EXPECT_THAT(out, HasSubstr("\"sessions_per_stream\":25}"));
 }
 
 TEST(MotionClientTest, ResumesWithoutGapOrRepeatAfterCancelledCalls) {

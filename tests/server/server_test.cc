@@ -570,5 +570,204 @@ TEST(ServerSecurityTest, TlsAndBearerToken) {
   std::filesystem::remove_all(dir);
 }
 
+// ---- attach_many: several sessions on one stream ----------------------------------------------
+
+// Detach is asynchronous (the stream's OnDone): waits until `id` is no longer attached.
+bool WaitDetached(v1::MotionService::Stub* stub, const std::string& id) {
+  for (int i = 0; i < 500; ++i) {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    v1::GetSessionRequest req;
+    req.set_session_id(id);
+    v1::GetSessionResponse resp;
+    if (stub->GetSession(&ctx, req, &resp).ok() && !resp.session().attached()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+bool AttachMany(Stream* stream, const std::vector<std::string>& ids, v1::Pacing pacing,
+                v1::AttachedMany* attached = nullptr) {
+  v1::StreamMotionRequest req;
+  req.mutable_attach_many();
+  for (const std::string& id : ids) {
+    v1::Attach* a = req.mutable_attach_many()->add_sessions();
+    a->set_session_id(id);
+    a->set_pacing(pacing);
+  }
+  if (!stream->Write(req)) return false;
+  v1::StreamMotionResponse resp;
+  if (!stream->Read(&resp) || !resp.has_attached_many()) return false;
+  if (attached) *attached = resp.attached_many();
+  return true;
+}
+
+TEST_F(ServerTest, AttachManyStreamsEverySessionAndOneMessageCarriesATickOfAll) {
+  const std::vector<std::string> ids = {
+      CreateSession(stub_.get(), 1), CreateSession(stub_.get(), 2), CreateSession(stub_.get(), 3)};
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  v1::AttachedMany attached;
+  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_REALTIME, &attached));
+  ASSERT_EQ(attached.sessions_size(), 3);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(attached.sessions(i).session().session_id(), ids[i]);
+    EXPECT_EQ(attached.sessions(i).first_frame(), 0);
+  }
+  // 40 frames per session (1 s): contiguous per slot; the sessions were attached together, so
+  // most messages carry a frame of each of the three.
+  std::vector<std::vector<v1::Frame>> frames(3);
+  int messages = 0, messages_with_all = 0;
+  v1::StreamMotionResponse resp;
+  while (std::min({frames[0].size(), frames[1].size(), frames[2].size()}) < 40 &&
+         stream->Read(&resp)) {
+    ASSERT_TRUE(resp.has_session_frames()) << resp.ShortDebugString().substr(0, 200);
+    ++messages;
+    messages_with_all += resp.session_frames().chunks_size() == 3;
+    for (const v1::SlotChunk& chunk : resp.session_frames().chunks()) {
+      ASSERT_LT(chunk.slot(), 3u);
+      for (const v1::Frame& f : chunk.chunk().frames()) frames[chunk.slot()].push_back(f);
+    }
+  }
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_GE(frames[i].size(), 40u) << i;
+    for (size_t t = 0; t < frames[i].size(); ++t) ASSERT_EQ(frames[i][t].index(), t) << i;
+  }
+  EXPECT_GE(messages_with_all, messages * 3 / 4) << messages_with_all << " of " << messages;
+  // Different seeds, different motion.
+  EXPECT_NE(frames[0][20].joint_angles_deg(0), frames[1][20].joint_angles_deg(0));
+  ctx.TryCancel();
+}
+
+TEST_F(ServerTest, AttachManySteersOneSlotAndAcksIt) {
+  const std::vector<std::string> ids = {CreateSession(stub_.get(), 1),
+                                        CreateSession(stub_.get(), 2)};
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ));
+  v1::StreamMotionRequest steer;
+  steer.set_slot(1);
+  steer.set_sequence(7);
+  steer.mutable_set_control()->set_named("run");
+  ASSERT_TRUE(stream->Write(steer));
+  // Read until the ack, then until slot 1 shows the change; slot 0 keeps walking.
+  std::optional<v1::Ack> ack;
+  int64_t slot1_run_from = -1;
+  bool slot0_ran = false;
+  v1::StreamMotionResponse resp;
+  while (slot1_run_from < 0 && stream->Read(&resp)) {
+    if (resp.has_ack()) ack = resp.ack();
+    for (const v1::SlotChunk& chunk : resp.session_frames().chunks()) {
+      for (const v1::Frame& f : chunk.chunk().frames()) {
+        if (f.control().named() != "run") continue;
+        if (chunk.slot() == 0) slot0_ran = true;
+        if (chunk.slot() == 1 && slot1_run_from < 0) slot1_run_from = f.index();
+      }
+    }
+  }
+  ASSERT_TRUE(ack.has_value());
+  EXPECT_EQ(ack->sequence(), 7u);
+  EXPECT_EQ(ack->slot(), 1u);
+  EXPECT_EQ(slot1_run_from, ack->applies_from_frame());
+  EXPECT_FALSE(slot0_ran);
+  // A slot beyond the stream ends it with INVALID_ARGUMENT naming the field.
+  steer.set_slot(2);
+  ASSERT_TRUE(stream->Write(steer));
+  while (stream->Read(&resp)) {
+  }
+  grpc::Status s = stream->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("slot"));
+}
+
+TEST_F(ServerTest, AttachManyIsAllOrNothing) {
+  const std::string a = CreateSession(stub_.get(), 1), b = CreateSession(stub_.get(), 2);
+  struct Case {
+    std::vector<std::string> ids;
+    grpc::StatusCode code;
+    const char* field;
+  };
+  for (const Case& c :
+       {Case{{a, "no-such-session"}, grpc::StatusCode::NOT_FOUND, ""},
+        Case{{a, b, a}, grpc::StatusCode::INVALID_ARGUMENT, "attach_many.sessions[2].session_id"},
+        Case{{a, ""}, grpc::StatusCode::INVALID_ARGUMENT, "attach_many.sessions[1].session_id"},
+        Case{{}, grpc::StatusCode::INVALID_ARGUMENT, "attach_many.sessions"}}) {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    auto stream = stub_->StreamMotion(&ctx);
+    EXPECT_FALSE(AttachMany(stream.get(), c.ids, v1::PACING_REALTIME));
+    grpc::Status s = stream->Finish();
+    EXPECT_EQ(s.error_code(), c.code) << s.error_message();
+    EXPECT_THAT(s.error_message(), HasSubstr(c.field));
+  }
+  // Nothing stayed attached: both sessions attach again, one by one.
+  for (const std::string& id : {a, b}) {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    auto stream = stub_->StreamMotion(&ctx);
+    EXPECT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME)) << id;
+    ctx.TryCancel();
+    stream->Finish();
+    ASSERT_TRUE(WaitDetached(stub_.get(), id));
+  }
+  // A session streamed elsewhere fails the whole attach_many with FAILED_PRECONDITION.
+  grpc::ClientContext holder_ctx;
+  SetDeadline(&holder_ctx);
+  auto holder = stub_->StreamMotion(&holder_ctx);
+  ASSERT_TRUE(Attach(holder.get(), b, v1::PACING_REALTIME));
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  EXPECT_FALSE(AttachMany(stream.get(), {a, b}, v1::PACING_REALTIME));
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  holder_ctx.TryCancel();
+  holder->Finish();
+}
+
+TEST_F(ServerTest, AttachManyReportsAClosedSessionAndStreamsTheOthers) {
+  const std::vector<std::string> ids = {CreateSession(stub_.get(), 1),
+                                        CreateSession(stub_.get(), 2)};
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_REALTIME));
+  {
+    grpc::ClientContext close_ctx;
+    SetDeadline(&close_ctx);
+    v1::CloseSessionRequest req;
+    req.set_session_id(ids[0]);
+    v1::CloseSessionResponse resp;
+    ASSERT_TRUE(stub_->CloseSession(&close_ctx, req, &resp).ok());
+  }
+  bool ended = false;
+  int slot1_after = 0;
+  v1::StreamMotionResponse resp;
+  while (slot1_after < 20 && stream->Read(&resp)) {
+    if (resp.has_session_ended()) {
+      EXPECT_EQ(resp.session_ended().slot(), 0u);
+      EXPECT_EQ(resp.session_ended().code(), static_cast<int>(grpc::StatusCode::CANCELLED));
+      ended = true;
+    }
+    for (const v1::SlotChunk& chunk : resp.session_frames().chunks()) {
+      if (ended) {
+        EXPECT_EQ(chunk.slot(), 1u);
+        slot1_after += chunk.chunk().frames_size();
+      }
+    }
+  }
+  EXPECT_TRUE(ended);
+  EXPECT_GE(slot1_after, 20);
+  // Steering the ended slot is refused.
+  v1::StreamMotionRequest steer;
+  steer.set_slot(0);
+  steer.mutable_pause();
+  ASSERT_TRUE(stream->Write(steer));
+  while (stream->Read(&resp)) {
+  }
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+}
+
 }  // namespace
 }  // namespace tdbn::server

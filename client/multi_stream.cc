@@ -1,0 +1,328 @@
+#include "client/multi_stream.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <chrono>
+#include <deque>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "core/util/mutex.h"
+
+namespace tdbn {
+namespace {
+
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+class MultiStream::Call final
+    : public grpc::ClientBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse> {
+ public:
+  Call(std::unique_ptr<grpc::ClientContext> context, int num_sessions, MultiStreamOptions options)
+      : context_(std::move(context)),
+        options_(std::move(options)),
+        counters_(num_sessions),
+        origin_ns_(num_sessions, 0),
+        first_(num_sessions, 0) {}
+
+  void Start(v1::MotionService::Stub* stub, const std::vector<std::string>& session_ids) {
+    v1::StreamMotionRequest attach;
+    v1::AttachMany* many = attach.mutable_attach_many();
+    for (size_t i = 0; i < session_ids.size(); ++i) {
+      v1::Attach* a = many->add_sessions();
+      a->set_session_id(session_ids[i]);
+      a->set_pacing(options_.pacing);
+      a->set_max_frames_per_chunk(options_.max_frames_per_chunk);
+      if (i < options_.from_frames.size() && options_.from_frames[i].has_value()) {
+        a->set_from_frame(*options_.from_frames[i]);
+      }
+    }
+    stub->async()->StreamMotion(context_.get(), this);
+    {
+      tdbn::MutexLock lock(&mu_);
+      write_ = std::move(attach);
+      writing_ = true;
+      // The schedule's origin for lateness: the server attaches every session (and starts their
+      // schedules) after this, so the figure can only err on the late side.
+      sent_ns_ = SteadyNowNs();
+    }
+    StartWrite(&write_);
+    StartRead(&read_);
+    StartCall();
+  }
+
+  absl::Status Send(uint32_t slot, v1::StreamMotionRequest request) {
+    if (slot >= counters_.size()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("slot ", slot, " out of range (", counters_.size(), " sessions)"));
+    }
+    request.set_slot(slot);
+    {
+      tdbn::MutexLock lock(&mu_);
+      if (done_ || write_side_closed_) {
+        return absl::FailedPreconditionError("the stream has ended");
+      }
+      if (writing_) {
+        queued_.push_back(std::move(request));
+        return absl::OkStatus();
+      }
+      write_ = std::move(request);
+      writing_ = true;
+      starting_ = true;
+    }
+    PumpWrites();
+    return absl::OkStatus();
+  }
+
+  void OnWriteDone(bool ok) override {
+    {
+      tdbn::MutexLock lock(&mu_);
+      writing_ = false;
+      // A write can complete inside StartWrite (gRPC runs completions at the end of the call that
+      // started them): the starting thread, still in PumpWrites, does the follow-up.
+      if (starting_) {
+        last_write_ok_ = ok;
+        return;
+      }
+      if (!NextWriteLocked(ok)) return;
+    }
+    PumpWrites();
+  }
+  void OnReadDone(bool ok) override {
+    if (!ok) return;  // the server finished: OnDone follows
+    struct Delivery {
+      uint32_t slot;
+      ReceivedFrame frame;
+    };
+    std::vector<Delivery> deliver;
+    std::vector<std::pair<uint32_t, absl::Status>> ended;
+    bool finish = false;
+    const int64_t now = SteadyNowNs();
+    {
+      tdbn::MutexLock lock(&mu_);
+      switch (read_.kind_case()) {
+        case v1::StreamMotionResponse::kAttachedMany:
+          attached_ = read_.attached_many();
+          for (int i = 0; i < attached_.sessions_size() && i < static_cast<int>(first_.size());
+               ++i) {
+            origin_ns_[i] = sent_ns_;
+            first_[i] = attached_.sessions(i).first_frame();
+          }
+          break;
+        case v1::StreamMotionResponse::kSessionFrames:
+          for (v1::SlotChunk& chunk : *read_.mutable_session_frames()->mutable_chunks()) {
+            const uint32_t slot = chunk.slot();
+            if (slot >= counters_.size()) continue;
+            const double fps = slot < static_cast<uint32_t>(attached_.sessions_size()) &&
+                                       attached_.sessions(slot).fps() > 0
+                                   ? attached_.sessions(slot).fps()
+                                   : 40.0;
+            StreamCounters& c = counters_[slot];
+            for (v1::Frame& frame : *chunk.mutable_chunk()->mutable_frames()) {
+              // A session that has its max_frames_per_session waits for the others silently.
+              if (options_.max_frames_per_session > 0 &&
+                  c.frames >= options_.max_frames_per_session) {
+                break;
+              }
+              const int64_t index = frame.index();
+              if (c.first_frame < 0) {
+                c.first_frame = index;
+                c.next_frame = index;
+              }
+              if (index < c.next_frame) {
+                ++c.repeats;
+                continue;
+              }
+              if (index > c.next_frame) c.gaps += index - c.next_frame;
+              c.next_frame = index + 1;
+              if (++c.frames == options_.max_frames_per_session) ++sessions_complete_;
+              ReceivedFrame received;
+              received.arrival_ns = now;
+              if (options_.pacing != v1::PACING_AS_FAST_AS_READ) {
+                const double due_ns = origin_ns_[slot] + (index - first_[slot]) / fps * 1e9;
+                received.lateness_ms = (now - due_ns) / 1e6;
+              }
+              received.frame = std::move(frame);
+              deliver.push_back({slot, std::move(received)});
+            }
+          }
+          break;
+        case v1::StreamMotionResponse::kSessionEnded: {
+          const v1::SessionEnded& e = read_.session_ended();
+          ended.push_back(
+              {e.slot(), absl::Status(static_cast<absl::StatusCode>(e.code()), e.message())});
+          break;
+        }
+        default:
+          break;
+      }
+      if (options_.max_frames_per_session > 0 && !finishing_ &&
+          sessions_complete_ == static_cast<int>(counters_.size())) {
+        finishing_ = true;
+        finish = true;
+      }
+    }
+    for (Delivery& d : deliver) options_.on_frame(d.slot, d.frame);
+    if (options_.on_session_ended) {
+      for (auto& [slot, status] : ended) options_.on_session_ended(slot, status);
+    }
+    if (finish) {
+      context_->TryCancel();  // every session has its frames: OnDone reports OK
+      return;
+    }
+    StartRead(&read_);
+  }
+
+  // StartWrite outside mu_ (see OnWriteDone), then whatever a write that completed meanwhile left
+  // to do.
+  void PumpWrites() {
+    for (;;) {
+      StartWrite(&write_);
+      tdbn::MutexLock lock(&mu_);
+      starting_ = false;
+      if (writing_) return;  // OnWriteDone will follow up
+      if (!NextWriteLocked(last_write_ok_)) return;
+    }
+  }
+
+  // After a write completed: the next queued message into write_ (true: the caller starts it).
+  bool NextWriteLocked(bool ok) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (!ok) {
+      write_side_closed_ = true;  // the call is ending; OnDone follows
+      queued_.clear();
+      return false;
+    }
+    if (queued_.empty() || done_) return false;
+    write_ = std::move(queued_.front());
+    queued_.pop_front();
+    writing_ = true;
+    starting_ = true;
+    return true;
+  }
+
+  void OnDone(const grpc::Status& status) override {
+    tdbn::MutexLock lock(&mu_);
+    if (finishing_ && status.error_code() == grpc::StatusCode::CANCELLED) {
+      status_ = absl::OkStatus();
+    } else {
+      status_ = absl::Status(static_cast<absl::StatusCode>(status.error_code()),
+                             absl::StrCat("StreamMotion(attach_many): ", status.error_message()));
+    }
+    done_ = true;
+    done_cv_.SignalAll();
+  }
+
+  absl::Status Finish() {
+    bool cancel = false;
+    {
+      tdbn::MutexLock lock(&mu_);
+      if (!done_ && !finishing_) finishing_ = cancel = true;
+    }
+    if (cancel) context_->TryCancel();  // unlocked: OnDone may run inside it
+    tdbn::MutexLock lock(&mu_);
+    while (!done_) done_cv_.Wait(&mu_);
+    return status_;
+  }
+
+  bool WaitDone(absl::Duration timeout) {
+    tdbn::MutexLock lock(&mu_);
+    const absl::Time deadline = absl::Now() + timeout;
+    while (!done_) {
+      const absl::Duration left = deadline - absl::Now();
+      if (left <= absl::ZeroDuration()) return false;
+      done_cv_.WaitWithTimeout(&mu_, left);
+    }
+    return true;
+  }
+
+  std::vector<StreamCounters> counters() const {
+    tdbn::MutexLock lock(&mu_);
+    return counters_;
+  }
+  v1::AttachedMany attached() const {
+    tdbn::MutexLock lock(&mu_);
+    return attached_;
+  }
+  int num_sessions() const { return static_cast<int>(counters_.size()); }
+
+ private:
+  const std::unique_ptr<grpc::ClientContext> context_;
+  const MultiStreamOptions options_;
+  mutable tdbn::Mutex mu_;
+  tdbn::CondVar done_cv_;
+  v1::StreamMotionRequest write_ ABSL_GUARDED_BY(mu_);
+  std::deque<v1::StreamMotionRequest> queued_ ABSL_GUARDED_BY(mu_);
+  bool writing_ ABSL_GUARDED_BY(mu_) = false;   // a write started and not completed
+  bool starting_ ABSL_GUARDED_BY(mu_) = false;  // a thread is in (or about to call) StartWrite
+  bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
+  bool write_side_closed_ ABSL_GUARDED_BY(mu_) = false;
+  v1::StreamMotionResponse read_;  // one read outstanding; touched only by its callback
+  v1::AttachedMany attached_ ABSL_GUARDED_BY(mu_);
+  std::vector<StreamCounters> counters_ ABSL_GUARDED_BY(mu_);
+  std::vector<int64_t> origin_ns_ ABSL_GUARDED_BY(mu_);
+  std::vector<int64_t> first_ ABSL_GUARDED_BY(mu_);
+  int64_t sent_ns_ ABSL_GUARDED_BY(mu_) = 0;
+  int sessions_complete_ ABSL_GUARDED_BY(mu_) = 0;
+  bool finishing_ ABSL_GUARDED_BY(mu_) = false;
+  bool done_ ABSL_GUARDED_BY(mu_) = false;
+  absl::Status status_ ABSL_GUARDED_BY(mu_);
+};
+
+MultiStream::~MultiStream() {
+  call_->Finish().IgnoreError();
+  delete call_;
+}
+
+absl::Status MultiStream::SetControl(uint32_t slot, const v1::Control& control) {
+  v1::StreamMotionRequest request;
+  *request.mutable_set_control() = control;
+  return call_->Send(slot, std::move(request));
+}
+
+absl::Status MultiStream::Perturb(uint32_t slot, v1::BodyPart part, int delay_frames,
+                                  int duration_frames) {
+  v1::StreamMotionRequest request;
+  request.mutable_perturb()->set_part(part);
+  request.mutable_perturb()->set_delay_frames(delay_frames);
+  request.mutable_perturb()->set_duration_frames(duration_frames);
+  return call_->Send(slot, std::move(request));
+}
+
+absl::Status MultiStream::Pause(uint32_t slot) {
+  v1::StreamMotionRequest request;
+  request.mutable_pause();
+  return call_->Send(slot, std::move(request));
+}
+
+absl::Status MultiStream::Resume(uint32_t slot) {
+  v1::StreamMotionRequest request;
+  request.mutable_resume();
+  return call_->Send(slot, std::move(request));
+}
+
+absl::Status MultiStream::Finish() { return call_->Finish(); }
+bool MultiStream::WaitDone(absl::Duration timeout) { return call_->WaitDone(timeout); }
+std::vector<StreamCounters> MultiStream::counters() const { return call_->counters(); }
+v1::AttachedMany MultiStream::attached() const { return call_->attached(); }
+int MultiStream::num_sessions() const { return call_->num_sessions(); }
+
+namespace internal {
+
+std::unique_ptr<MultiStream> StartMultiStream(v1::MotionService::Stub* stub,
+                                              std::unique_ptr<grpc::ClientContext> context,
+                                              const std::vector<std::string>& session_ids,
+                                              MultiStreamOptions options) {
+  auto* call = new MultiStream::Call(std::move(context), static_cast<int>(session_ids.size()),
+                                     std::move(options));
+  auto stream = std::make_unique<MultiStream>(call);
+  call->Start(stub, session_ids);
+  return stream;
+}
+
+}  // namespace internal
+}  // namespace tdbn
