@@ -10,6 +10,7 @@
 # noise stays well inside that; a per-frame or per-write leak at 40 fps x N sessions does not.
 #
 #   scripts/soak.sh [--sessions 2000] [--seconds 300] [--build build/release] [--model default]
+#                   [--per-stream 1]   (sessions per StreamMotion call; > 1 uses attach_many)
 #                   [--sample-every 5] [--warmup S] [--rss-slack-mb 16] [--rss-slack-percent 10]
 #                   [--max-p99-ms X]   (optional: also fail if the steady p99 exceeds X ms)
 set -euo pipefail
@@ -24,18 +25,20 @@ warmup=""
 slack_mb=16
 slack_percent=10
 max_p99=""
+per_stream=1
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --sessions) sessions="$2"; shift 2 ;;
     --seconds) seconds="$2"; shift 2 ;;
     --build) build="$2"; shift 2 ;;
     --model) model="$2"; shift 2 ;;
+    --per-stream) per_stream="$2"; shift 2 ;;
     --sample-every) sample_every="$2"; shift 2 ;;
     --warmup) warmup="$2"; shift 2 ;;
     --rss-slack-mb) slack_mb="$2"; shift 2 ;;
     --rss-slack-percent) slack_percent="$2"; shift 2 ;;
     --max-p99-ms) max_p99="$2"; shift 2 ;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     *) echo "soak.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -86,11 +89,12 @@ fi
 
 rss_kb() { awk '/^VmRSS:/ {print $2}' "/proc/$server_pid/status" 2>/dev/null || echo 0; }
 
-echo "soak: $sessions REALTIME sessions x ${seconds}s, model $model, server pid $server_pid" \
+echo "soak: $sessions REALTIME sessions ($per_stream per stream) x ${seconds}s, model $model, server pid $server_pid" \
   "port $port; RSS every ${sample_every}s, warm-up ${warmup}s"
 start=$(date +%s)
 "$load_bin" --server "127.0.0.1:$port" --model "$model" --sessions "$sessions" \
-  --seconds "$seconds" --json > "$work/load.json" 2> "$work/load.err" &
+  --seconds "$seconds" --sessions-per-stream "$per_stream" --json \
+  > "$work/load.json" 2> "$work/load.err" &
 load_pid=$!
 warm_rss=""
 max_rss=0

@@ -161,8 +161,9 @@ double ProcessCpuSeconds(pid_t pid) {
   return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
-// One run on a fresh server: tdbn-load with `sessions` streams for the run length.
-LoadResult RunLoad(int sessions, bool realtime, int chunk = 0) {
+// One run on a fresh server: tdbn-load with `sessions` sessions for the run length, `per_stream`
+// of them to a StreamMotion call (attach_many when > 1).
+LoadResult RunLoad(int sessions, bool realtime, int chunk = 0, int per_stream = 1) {
   LoadResult r;
   Server server;
   if (server.port() == 0) {
@@ -175,7 +176,7 @@ LoadResult RunLoad(int sessions, bool realtime, int chunk = 0) {
       {TDBN_LOAD_BIN, "--server=127.0.0.1:" + std::to_string(server.port()),
        "--sessions=" + std::to_string(sessions), "--seconds=" + EnvOr("TDBN_BENCH_SECONDS", "5"),
        realtime ? "--pacing=realtime" : "--pacing=fast", "--chunk=" + std::to_string(chunk),
-       "--json"},
+       "--sessions_per_stream=" + std::to_string(per_stream), "--json"},
       "load");
   load.Wait();
   const double wall =
@@ -208,27 +209,31 @@ bool Held(const LoadResult& r) {
 
 // A run that misses is repeated once: on a machine shared with other jobs one short run can miss
 // because of them, and the question is what the server holds, not what the neighbours do.
-LoadResult RunRealtime(int sessions) {
+LoadResult RunRealtime(int sessions, int per_stream) {
   for (int attempt = 0;; ++attempt) {
-    LoadResult r = RunLoad(sessions, /*realtime=*/true);
+    LoadResult r = RunLoad(sessions, /*realtime=*/true, 0, per_stream);
     std::fprintf(stderr,
-                 "  realtime %5d sessions: p99 %.2f ms (after 1 s %.2f ms), %.0f frames/s, server "
+                 "  realtime %5d sessions (%d per stream): p99 %.2f ms (after 1 s %.2f ms), %.0f "
+                 "frames/s, server "
                  "CPU %.0f%%, client CPU %.0f%% of one core, RSS %.1f MB%s\n",
-                 sessions, r.p99_ms, r.steady_p99_ms, r.frames_per_second, r.server_cpu_percent,
-                 r.client_cpu_percent, r.server_rss_mb,
+                 sessions, per_stream, r.p99_ms, r.steady_p99_ms, r.frames_per_second,
+                 r.server_cpu_percent, r.client_cpu_percent, r.server_rss_mb,
                  r.ok ? (Held(r) ? "  held" : "  not held") : ("  " + r.error).c_str());
     if (Held(r) || attempt == 1) return r;
   }
 }
 
+// Arg: sessions per stream (1: a call per session; 100: attach_many, a game server's many
+// characters).
 void BM_RealtimeSessionsAtP99Under5ms(benchmark::State& state) {
   const int cap = std::stoi(EnvOr("TDBN_BENCH_MAX_SESSIONS", "4000"));
+  const int per_stream = static_cast<int>(state.range(0));
   int good = 0, bad = 0;
   LoadResult at_good;
   for (auto _ : state) {
     // Double from 50 until N is not held, then bisect to within 10%.
     for (int n = 50; n <= cap; n *= 2) {
-      LoadResult r = RunRealtime(n);
+      LoadResult r = RunRealtime(n, per_stream);
       if (!Held(r)) {
         bad = n;
         break;
@@ -238,7 +243,7 @@ void BM_RealtimeSessionsAtP99Under5ms(benchmark::State& state) {
     }
     while (bad > 0 && bad - good > std::max(10, good / 10)) {
       const int n = (good + bad) / 2;
-      LoadResult r = RunRealtime(n);
+      LoadResult r = RunRealtime(n, per_stream);
       if (Held(r)) {
         good = n;
         at_good = r;
@@ -261,7 +266,7 @@ void BM_AsFastAsRead(benchmark::State& state) {
   LoadResult r;
   for (auto _ : state)
     r = RunLoad(static_cast<int>(state.range(0)), /*realtime=*/false,
-                static_cast<int>(state.range(1)));
+                static_cast<int>(state.range(1)), static_cast<int>(state.range(2)));
   if (!r.ok || r.errors > 0 || r.gaps > 0) {
     state.SkipWithError(r.ok ? "errors or gaps in the stream" : r.error.c_str());
     return;
@@ -272,11 +277,18 @@ void BM_AsFastAsRead(benchmark::State& state) {
   state.counters["client_cpu_pct"] = r.client_cpu_percent;
 }
 
-BENCHMARK(BM_RealtimeSessionsAtP99Under5ms)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_RealtimeSessionsAtP99Under5ms)
+    ->ArgNames({"per_stream"})
+    ->Arg(1)
+    ->Arg(100)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 BENCHMARK(BM_AsFastAsRead)
-    ->ArgNames({"sessions", "chunk"})
-    ->Args({1, 64})
-    ->Args({64, 64})
+    ->ArgNames({"sessions", "chunk", "per_stream"})
+    ->Args({1, 64, 1})
+    ->Args({64, 64, 1})
+    ->Args({64, 64, 64})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
