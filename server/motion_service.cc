@@ -104,9 +104,9 @@ class StreamReactor final : public StreamReactorBase {
 
   // gRPC hands the reactor from the thread that called Start*/Finish to the one that runs the
   // reaction through its own (uninstrumented) queues: each reaction acquires what was released
-  // before those calls (core/util/tsan_annotations.h).
+  // before those calls, and releases on return for OnDone (core/util/tsan_annotations.h).
   void OnReadDone(bool ok) override {
-    TDBN_HAPPENS_AFTER(this);
+    TDBN_TSAN_REACTION(this);
     if (!ok) {
       // gRPC reports a message it cannot parse like a half-close. Before the attach either one
       // leaves the stream with nothing to do: end it rather than wait for the client's deadline.
@@ -136,7 +136,7 @@ class StreamReactor final : public StreamReactorBase {
   }
 
   void OnWriteDone(bool ok) override {
-    TDBN_HAPPENS_AFTER(this);
+    TDBN_TSAN_REACTION(this);
     const v1::StreamMotionResponse* write;
     {
       tdbn::MutexLock lock(&mu_);
@@ -154,7 +154,7 @@ class StreamReactor final : public StreamReactorBase {
   // The client went away (cancelled, deadline, connection lost). With no write outstanding nothing
   // else would complete the call, so finish it here; the session stays resumable.
   void OnCancel() override {
-    TDBN_HAPPENS_AFTER(this);
+    TDBN_TSAN_REACTION(this);
     tdbn::MutexLock lock(&mu_);
     FinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled"));
   }

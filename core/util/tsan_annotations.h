@@ -7,6 +7,9 @@
 //   TDBN_HAPPENS_BEFORE(this);  right before every StartRead/StartWrite/StartCall/Finish/...
 //   TDBN_HAPPENS_AFTER(this);   first line of every reaction (OnReadDone, OnWriteDone, OnDone,
 //                               OnCancel, ...)
+//   TDBN_TSAN_REACTION(this);   instead, first line of a reaction after which the reactor lives on
+//                               (not OnDone): also releases on every return, because gRPC runs
+//                               OnDone only after every other reaction has returned.
 // Only edges gRPC really provides may be annotated: anything else would hide real races.
 #ifndef TDBN_CORE_UTIL_TSAN_ANNOTATIONS_H_
 #define TDBN_CORE_UTIL_TSAN_ANNOTATIONS_H_
@@ -26,9 +29,28 @@
 #define TDBN_HAPPENS_BEFORE(addr) __tsan_release(const_cast<void*>(static_cast<const void*>(addr)))
 // An acquire on `addr`: see TDBN_HAPPENS_BEFORE.
 #define TDBN_HAPPENS_AFTER(addr) __tsan_acquire(const_cast<void*>(static_cast<const void*>(addr)))
+// TDBN_HAPPENS_AFTER(addr) now, TDBN_HAPPENS_BEFORE(addr) when the enclosing scope ends.
+#define TDBN_TSAN_REACTION(addr) \
+  const ::tdbn::internal::TsanReactionScope tdbn_tsan_reaction_scope_(addr)
+
+namespace tdbn::internal {
+class TsanReactionScope {
+ public:
+  explicit TsanReactionScope(const void* addr) : addr_(const_cast<void*>(addr)) {
+    __tsan_acquire(addr_);
+  }
+  ~TsanReactionScope() { __tsan_release(addr_); }
+  TsanReactionScope(const TsanReactionScope&) = delete;
+  TsanReactionScope& operator=(const TsanReactionScope&) = delete;
+
+ private:
+  void* const addr_;
+};
+}  // namespace tdbn::internal
 #else
 #define TDBN_HAPPENS_BEFORE(addr) static_cast<void>(0)
 #define TDBN_HAPPENS_AFTER(addr) static_cast<void>(0)
+#define TDBN_TSAN_REACTION(addr) static_cast<void>(0)
 #endif
 
 #endif  // TDBN_CORE_UTIL_TSAN_ANNOTATIONS_H_
