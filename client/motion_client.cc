@@ -382,17 +382,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
           if (s.finishing) break;
           const int64_t index = frame.index();
           StreamCounters& c = s.counters;
-          if (c.first_frame < 0) {
-            c.first_frame = index;
-            c.next_frame = index;
-          }
-          if (index < c.next_frame) {
-            ++c.repeats;
-            continue;
-          }
-          if (index > c.next_frame) c.gaps += index - c.next_frame;
-          c.next_frame = index + 1;
-          ++c.frames;
+          if (!c.Count(index)) continue;
           ReceivedFrame received;
           received.arrival_ns = now;
           if (realtime) {

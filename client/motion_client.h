@@ -59,6 +59,19 @@ struct StreamCounters {
   int64_t reconnects = 0;    // successful re-attaches
   int64_t first_frame = -1;  // index of the first delivered frame
   int64_t next_frame = 0;    // index expected next
+
+  // Counts a received frame: false for a repeat (drop it); a jump ahead counts as gaps.
+  bool Count(int64_t index) {
+    if (first_frame < 0) first_frame = next_frame = index;
+    if (index < next_frame) {
+      ++repeats;
+      return false;
+    }
+    gaps += index - next_frame;
+    next_frame = index + 1;
+    ++frames;
+    return true;
+  }
 };
 
 // One delivered frame with the client's view of its timing.

@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/util/mutex.h"
+#include "core/util/tsan_annotations.h"
 
 namespace tdbn {
 namespace {
@@ -51,6 +52,7 @@ class MultiStream::Call final
       // schedules) after this, so the figure can only err on the late side.
       sent_ns_ = SteadyNowNs();
     }
+    TDBN_HAPPENS_BEFORE(this);
     StartWrite(&write_);
     StartRead(&read_);
     StartCall();
@@ -79,7 +81,11 @@ class MultiStream::Call final
     return absl::OkStatus();
   }
 
+  // gRPC hands the reactor from the thread that called Start*/TryCancel to the one that runs the
+  // reaction through its own (uninstrumented) queues: each reaction acquires what was released
+  // before those calls, and releases on return for OnDone (core/util/tsan_annotations.h).
   void OnWriteDone(bool ok) override {
+    TDBN_TSAN_REACTION(this);
     {
       tdbn::MutexLock lock(&mu_);
       writing_ = false;
@@ -94,6 +100,7 @@ class MultiStream::Call final
     PumpWrites();
   }
   void OnReadDone(bool ok) override {
+    TDBN_TSAN_REACTION(this);
     if (!ok) return;  // the server finished: OnDone follows
     struct Delivery {
       uint32_t slot;
@@ -130,17 +137,8 @@ class MultiStream::Call final
                 break;
               }
               const int64_t index = frame.index();
-              if (c.first_frame < 0) {
-                c.first_frame = index;
-                c.next_frame = index;
-              }
-              if (index < c.next_frame) {
-                ++c.repeats;
-                continue;
-              }
-              if (index > c.next_frame) c.gaps += index - c.next_frame;
-              c.next_frame = index + 1;
-              if (++c.frames == options_.max_frames_per_session) ++sessions_complete_;
+              if (!c.Count(index)) continue;
+              if (c.frames == options_.max_frames_per_session) ++sessions_complete_;
               ReceivedFrame received;
               received.arrival_ns = now;
               if (options_.pacing != v1::PACING_AS_FAST_AS_READ) {
@@ -171,6 +169,7 @@ class MultiStream::Call final
     if (options_.on_session_ended) {
       for (auto& [slot, status] : ended) options_.on_session_ended(slot, status);
     }
+    TDBN_HAPPENS_BEFORE(this);
     if (finish) {
       context_->TryCancel();  // every session has its frames: OnDone reports OK
       return;
@@ -182,6 +181,7 @@ class MultiStream::Call final
   // to do.
   void PumpWrites() {
     for (;;) {
+      TDBN_HAPPENS_BEFORE(this);
       StartWrite(&write_);
       tdbn::MutexLock lock(&mu_);
       starting_ = false;
@@ -206,6 +206,7 @@ class MultiStream::Call final
   }
 
   void OnDone(const grpc::Status& status) override {
+    TDBN_HAPPENS_AFTER(this);  // no release on return: Finish() may destroy the call right after
     tdbn::MutexLock lock(&mu_);
     if (finishing_ && status.error_code() == grpc::StatusCode::CANCELLED) {
       status_ = absl::OkStatus();
@@ -223,6 +224,7 @@ class MultiStream::Call final
       tdbn::MutexLock lock(&mu_);
       if (!done_ && !finishing_) finishing_ = cancel = true;
     }
+    TDBN_HAPPENS_BEFORE(this);
     if (cancel) context_->TryCancel();  // unlocked: OnDone may run inside it
     tdbn::MutexLock lock(&mu_);
     while (!done_) done_cv_.Wait(&mu_);
