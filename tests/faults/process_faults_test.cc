@@ -47,6 +47,34 @@ v1::GetStatsResponse Stats(Stub* stub) {
   return stats;
 }
 
+// `n` sessions streamed AS_FAST_AS_READ by clients that never read, over one connection without
+// BDP probing: gRPC then keeps the flow-control window at what the client reads, so a client that
+// reads nothing takes at most that (with probing the transport keeps accepting data into its own
+// memory whether the application reads or not).
+struct StalledReaders {
+  std::unique_ptr<Stub> stub;
+  std::vector<std::string> ids;
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  std::vector<std::unique_ptr<Stream>> streams;
+};
+
+bool OpenStalledReaders(const ServerProcess& server, Stub* control, int n, StalledReaders* out) {
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  out->stub = v1::MotionService::NewStub(
+      grpc::CreateCustomChannel(server.address(), grpc::InsecureChannelCredentials(), args));
+  for (int i = 0; i < n; ++i) {
+    out->ids.push_back(CreateSession(control));
+    out->contexts.push_back(std::make_unique<grpc::ClientContext>());
+    SetDeadline(out->contexts.back().get(), seconds(30));
+    out->streams.push_back(out->stub->StreamMotion(out->contexts.back().get()));
+    if (!Attach(out->streams.back().get(), out->ids.back(), v1::PACING_AS_FAST_AS_READ)) {
+      return false;
+    }
+  }
+  return true;
+}
+
 // The real tdbn-client is SIGKILLed while streaming: the server notices the dead connection,
 // keeps the session resumable from where it stopped, and evicts it once it has been idle for the
 // TTL.
@@ -120,26 +148,12 @@ TEST(StalledReaderTest, MemoryStaysBoundedAndTheStreamEndsWithAClearStatus) {
   ServerProcess server(dir.path() / "models", dir.path(), {"--stall_timeout=2s"});
   ASSERT_NE(server.port(), 0) << server.process().Stderr();
   auto stub = Connect(server.port());
-  // The readers' connection: without BDP probing gRPC keeps the window at what the client
-  // reads, so a client that reads nothing takes at most that (with probing the transport keeps
-  // accepting data into its own memory whether the application reads or not).
-  grpc::ChannelArguments args;
-  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
-  auto readers = v1::MotionService::NewStub(
-      grpc::CreateCustomChannel(server.address(), grpc::InsecureChannelCredentials(), args));
   const long rss_before = server.process().RssKb();
   constexpr int kStreams = 20;
-  std::vector<std::string> ids;
-  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
-  std::vector<std::unique_ptr<Stream>> streams;
-  for (int i = 0; i < kStreams; ++i) {
-    ids.push_back(CreateSession(stub.get()));
-    contexts.push_back(std::make_unique<grpc::ClientContext>());
-    SetDeadline(contexts.back().get(), seconds(30));
-    streams.push_back(readers->StreamMotion(contexts.back().get()));
-    // As fast as read, and nothing is ever read.
-    ASSERT_TRUE(Attach(streams.back().get(), ids.back(), v1::PACING_AS_FAST_AS_READ));
-  }
+  StalledReaders readers;
+  ASSERT_TRUE(OpenStalledReaders(server, stub.get(), kStreams, &readers));
+  const std::vector<std::string>& ids = readers.ids;
+  std::vector<std::unique_ptr<Stream>>& streams = readers.streams;
   const auto attached = Clock::now();
   auto generated = [&] {
     std::vector<int64_t> next;
@@ -284,21 +298,11 @@ TEST(SigtermTest, StalledStreamsEndWithinTheShutdownDeadline) {
   ServerProcess server(dir.path() / "models", dir.path(), {"--shutdown_deadline=2s"});
   ASSERT_NE(server.port(), 0) << server.process().Stderr();
   auto stub = Connect(server.port());
-  grpc::ChannelArguments args;
-  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);  // see StalledReaderTest
-  auto readers = v1::MotionService::NewStub(
-      grpc::CreateCustomChannel(server.address(), grpc::InsecureChannelCredentials(), args));
   constexpr int kStreams = 10;
-  std::vector<std::string> ids;
-  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
-  std::vector<std::unique_ptr<Stream>> streams;
-  for (int i = 0; i < kStreams; ++i) {
-    ids.push_back(CreateSession(stub.get()));
-    contexts.push_back(std::make_unique<grpc::ClientContext>());
-    SetDeadline(contexts.back().get(), seconds(30));
-    streams.push_back(readers->StreamMotion(contexts.back().get()));
-    ASSERT_TRUE(Attach(streams.back().get(), ids.back(), v1::PACING_AS_FAST_AS_READ));
-  }
+  StalledReaders readers;
+  ASSERT_TRUE(OpenStalledReaders(server, stub.get(), kStreams, &readers));
+  const std::vector<std::string>& ids = readers.ids;
+  std::vector<std::unique_ptr<Stream>>& streams = readers.streams;
   // Wait until generation has stopped: every write is held back.
   std::vector<int64_t> before(kStreams, -1);
   ASSERT_TRUE(WaitFor(
