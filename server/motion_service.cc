@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/util/tsan_annotations.h"
 #include "server/convert.h"
+#include "server/stream_request.h"
 
 namespace tdbn::server {
 namespace {
@@ -79,9 +80,8 @@ class SlotSink final : public StreamSink {
   const uint32_t slot_;
 };
 
-// Limits of attach_many: sessions per stream, and frames per message (at ~350 bytes a frame,
-// 2048 keep a message far below the 4 MiB clients accept by default).
-constexpr int kMaxSessionsPerStream = 4096;
+// Frames per attach_many message: at ~350 bytes a frame, 2048 keep a message far below the 4 MiB
+// clients accept by default.
 constexpr int kMaxFramesPerMessage = 2048;
 
 class StreamReactor final : public StreamReactorBase {
@@ -254,10 +254,8 @@ class StreamReactor final : public StreamReactorBase {
 
  private:
   grpc::Status HandleAttach() {
+    if (absl::Status s = ValidateAttachMessage(request_); !s.ok()) return ToGrpcStatus(s);
     if (request_.kind_case() == v1::StreamMotionRequest::kAttachMany) return HandleAttachMany();
-    if (request_.kind_case() != v1::StreamMotionRequest::kAttach) {
-      return Invalid("attach", "the first message must be attach or attach_many");
-    }
     absl::StatusOr<AttachedSession> attached =
         AttachOne(request_.attach(), "attach", handle_, MonotonicNowNs());
     if (!attached.ok()) return ToGrpcStatus(attached.status());
@@ -278,18 +276,7 @@ class StreamReactor final : public StreamReactorBase {
 
   grpc::Status HandleAttachMany() {
     const v1::AttachMany& many = request_.attach_many();
-    const int n = many.sessions_size();
-    if (n < 1 || n > kMaxSessionsPerStream) {
-      return Invalid("attach_many.sessions",
-                     absl::StrCat("needs 1 to ", kMaxSessionsPerStream, " sessions, got ", n));
-    }
-    std::set<absl::string_view> ids;
-    for (int i = 0; i < n; ++i) {
-      if (!ids.insert(many.sessions(i).session_id()).second) {
-        return Invalid(absl::StrCat("attach_many.sessions[", i, "].session_id"),
-                       "the session is already in this attach_many");
-      }
-    }
+    const int n = many.sessions_size();  // 1..kMaxSessionsPerStream, distinct (validated)
     // All at the same instant: sessions attached together share their REALTIME schedule, so the
     // pacing loop steps them in one batch and this stream sends them in one message per tick.
     const int64_t now = MonotonicNowNs();
@@ -335,23 +322,15 @@ class StreamReactor final : public StreamReactorBase {
     int chunk = 1;
     v1::Attached wire;
   };
-  // Validates one Attach (errors name `field`.session_id and so on) and attaches `sink`.
+  // Attaches `sink` to the session of one (validated) Attach; `field` names it in errors.
   absl::StatusOr<AttachedSession> AttachOne(const v1::Attach& attach, const std::string& field,
                                             std::shared_ptr<StreamSink> sink, int64_t now) {
-    auto invalid = [&](absl::string_view sub, const std::string& what) {
-      return absl::InvalidArgumentError(absl::StrCat(field, ".", sub, ": ", what));
-    };
-    if (attach.session_id().empty()) return invalid("session_id", "required");
-    if (attach.pacing() != v1::PACING_UNSPECIFIED && attach.pacing() != v1::PACING_REALTIME &&
-        attach.pacing() != v1::PACING_AS_FAST_AS_READ) {
-      return invalid("pacing", absl::StrCat("unknown pacing ", attach.pacing()));
-    }
-    if (attach.has_from_frame() && attach.from_frame() < 0) {
-      return invalid("from_frame", absl::StrCat("must be >= 0, got ", attach.from_frame()));
-    }
     absl::StatusOr<std::shared_ptr<Session>> session =
         service_->registry()->Get(attach.session_id());
-    if (!session.ok()) return session.status();
+    if (!session.ok()) {
+      return absl::Status(session.status().code(),
+                          absl::StrCat(field, ": ", session.status().message()));
+    }
     Session::AttachOptions options;
     if (attach.has_from_frame()) options.from_frame = attach.from_frame();
     options.pacing = attach.pacing();
@@ -359,7 +338,10 @@ class StreamReactor final : public StreamReactorBase {
         static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
     absl::StatusOr<Session::Attachment> attachment =
         (*session)->Attach(std::move(sink), options, now);
-    if (!attachment.ok()) return attachment.status();
+    if (!attachment.ok()) {
+      return absl::Status(attachment.status().code(),
+                          absl::StrCat(field, ": ", attachment.status().message()));
+    }
     AttachedSession out;
     out.session = *std::move(session);
     out.chunk = attachment->max_frames_per_chunk;
