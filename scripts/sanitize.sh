@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Builds and tests the sanitizer presets: asan (AddressSanitizer + UBSan + LeakSanitizer; the unit
-# and integration tests) and tsan (ThreadSanitizer; the server_* and client_* tests). Each build
+# and integration tests) and tsan (ThreadSanitizer; the server_*, client_* and faults_input tests).
+# Each build
 # compiles only the test binaries its test preset runs (plus the CLIs they spawn), at -O1 -g1.
 # Any sanitizer report fails the run, including one from a child process a test spawned (whose
 # stderr the test captures): reports go to files under build/<preset>/sanitizer-reports/, which
-# must stay empty. Third-party suppressions are in tests/sanitizers/.
+# must stay empty. Third-party suppressions are in tests/sanitizers/. tsan also runs a canary with
+# a deliberate race of ours (tests/sanitizers/tsan_canary.cc) that must be reported.
 # Usage: scripts/sanitize.sh [asan|tsan|all]   (JOBS=n to change the parallelism)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,6 +26,8 @@ for preset in "${presets[@]}"; do
   # The test binaries are named after their tests; their add_dependencies bring the CLIs.
   mapfile -t targets < <(ctest --preset "$preset" -N | sed -n 's/^ *Test *#[0-9]*: //p')
   [ ${#targets[@]} -gt 0 ] || { echo "sanitize: $preset selects no tests" >&2; exit 1; }
+  ntests=${#targets[@]}
+  if [ "$preset" = tsan ]; then targets+=(tsan_canary); fi
   cmake --build "build/$preset" -j "$jobs" --target "${targets[@]}"
   built=$(date +%s)
   reports=$PWD/build/$preset/sanitizer-reports
@@ -45,8 +49,28 @@ for preset in "${presets[@]}"; do
       cat "$f" >&2
     done
   fi
+  canary=""
+  if [ "$preset" = tsan ]; then
+    # The canary's deliberate race must be reported: otherwise the annotations or suppressions
+    # would hide races in our code too (tests/sanitizers/tsan_canary.cc).
+    canary_dir=$PWD/build/tsan/canary-reports
+    rm -rf "$canary_dir"
+    mkdir -p "$canary_dir"
+    canary_options="ignore_noninstrumented_modules=1:suppressions=$PWD/tests/sanitizers/tsan.supp"
+    set +e
+    TSAN_OPTIONS="$canary_options:log_path=$canary_dir/report" \
+      build/tsan/tests/sanitizers/tsan_canary >/dev/null
+    canary_rc=$?
+    set -e
+    if [ "$canary_rc" -ne 0 ] && grep -qs CanaryCountFrame "$canary_dir"/*; then
+      canary=", canary race reported"
+    else
+      echo "sanitize: tsan: the canary's deliberate race was NOT reported (exit $canary_rc)" >&2
+      rc=1
+    fi
+  fi
   end=$(date +%s)
-  line="$preset: ${#targets[@]} tests, build $((built - start)) s, tests $((end - built)) s, $found report(s)"
+  line="$preset: $ntests tests, build $((built - start)) s, tests $((end - built)) s, $found report(s)$canary"
   echo "sanitize: $line"
   summary+=("$line")
   [ "$rc" -eq 0 ] && [ "$found" -eq 0 ] || { echo "sanitize: $preset FAILED" >&2; exit 1; }
