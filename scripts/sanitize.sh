@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds and tests the sanitizer presets: asan (AddressSanitizer + UBSan + LeakSanitizer; the unit
 # and integration tests) and tsan (ThreadSanitizer; the server_*, client_* and faults_input tests).
-# Each build
-# compiles only the test binaries its test preset runs (plus the CLIs they spawn), at -O1 -g1.
+# Each build compiles only the test binaries its test preset runs (plus the CLIs they spawn), at
+# -O1 -g1.
 # Any sanitizer report fails the run, including one from a child process a test spawned (whose
 # stderr the test captures): reports go to files under build/<preset>/sanitizer-reports/, which
 # must stay empty. Third-party suppressions are in tests/sanitizers/. tsan also runs a canary with
