@@ -34,7 +34,7 @@ function(tdbn_fuzzer name)
 endfunction()
 
 tdbn_fuzzer(asf_fuzz SOURCES asf_fuzz.cc LIBS tdbn_mocap)
-tdbn_fuzzer(amc_fuzz SOURCES amc_fuzz.cc LIBS tdbn_mocap)
+tdbn_fuzzer(amc_fuzz SOURCES amc_fuzz.cc LIBS tdbn_mocap tdbn_data)
 tdbn_fuzzer(bvh_fuzz SOURCES bvh_fuzz.cc LIBS tdbn_mocap)
 tdbn_fuzzer(model_file_fuzz SOURCES model_file_fuzz.cc LIBS tdbn_io tdbn_util)
 tdbn_fuzzer(recipe_fuzz SOURCES recipe_fuzz.cc LIBS tdbn_io)

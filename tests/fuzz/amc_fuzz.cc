@@ -1,12 +1,15 @@
 // libFuzzer: ParseAmc of arbitrary text against the shipped CMU skeleton (data/cmu/35.asf); a
-// parsed motion must also format and parse back.
+// parsed motion must also format and parse back, and go through what tdbn-convert does with it
+// (resampling 120 -> 40 fps, BVH that parses back with every frame).
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 
 #include "absl/strings/string_view.h"
+#include "core/data/resample.h"
 #include "core/mocap/amc.h"
 #include "core/mocap/asf.h"
+#include "core/mocap/bvh.h"
 #include "tests/fuzz/fuzz_util.h"
 
 namespace {
@@ -28,6 +31,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     auto again = tdbn::mocap::ParseAmc(tdbn::mocap::FormatAmc(Skeleton(), *motion), Skeleton(),
                                        "formatted.amc");
     if (!again.ok()) tdbn::fuzz::Die("FormatAmc output does not parse", again.status());
+    auto resampled = tdbn::data::Resample(Skeleton(), *motion, 40.0);
+    if (!resampled.ok()) tdbn::fuzz::Die("Resample to 40 fps", resampled.status());
+    auto clip = tdbn::mocap::ParseBvh(tdbn::mocap::FormatBvh(Skeleton(), *resampled), "fuzz.bvh");
+    if (!clip.ok()) tdbn::fuzz::Die("FormatBvh output does not parse", clip.status());
+    if (clip->frames.rows() != resampled->num_frames()) std::abort();
   }
   return 0;
 }
