@@ -184,6 +184,14 @@ TEST(MotionClientTest, StreamManyDeliversEverySessionAndSteersBySlot) {
   auto stream = client->StreamMany(sessions, options);
   ASSERT_TRUE(stream.ok()) << stream.status();
   EXPECT_EQ((*stream)->SetControl(3, v1::Control()).code(), absl::StatusCode::kInvalidArgument);
+  // Steer slot 1 once its first frame is in (so that frame shows the control before the change).
+  for (int i = 0; i < 1000; ++i) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (!frames[1].empty()) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
   v1::Control run;
   run.set_named("run");
   ASSERT_TRUE((*stream)->SetControl(1, run).ok());
