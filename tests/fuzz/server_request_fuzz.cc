@@ -13,6 +13,7 @@
 #include <string>
 
 #include "core/io/model_file.h"
+#include "google/protobuf/stubs/logging.h"
 #include "server/convert.h"
 #include "server/session.h"
 #include "tdbn/v1/motion_service.pb.h"
@@ -91,7 +92,16 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
   }
 }
 
+void IgnoreProtobufLog(google::protobuf::LogLevel, const char*, int, const std::string&) {}
+
 }  // namespace
+
+// Protobuf logs every string field with invalid UTF-8 (a rejected parse, which is all the harness
+// needs): writing those lines was a large part of each execution.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  google::protobuf::SetLogHandler(&IgnoreProtobufLog);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const auto& model = Model();
