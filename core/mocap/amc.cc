@@ -112,7 +112,15 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const Skeleton& skeleton
         return reader.Error(
             absl::StrCat("bad value '", tokens[k + 1], "' for bone '", bone.name, "'"));
       }
-      if (radians && IsRotation(bone.dofs[k])) out[k] *= kRadToDeg;
+      // Within the parser's magnitude limit in degrees too, so a parsed motion formats back into
+      // an AMC file that parses (found by amc_fuzz: 195803 rad).
+      if (radians && IsRotation(bone.dofs[k])) {
+        out[k] *= kRadToDeg;
+        if (std::abs(out[k]) > kMaxMagnitude) {
+          return reader.Error(absl::StrCat("value '", tokens[k + 1], "' for bone '", bone.name,
+                                           "' is beyond ", kMaxMagnitude, " in degrees"));
+        }
+      }
     }
   }
   if (!reader.status().ok()) return reader.status();

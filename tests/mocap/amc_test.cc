@@ -150,6 +150,22 @@ TEST_F(SmallAmcTest, RadiansBecomeDegreesButTranslationsDoNot) {
   EXPECT_NEAR(m->frames(0, 3), 4.0 * 180.0 / M_PI, 1e-9);
 }
 
+// Found by amc_fuzz: 195803 rad is within the parser's limit but 1.1e7 degrees is not, so the
+// motion did not format back into an AMC file that parses.
+TEST_F(SmallAmcTest, RadiansBeyondTheLimitInDegreesAreRejected) {
+  const std::string radians = absl::StrReplaceAll(kAmc, {{":DEGREES", ":RADIANS"}});
+  const std::string big = absl::StrReplaceAll(radians, {{"a 8 9\nb 7\n", "a 8 195803\nb 7\n"}});
+  ASSERT_NE(big, radians);
+  ExpectError(ParseAmc(big, skeleton_, "m.amc").status(),
+              "m.amc:9:", "value '195803' for bone 'a' is beyond 1e+07 in degrees");
+  // The same number in degrees, and a large radian value still inside the limit, parse.
+  EXPECT_TRUE(
+      ParseAmc(absl::StrReplaceAll(big, {{":RADIANS", ":DEGREES"}}), skeleton_, "m.amc").ok());
+  EXPECT_TRUE(ParseAmc(absl::StrReplaceAll(radians, {{"a 8 9\nb 7\n", "a 8 174000\nb 7\n"}}),
+                       skeleton_, "m.amc")
+                  .ok());
+}
+
 TEST_F(SmallAmcTest, BrokenInputs) {
   ExpectError(ParseAmc("", skeleton_, "m.amc").status(), "m.amc:1:", "empty file");
   ExpectError(ParseAmc(":FULLY-SPECIFIED\n:DEGREES\n", skeleton_, "m.amc").status(),
