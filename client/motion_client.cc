@@ -13,6 +13,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 #include "client/multi_stream.h"
 #include "core/util/file.h"
 #include "core/util/mutex.h"
@@ -358,7 +359,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     switch (read_.kind_case()) {
       case StreamResponse::kAttached:
         s.attached = read_.attached();
-        s.schedule_origin_ns = now;
+        s.schedule_origin_ns = ScheduleOriginNs(read_.attached(), now, now);
         s.schedule_first = read_.attached().first_frame();
         if (resuming_) ++s.counters.reconnects;
         s.consecutive_failures = 0;
@@ -762,6 +763,11 @@ absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
   impl_->Prepare(context.get(), /*with_deadline=*/false);
   return internal::StartMultiStream(impl_->stub.get(), std::move(context), session_ids,
                                     std::move(options));
+}
+
+int64_t ScheduleOriginNs(const v1::Attached& attached, int64_t steady_now_ns, int64_t fallback_ns) {
+  if (attached.first_frame_due_unix_ns() == 0) return fallback_ns;
+  return steady_now_ns - (absl::GetCurrentTimeNanos() - attached.first_frame_due_unix_ns());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -74,12 +74,17 @@ struct StreamCounters {
   }
 };
 
+// The steady-clock time at which frame `attached.first_frame()` is due: from the server's
+// first_frame_due_unix_ns (on this machine's wall clock) when it sent one, else `fallback_ns`.
+int64_t ScheduleOriginNs(const v1::Attached& attached, int64_t steady_now_ns, int64_t fallback_ns);
+
 // One delivered frame with the client's view of its timing.
 struct ReceivedFrame {
   v1::Frame frame;
   int64_t arrival_ns = 0;  // steady clock (absl::GetCurrentTimeNanos is not monotonic)
-  // REALTIME: arrival minus the expected schedule (attach time + (index - first)/fps of the current
-  // attach), milliseconds; negative if early. 0 for AS_FAST_AS_READ.
+  // REALTIME: arrival minus the frame's due time on the server's schedule (ScheduleOriginNs +
+  // (index - first)/fps of the current attach), milliseconds; negative if early. 0 for
+  // AS_FAST_AS_READ.
   double lateness_ms = 0;
 };
 

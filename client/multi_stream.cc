@@ -48,8 +48,8 @@ class MultiStream::Call final
       tdbn::MutexLock lock(&mu_);
       write_ = std::move(attach);
       writing_ = true;
-      // The schedule's origin for lateness: the server attaches every session (and starts their
-      // schedules) after this, so the figure can only err on the late side.
+      // The schedule's origin for lateness if the server does not report one: it attaches every
+      // session (and starts their schedules) after this, so the figure can only err late.
       sent_ns_ = SteadyNowNs();
     }
     TDBN_HAPPENS_BEFORE(this);
@@ -117,7 +117,7 @@ class MultiStream::Call final
           attached_ = read_.attached_many();
           for (int i = 0; i < attached_.sessions_size() && i < static_cast<int>(first_.size());
                ++i) {
-            origin_ns_[i] = sent_ns_;
+            origin_ns_[i] = ScheduleOriginNs(attached_.sessions(i), now, sent_ns_);
             first_[i] = attached_.sessions(i).first_frame();
           }
           break;

@@ -9,8 +9,9 @@
 //   the error, and counters()[slot].next_frame is where each session resumes (a new StreamMany
 //   with from_frames, within the server's retained window).
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network.
-// - REALTIME lateness is measured from when the attach was sent (the server starts the sessions'
-//   schedules after that, so it errs late, never early); Pause/Resume shift it.
+// - REALTIME lateness is measured against the schedule the server reports
+//   (Attached.first_frame_due_unix_ns, exact on the server's machine), or else from when the
+//   attach was sent (so it errs late, never early); Pause/Resume shift it.
 #ifndef TDBN_CLIENT_MULTI_STREAM_H_
 #define TDBN_CLIENT_MULTI_STREAM_H_
 

@@ -349,6 +349,9 @@ class StreamReactor final : public StreamReactorBase {
     out.wire.set_first_frame(attachment->first_frame);
     out.wire.set_max_frames_per_chunk(out.chunk);
     out.wire.set_fps(out.session->model().fps);
+    if (attachment->first_frame_due_ns != 0) {
+      out.wire.set_first_frame_due_unix_ns(attachment->first_frame_due_ns + wall_minus_mono_ns_);
+    }
     return out;
   }
 
@@ -525,6 +528,9 @@ class StreamReactor final : public StreamReactorBase {
 
   MotionServiceImpl* const service_;
   grpc::CallbackServerContext* const ctx_;
+  // Converts this stream's schedule to the wall clock (Attached.first_frame_due_unix_ns): one
+  // offset for all its sessions, so sessions attached together report the same due time.
+  const int64_t wall_minus_mono_ns_ = WallNowUnixNs() - MonotonicNowNs();
   const std::shared_ptr<StreamHandle> handle_;
   bool registered_ = false;
   v1::StreamMotionRequest request_;  // reads are sequential: one outstanding

@@ -178,6 +178,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   a.first_frame = first;
   a.max_frames_per_chunk = chunk_;
   a.info = InfoLocked(now_ns);
+  if (pacing_ == v1::PACING_REALTIME) a.first_frame_due_ns = ScheduleNs(first);
   return a;
 }
 

@@ -80,6 +80,7 @@ class Session : public std::enable_shared_from_this<Session> {
     int64_t first_frame = 0;
     int max_frames_per_chunk = 0;
     v1::SessionInfo info;
+    int64_t first_frame_due_ns = 0;  // REALTIME: when first_frame is due (monotonic); else 0
   };
   absl::StatusOr<Attachment> Attach(std::shared_ptr<StreamSink> sink, const AttachOptions& options,
                                     int64_t now_ns);

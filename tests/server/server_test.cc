@@ -611,9 +611,16 @@ TEST_F(ServerTest, AttachManyStreamsEverySessionAndOneMessageCarriesATickOfAll) 
   v1::AttachedMany attached;
   ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_REALTIME, &attached));
   ASSERT_EQ(attached.sessions_size(), 3);
+  const int64_t wall_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              std::chrono::system_clock::now().time_since_epoch())
+                              .count();
   for (int i = 0; i < 3; ++i) {
     EXPECT_EQ(attached.sessions(i).session().session_id(), ids[i]);
     EXPECT_EQ(attached.sessions(i).first_frame(), 0);
+    // Attached together: one schedule, due about now on this (the server's) clock.
+    EXPECT_EQ(attached.sessions(i).first_frame_due_unix_ns(),
+              attached.sessions(0).first_frame_due_unix_ns());
+    EXPECT_NEAR(attached.sessions(i).first_frame_due_unix_ns(), wall_ns, 2e9);
   }
   // 40 frames per session (1 s): contiguous per slot; the sessions were attached together, so
   // most messages carry a frame of each of the three.
@@ -646,7 +653,9 @@ TEST_F(ServerTest, AttachManySteersOneSlotAndAcksIt) {
   grpc::ClientContext ctx;
   SetDeadline(&ctx);
   auto stream = stub_->StreamMotion(&ctx);
-  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ));
+  v1::AttachedMany attached;
+  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ, &attached));
+  EXPECT_EQ(attached.sessions(1).first_frame_due_unix_ns(), 0) << "no schedule when not REALTIME";
   v1::StreamMotionRequest steer;
   steer.set_slot(1);
   steer.set_sequence(7);
