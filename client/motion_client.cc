@@ -27,12 +27,6 @@ namespace {
 using StreamRequest = v1::StreamMotionRequest;
 using StreamResponse = v1::StreamMotionResponse;
 
-int64_t SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
 absl::Status ToAbsl(const grpc::Status& status, absl::string_view method) {
   if (status.ok()) return absl::OkStatus();
   return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
@@ -387,8 +381,8 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
           ReceivedFrame received;
           received.arrival_ns = now;
           if (realtime) {
-            const double due_ns = s.schedule_origin_ns + (index - s.schedule_first) / fps * 1e9;
-            received.lateness_ms = (now - due_ns) / 1e6;
+            received.lateness_ms =
+                LatenessMs(now, s.schedule_origin_ns, s.schedule_first, index, fps);
           }
           received.frame = std::move(frame);
           if (s.options.on_frame) {
@@ -763,6 +757,17 @@ absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
   impl_->Prepare(context.get(), /*with_deadline=*/false);
   return internal::StartMultiStream(impl_->stub.get(), std::move(context), session_ids,
                                     std::move(options));
+}
+
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+double LatenessMs(int64_t arrival_ns, int64_t origin_ns, int64_t first, int64_t index, double fps) {
+  const double due_ns = origin_ns + (index - first) / fps * 1e9;
+  return (arrival_ns - due_ns) / 1e6;
 }
 
 int64_t ScheduleOriginNs(const v1::Attached& attached, int64_t steady_now_ns, int64_t fallback_ns) {

@@ -74,6 +74,12 @@ struct StreamCounters {
   }
 };
 
+// The steady clock of ReceivedFrame::arrival_ns, nanoseconds.
+int64_t SteadyNowNs();
+// REALTIME lateness (ms, negative if early) of frame `index` arriving at `arrival_ns` on a schedule
+// where frame `first` was due at `origin_ns` and each later one 1/fps after it.
+double LatenessMs(int64_t arrival_ns, int64_t origin_ns, int64_t first, int64_t index, double fps);
+
 // The steady-clock time at which frame `attached.first_frame()` is due: from the server's
 // first_frame_due_unix_ns (on this machine's wall clock) when it sent one, else `fallback_ns`.
 int64_t ScheduleOriginNs(const v1::Attached& attached, int64_t steady_now_ns, int64_t fallback_ns);

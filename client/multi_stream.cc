@@ -2,7 +2,6 @@
 
 #include <grpcpp/grpcpp.h>
 
-#include <chrono>
 #include <deque>
 #include <utility>
 
@@ -11,15 +10,6 @@
 #include "core/util/tsan_annotations.h"
 
 namespace tdbn {
-namespace {
-
-int64_t SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
-}  // namespace
 
 class MultiStream::Call final
     : public grpc::ClientBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse> {
@@ -28,8 +18,7 @@ class MultiStream::Call final
       : context_(std::move(context)),
         options_(std::move(options)),
         counters_(num_sessions),
-        origin_ns_(num_sessions, 0),
-        first_(num_sessions, 0) {}
+        origin_ns_(num_sessions, 0) {}
 
   void Start(v1::MotionService::Stub* stub, const std::vector<std::string>& session_ids) {
     v1::StreamMotionRequest attach;
@@ -102,11 +91,7 @@ class MultiStream::Call final
   void OnReadDone(bool ok) override {
     TDBN_TSAN_REACTION(this);
     if (!ok) return;  // the server finished: OnDone follows
-    struct Delivery {
-      uint32_t slot;
-      ReceivedFrame frame;
-    };
-    std::vector<Delivery> deliver;
+    deliver_.clear();
     std::vector<std::pair<uint32_t, absl::Status>> ended;
     bool finish = false;
     const int64_t now = SteadyNowNs();
@@ -115,20 +100,19 @@ class MultiStream::Call final
       switch (read_.kind_case()) {
         case v1::StreamMotionResponse::kAttachedMany:
           attached_ = read_.attached_many();
-          for (int i = 0; i < attached_.sessions_size() && i < static_cast<int>(first_.size());
+          for (int i = 0; i < attached_.sessions_size() && i < static_cast<int>(origin_ns_.size());
                ++i) {
             origin_ns_[i] = ScheduleOriginNs(attached_.sessions(i), now, sent_ns_);
-            first_[i] = attached_.sessions(i).first_frame();
           }
           break;
         case v1::StreamMotionResponse::kSessionFrames:
           for (v1::SlotChunk& chunk : *read_.mutable_session_frames()->mutable_chunks()) {
             const uint32_t slot = chunk.slot();
             if (slot >= counters_.size()) continue;
-            const double fps = slot < static_cast<uint32_t>(attached_.sessions_size()) &&
-                                       attached_.sessions(slot).fps() > 0
-                                   ? attached_.sessions(slot).fps()
-                                   : 40.0;
+            const bool known = slot < static_cast<uint32_t>(attached_.sessions_size());
+            const double fps =
+                known && attached_.sessions(slot).fps() > 0 ? attached_.sessions(slot).fps() : 40.0;
+            const int64_t first = known ? attached_.sessions(slot).first_frame() : 0;
             StreamCounters& c = counters_[slot];
             for (v1::Frame& frame : *chunk.mutable_chunk()->mutable_frames()) {
               // A session that has its max_frames_per_session waits for the others silently.
@@ -142,11 +126,10 @@ class MultiStream::Call final
               ReceivedFrame received;
               received.arrival_ns = now;
               if (options_.pacing != v1::PACING_AS_FAST_AS_READ) {
-                const double due_ns = origin_ns_[slot] + (index - first_[slot]) / fps * 1e9;
-                received.lateness_ms = (now - due_ns) / 1e6;
+                received.lateness_ms = LatenessMs(now, origin_ns_[slot], first, index, fps);
               }
               received.frame = std::move(frame);
-              deliver.push_back({slot, std::move(received)});
+              deliver_.push_back({slot, std::move(received)});
             }
           }
           break;
@@ -165,7 +148,7 @@ class MultiStream::Call final
         finish = true;
       }
     }
-    for (Delivery& d : deliver) options_.on_frame(d.slot, d.frame);
+    for (const Delivery& d : deliver_) options_.on_frame(d.slot, d.frame);
     if (options_.on_session_ended) {
       for (auto& [slot, status] : ended) options_.on_session_ended(slot, status);
     }
@@ -264,10 +247,15 @@ class MultiStream::Call final
   bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
   bool write_side_closed_ ABSL_GUARDED_BY(mu_) = false;
   v1::StreamMotionResponse read_;  // one read outstanding; touched only by its callback
+  // The frames of one read, handed to on_frame after mu_ is released; reused read after read.
+  struct Delivery {
+    uint32_t slot;
+    ReceivedFrame frame;
+  };
+  std::vector<Delivery> deliver_;  // like read_, touched only by OnReadDone
   v1::AttachedMany attached_ ABSL_GUARDED_BY(mu_);
   std::vector<StreamCounters> counters_ ABSL_GUARDED_BY(mu_);
   std::vector<int64_t> origin_ns_ ABSL_GUARDED_BY(mu_);
-  std::vector<int64_t> first_ ABSL_GUARDED_BY(mu_);
   int64_t sent_ns_ ABSL_GUARDED_BY(mu_) = 0;
   int sessions_complete_ ABSL_GUARDED_BY(mu_) = 0;
   bool finishing_ ABSL_GUARDED_BY(mu_) = false;

@@ -182,7 +182,6 @@ int main(int argc, char** argv) {
     }
   };
   std::vector<std::unique_ptr<tdbn::MultiStream>> groups;
-  std::vector<absl::Status> group_status;
   for (int i = 0; i < num_sessions; ++i) {
     if (pacing == tdbn::v1::PACING_REALTIME) records[i].lateness.Reserve(frames_per_stream);
   }
@@ -236,7 +235,6 @@ int main(int argc, char** argv) {
       }
       groups.push_back(std::move(*stream));
     }
-    group_status.resize(groups.size());
   }
 
   // Steer everyone between the first two controls until the streams end on their own (REALTIME)
@@ -301,11 +299,11 @@ int main(int argc, char** argv) {
   int stream_errors = 0;
   std::vector<std::vector<tdbn::StreamCounters>> group_counters(groups.size());
   for (size_t g = 0; g < groups.size(); ++g) {
-    group_status[g] = groups[g]->Finish();
+    const absl::Status status = groups[g]->Finish();
     group_counters[g] = groups[g]->counters();
-    if (!group_status[g].ok()) {
+    if (!status.ok()) {
       ++stream_errors;
-      note_error(group_status[g]);
+      note_error(status);
     }
   }
   for (StreamRecord& r : records) {

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <deque>
-#include <set>
 #include <utility>
 
 #include "absl/strings/match.h"
@@ -195,7 +194,7 @@ class StreamReactor final : public StreamReactorBase {
       tdbn::MutexLock lock(&mu_);
       if (finished_ || slot >= slot_ended_.size() || slot_ended_[slot]) return;
       slot_ended_[slot] = true;
-      if (++slots_ended_ == static_cast<int>(slot_ended_.size())) {
+      if (std::find(slot_ended_.begin(), slot_ended_.end(), false) == slot_ended_.end()) {
         FinishLocked(
             grpc::Status(grpc::StatusCode::CANCELLED, "every session of the stream has ended"));
         return;
@@ -215,7 +214,6 @@ class StreamReactor final : public StreamReactorBase {
   // since a check at least `timeout_ns` ago. A write held back by flow control never completes on
   // its own, so the call is cancelled with the status, which gRPC sends ahead of the queued data.
   void CheckStall(int64_t now_ns, int64_t timeout_ns) {
-    int64_t next_frame = -1;
     {
       tdbn::MutexLock lock(&mu_);
       if (!writing_ || finished_) {
@@ -237,22 +235,25 @@ class StreamReactor final : public StreamReactorBase {
                        "); the session stays open: re-attach to resume");
       finished_ = true;
       pending_finish_ = grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, message);
-      if (!sessions_.empty()) next_frame = sessions_[0]->Info(0).next_frame();
       stall_message_ = message;
     }
     // The caller (StreamHandle) holds its lock, so this reactor is not deleted meanwhile.
     TDBN_HAPPENS_BEFORE(this);
     grpc_call_cancel_with_status(ctx_->c_call(), GRPC_STATUS_DEADLINE_EXCEEDED,
                                  stall_message_.c_str(), nullptr);
-    for (size_t slot = 0; slot < sessions_.size(); ++slot) {
-      service_->registry()->LogEvent(
-          *sessions_[slot], "stall",
-          absl::StrCat("next_frame=",
-                       slot == 0 ? next_frame : sessions_[slot]->Info(0).next_frame()));
+    for (const auto& session : sessions_) {
+      service_->registry()->LogEvent(*session, "stall",
+                                     absl::StrCat("next_frame=", session->Info(0).next_frame()));
     }
   }
 
  private:
+  struct AttachedSession {
+    std::shared_ptr<Session> session;
+    int chunk = 1;
+    v1::Attached wire;
+  };
+
   grpc::Status HandleAttach() {
     if (absl::Status s = ValidateAttachMessage(request_); !s.ok()) return ToGrpcStatus(s);
     if (request_.kind_case() == v1::StreamMotionRequest::kAttachMany) return HandleAttachMany();
@@ -261,16 +262,9 @@ class StreamReactor final : public StreamReactorBase {
     if (!attached.ok()) return ToGrpcStatus(attached.status());
     v1::StreamMotionResponse response;
     *response.mutable_attached() = attached->wire;
-    std::shared_ptr<Session> session = attached->session;
-    {
-      tdbn::MutexLock lock(&mu_);
-      pending_.push_back(std::move(response));
-      sessions_ = {session};
-      sinks_ = {handle_};
-      chunks_ = {attached->chunk};
-      slot_ended_.assign(1, false);
-    }
-    LogAttach(*session, attached->wire.first_frame());
+    std::vector<AttachedSession> one;
+    one.push_back(*std::move(attached));
+    CommitAttach(std::move(response), std::move(one), {handle_}, /*multi=*/false);
     return grpc::Status::OK;  // the session wakes the pacing loop itself (SessionWakeups)
   }
 
@@ -296,32 +290,31 @@ class StreamReactor final : public StreamReactorBase {
       sinks.push_back(std::move(sink));
     }
     v1::StreamMotionResponse response;
-    v1::AttachedMany* wire = response.mutable_attached_many();
-    std::vector<std::shared_ptr<Session>> sessions;
-    std::vector<int> chunks;
-    for (AttachedSession& a : attached) {
-      *wire->add_sessions() = a.wire;
-      sessions.push_back(a.session);
-      chunks.push_back(a.chunk);
+    for (const AttachedSession& a : attached) {
+      *response.mutable_attached_many()->add_sessions() = a.wire;
     }
-    {
-      tdbn::MutexLock lock(&mu_);
-      pending_.push_back(std::move(response));
-      sessions_ = std::move(sessions);
-      sinks_ = std::move(sinks);
-      chunks_ = std::move(chunks);
-      slot_ended_.assign(n, false);
-      multi_ = true;
-    }
-    for (int i = 0; i < n; ++i) LogAttach(*sessions_[i], wire->sessions(i).first_frame());
+    CommitAttach(std::move(response), std::move(attached), std::move(sinks), /*multi=*/true);
     return grpc::Status::OK;
   }
 
-  struct AttachedSession {
-    std::shared_ptr<Session> session;
-    int chunk = 1;
-    v1::Attached wire;
-  };
+  // Makes the attached sessions the stream's slots, with the reply queued first, under mu_ (the
+  // write pump reads them from then on), and logs each attach.
+  void CommitAttach(v1::StreamMotionResponse reply, std::vector<AttachedSession> attached,
+                    std::vector<std::shared_ptr<StreamSink>> sinks, bool multi) {
+    {
+      tdbn::MutexLock lock(&mu_);
+      pending_.push_back(std::move(reply));
+      for (const AttachedSession& a : attached) {
+        sessions_.push_back(a.session);
+        chunks_.push_back(a.chunk);
+      }
+      sinks_ = std::move(sinks);
+      slot_ended_.assign(attached.size(), false);
+      multi_ = multi;
+    }
+    for (const AttachedSession& a : attached) LogAttach(*a.session, a.wire.first_frame());
+  }
+
   // Attaches `sink` to the session of one (validated) Attach; `field` names it in errors.
   absl::StatusOr<AttachedSession> AttachOne(const v1::Attach& attach, const std::string& field,
                                             std::shared_ptr<StreamSink> sink, int64_t now) {
@@ -547,7 +540,6 @@ class StreamReactor final : public StreamReactorBase {
   v1::StreamMotionResponse frames_response_ ABSL_GUARDED_BY(mu_);          // frame chunks
   v1::StreamMotionResponse session_frames_response_ ABSL_GUARDED_BY(mu_);  // attach_many frames
   std::vector<bool> slot_ended_ ABSL_GUARDED_BY(mu_);
-  int slots_ended_ ABSL_GUARDED_BY(mu_) = 0;
   size_t next_slot_ ABSL_GUARDED_BY(mu_) = 0;
   std::vector<SharedFrame> taken_ ABSL_GUARDED_BY(mu_);
   std::deque<v1::StreamMotionResponse> pending_ ABSL_GUARDED_BY(mu_);  // attached, acks
