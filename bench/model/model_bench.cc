@@ -123,8 +123,11 @@ void BM_StepBatch(benchmark::State& state) {
   std::vector<Generator*> pointers;
   std::vector<VectorF> controls;
   for (int i = 0; i < n; ++i) {
+    // The default recipe's generation settings (models/default.recipe), as the server runs them.
     GeneratorOptions options;
     options.seed = i + 1;
+    options.feedback_noise = 0;
+    options.feedback_sampling = 0.05f;
     generators.push_back(*Generator::Create(model, options));
     controls.push_back(*ControlPattern(*model, Gait(static_cast<float>(i % 11) / 10)));
   }

@@ -5,6 +5,17 @@
 namespace tdbn::model {
 namespace {
 
+// GCC builds the kernels for several x86-64 vector widths and the loader picks the widest the CPU
+// has (ifunc): the release build targets baseline x86-64 (SSE2) so that the binary and the image
+// run anywhere, and these two functions are most of a frame's cost. Floating-point contraction is
+// off for this file (CMake), so every clone does the same roundings in the same order and a seed
+// gives the same frames on every CPU.
+#if defined(__x86_64__) && defined(__ELF__)
+#define TDBN_KERNEL_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define TDBN_KERNEL_CLONES
+#endif
+
 constexpr int kColumnBlock = 8;  // output columns sharing one pass over a's columns
 
 // o += a0*x0 + a1*x1 + a2*x2 + a3*x3, evaluated left to right (no reassociation), vectorised over
@@ -50,7 +61,8 @@ inline void Axpy1(int rows, const float* __restrict a0, float x0, float* __restr
 
 }  // namespace
 
-void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
+TDBN_KERNEL_CLONES void AddProducts(ConstView a, const float* x, int ldx, int n, float* out,
+                                    int ldo) {
   const int k4 = a.cols - a.cols % 4;
   for (int j0 = 0; j0 < n; j0 += kColumnBlock) {
     const int jn = std::min(kColumnBlock, n - j0);
@@ -85,7 +97,8 @@ void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ld
   }
 }
 
-void AddTransposedProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo) {
+TDBN_KERNEL_CLONES void AddTransposedProducts(ConstView a, const float* x, int ldx, int n,
+                                              float* out, int ldo) {
   const int r8 = a.rows - a.rows % 8;
   for (int j = 0; j < n; ++j) {
     const float* xj = x + static_cast<long>(j) * ldx;
