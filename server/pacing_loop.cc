@@ -4,6 +4,7 @@
 #include <chrono>
 #include <functional>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "absl/time/time.h"
@@ -28,17 +29,78 @@ int64_t WallNowUnixNs() {
 }
 
 PacingLoop::PacingLoop(SessionRegistry* registry, PacingOptions options)
-    : registry_(registry), options_(options) {}
+    : registry_(registry),
+      options_(options),
+      threads_(std::max(options.step_threads, 1)),
+      pool_(std::max(options.step_threads, 1)) {}
 
 PacingLoop::~PacingLoop() { Stop(); }
 
-PacingLoop::ModelBatch& PacingLoop::BatchFor(const model::Model* model) {
-  for (auto& b : batches_) {
+PacingLoop::ModelBatch& PacingLoop::ThreadState::BatchFor(const model::Model* model) {
+  for (auto& b : batches) {
     if (b->model == model) return *b;
   }
-  batches_.push_back(std::make_unique<ModelBatch>());
-  batches_.back()->model = model;
-  return *batches_.back();
+  batches.push_back(std::make_unique<ModelBatch>());
+  batches.back()->model = model;
+  return *batches.back();
+}
+
+namespace {
+
+// [begin, end) of chunk `c` when `n` items are cut into chunks of `per_chunk`.
+std::pair<size_t, size_t> ChunkRange(size_t n, int per_chunk, int c) {
+  const size_t size = static_cast<size_t>(std::max(per_chunk, 1));
+  return {std::min(n, c * size), std::min(n, (c + 1) * size)};
+}
+
+int NumChunks(size_t n, int per_chunk) {
+  const size_t size = static_cast<size_t>(std::max(per_chunk, 1));
+  return static_cast<int>((n + size - 1) / size);
+}
+
+}  // namespace
+
+void PacingLoop::StepChunk(ThreadState& state, int64_t horizon, int64_t now_ns,
+                           int64_t wall_unix_ns) {
+  for (int round = 0; round < options_.max_rounds_per_tick && !state.active.empty(); ++round) {
+    // Group the sessions wanting a frame by model: one batch per model.
+    for (auto& b : state.batches) b->sessions.clear();
+    state.next_active.clear();
+    for (Session* s : state.active) state.BatchFor(&s->model()).sessions.push_back(s);
+    for (auto& batch : state.batches) {
+      if (batch->sessions.empty()) continue;
+      state.generators.clear();
+      state.controls.clear();
+      state.stepping.clear();
+      for (Session* s : batch->sessions) {
+        model::Generator* g;
+        const model::VectorF* c;
+        if (s->BeginStep(horizon, &g, &c)) {
+          state.generators.push_back(g);
+          state.controls.push_back(*c);
+          state.stepping.push_back(s);
+        }
+      }
+      if (state.stepping.empty()) continue;
+      std::vector<model::Frame>& frames = batch->frames;
+      if (frames.size() < state.stepping.size()) frames.resize(state.stepping.size());
+      absl::Status status = batch->stepper.Step(
+          state.generators, state.controls, absl::MakeSpan(frames.data(), state.stepping.size()));
+      for (size_t i = 0; i < state.stepping.size(); ++i) {
+        if (!status.ok()) {
+          frames[i].joint_angles_deg.assign(batch->model->layout.num_joint_channels(), 0);
+        }
+        std::shared_ptr<StreamSink> sink =
+            state.stepping[i]->EndStep(frames[i], now_ns, wall_unix_ns);
+        if (!status.ok() && sink) {
+          sink->OnSessionEnded(absl::InternalError(status.message()));
+        }
+        if (sink) state.to_notify.push_back(std::move(sink));
+        state.next_active.push_back(state.stepping[i]);
+      }
+    }
+    std::swap(state.active, state.next_active);
+  }
 }
 
 int64_t PacingLoop::RunOnce(int64_t now_ns) {
@@ -72,53 +134,30 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
   std::sort(candidates_.begin(), candidates_.end());
   candidates_.erase(std::unique(candidates_.begin(), candidates_.end()), candidates_.end());
 
-  active_.clear();
-  for (const auto& s : candidates_) active_.push_back(s.get());
   const int64_t wall = WallNowUnixNs();
-  for (int round = 0; round < options_.max_rounds_per_tick && !active_.empty(); ++round) {
-    // Group the sessions wanting a frame by model: one batch per model.
-    for (auto& b : batches_) b->sessions.clear();
-    next_active_.clear();
-    for (Session* s : active_) BatchFor(&s->model()).sessions.push_back(s);
-    for (auto& batch : batches_) {
-      if (batch->sessions.empty()) continue;
-      generators_.clear();
-      controls_.clear();
-      stepping_.clear();
-      for (Session* s : batch->sessions) {
-        model::Generator* g;
-        const model::VectorF* c;
-        if (s->BeginStep(horizon, &g, &c)) {
-          generators_.push_back(g);
-          controls_.push_back(*c);
-          stepping_.push_back(s);
-        }
-      }
-      if (stepping_.empty()) continue;
-      std::vector<model::Frame>& frames = batch->frames;
-      if (frames.size() < stepping_.size()) frames.resize(stepping_.size());
-      absl::Status status = batch->stepper.Step(generators_, controls_,
-                                                absl::MakeSpan(frames.data(), stepping_.size()));
-      for (size_t i = 0; i < stepping_.size(); ++i) {
-        if (!status.ok()) {
-          frames[i].joint_angles_deg.assign(batch->model->layout.num_joint_channels(), 0);
-        }
-        std::shared_ptr<StreamSink> sink = stepping_[i]->EndStep(frames[i], now_ns, wall);
-        if (!status.ok() && sink) {
-          sink->OnSessionEnded(absl::InternalError(status.message()));
-        }
-        if (sink) to_notify_.push_back(std::move(sink));
-        next_active_.push_back(stepping_[i]);
-      }
-    }
-    std::swap(active_, next_active_);
-  }
+  // Contiguous runs of the (address-sorted) candidates: each session is stepped by one thread.
+  pool_.Run(NumChunks(candidates_.size(), options_.sessions_per_chunk), [&](int c, int p) {
+    ThreadState& state = threads_[p];
+    state.active.clear();
+    const auto [begin, end] = ChunkRange(candidates_.size(), options_.sessions_per_chunk, c);
+    for (size_t i = begin; i < end; ++i) state.active.push_back(candidates_[i].get());
+    StepChunk(state, horizon, now_ns, wall);
+  });
+
   // The streams are told once all rounds are done: a stream told after every round would write
   // each frame as its own message as soon as it is idle, and AS_FAST_AS_READ would pay gRPC's
-  // per-message cost for every frame instead of once per chunk.
+  // per-message cost for every frame instead of once per chunk. A stream with sessions in two
+  // shards is told once, after both.
+  for (ThreadState& state : threads_) {
+    for (auto& sink : state.to_notify) to_notify_.push_back(std::move(sink));
+    state.to_notify.clear();
+  }
   std::sort(to_notify_.begin(), to_notify_.end());
   to_notify_.erase(std::unique(to_notify_.begin(), to_notify_.end()), to_notify_.end());
-  for (const auto& sink : to_notify_) sink->OnFramesReady();
+  pool_.Run(NumChunks(to_notify_.size(), options_.streams_per_chunk), [&](int c, int) {
+    const auto [begin, end] = ChunkRange(to_notify_.size(), options_.streams_per_chunk, c);
+    for (size_t i = begin; i < end; ++i) to_notify_[i]->OnFramesReady();
+  });
   to_notify_.clear();
 
   int64_t next = last_eviction_ns_ + eviction_period;

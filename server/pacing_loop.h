@@ -9,6 +9,12 @@
 // frame is at most L early, never late, and one wake batches many sessions. L is kept far below a
 // frame period (default 0; the server uses 1 ms of 25 ms), so "a change applies from the next
 // generated frame" still means the next frame due after the change, give or take L.
+//
+// Threads: with step_threads > 1 a wake's due sessions are cut into chunks that the loop thread
+// and its helpers claim as each is free (each chunk is one batch and does its own catch-up
+// rounds), then the streams to tell are cut and claimed the same way, so building and writing
+// their messages is parallel too. Each session is in one chunk, each stream told once per wake; a
+// helper the OS runs late claims less, and the loop never waits for a chunk nobody started.
 #ifndef TDBN_SERVER_PACING_LOOP_H_
 #define TDBN_SERVER_PACING_LOOP_H_
 
@@ -19,6 +25,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/util/fork_join.h"
 #include "core/util/mutex.h"
 #include "server/session_registry.h"
 
@@ -34,6 +41,11 @@ struct PacingOptions {
   // Every so often the loop looks at every session anyway, so that a missed wakeup (a bug) costs
   // a late frame rather than a stalled stream.
   int64_t rescan_period_ns = 1000000000;
+  // Threads that step a wake's sessions, the loop's own included (see the file comment).
+  int step_threads = 1;
+  // Sessions per chunk (one batched model step) and streams per chunk when telling them.
+  int sessions_per_chunk = 32;
+  int streams_per_chunk = 4;
 };
 
 class PacingLoop {
@@ -64,9 +76,23 @@ class PacingLoop {
     std::vector<model::Frame> frames;
   };
 
+  // One thread's buffers, reused chunk after chunk: the chunk's sessions, its batches, and the
+  // sinks its steps produced during this wake.
+  struct ThreadState {
+    std::vector<Session*> active;
+    std::vector<Session*> next_active;
+    std::vector<std::unique_ptr<ModelBatch>> batches;  // one per model seen; few
+    std::vector<model::Generator*> generators;
+    std::vector<model::VectorF> controls;
+    std::vector<Session*> stepping;
+    std::vector<std::shared_ptr<StreamSink>> to_notify;
+    ModelBatch& BatchFor(const model::Model* model);
+  };
+
   void Run();
   void Signal();
-  ModelBatch& BatchFor(const model::Model* model);
+  // Steps state.active (one chunk) for up to max_rounds_per_tick rounds; collects their sinks.
+  void StepChunk(ThreadState& state, int64_t horizon, int64_t now_ns, int64_t wall_unix_ns);
 
   SessionRegistry* const registry_;
   const PacingOptions options_;
@@ -83,13 +109,9 @@ class PacingLoop {
   std::vector<Due> heap_;  // min-heap on due_ns
   std::vector<std::weak_ptr<Session>> woken_sessions_;
   std::vector<std::shared_ptr<Session>> candidates_;
-  std::vector<Session*> active_;
-  std::vector<Session*> next_active_;
-  std::vector<std::unique_ptr<ModelBatch>> batches_;  // one per model seen; few
-  std::vector<model::Generator*> generators_;
-  std::vector<model::VectorF> controls_;
-  std::vector<Session*> stepping_;
+  std::vector<ThreadState> threads_;  // one per step thread (ForkJoinPool participant)
   std::vector<std::shared_ptr<StreamSink>> to_notify_;
+  tdbn::ForkJoinPool pool_;
 };
 
 }  // namespace tdbn::server

@@ -4,7 +4,9 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <algorithm>
 #include <chrono>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 
@@ -18,6 +20,9 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   }
   if (options.max_frames_per_chunk < 1 || options.max_frames_per_chunk > 4096) {
     return absl::InvalidArgumentError("max_frames_per_chunk must be in [1, 4096]");
+  }
+  if (options.step_threads < 0 || options.step_threads > 256) {
+    return absl::InvalidArgumentError("step_threads must be in [0, 256]");
   }
   if (options.tls_cert_pem.empty() != options.tls_key_pem.empty()) {
     return absl::InvalidArgumentError("tls_cert and tls_key must be given together");
@@ -37,8 +42,12 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   ro.limits.retained_frames = std::max(options.retained_frames, 1);
   s->registry_ = std::make_unique<SessionRegistry>(s->models_.get(), ro, options.log);
   // Frames due within 1 ms are generated together (at most 1 ms early; see PacingLoop).
-  s->loop_ = std::make_unique<PacingLoop>(s->registry_.get(),
-                                          PacingOptions{.lookahead_ns = 1000000});
+  PacingOptions pacing{.lookahead_ns = 1000000};
+  pacing.step_threads =
+      options.step_threads > 0
+          ? options.step_threads
+          : std::max<int>(1, static_cast<int>(std::thread::hardware_concurrency()));
+  s->loop_ = std::make_unique<PacingLoop>(s->registry_.get(), pacing);
   s->service_ = std::make_unique<MotionServiceImpl>(s->models_.get(), s->registry_.get(),
                                                     s->loop_.get(), options.auth_token);
 

@@ -21,6 +21,8 @@ ABSL_FLAG(int, max_sessions, 1000,
 ABSL_FLAG(absl::Duration, idle_ttl, absl::Minutes(5), "Detached sessions are evicted after this");
 ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ message");
 ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
+ABSL_FLAG(int, step_threads, 0,
+          "Threads generating frames and building messages (0 = one per hardware thread)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain file (with --tls_key: TLS)");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key file");
 ABSL_FLAG(std::string, auth_token, "",
@@ -60,6 +62,7 @@ int main(int argc, char** argv) {
   options.idle_ttl = absl::GetFlag(FLAGS_idle_ttl);
   options.max_frames_per_chunk = absl::GetFlag(FLAGS_max_frames_per_chunk);
   options.retained_frames = absl::GetFlag(FLAGS_retained_frames);
+  options.step_threads = absl::GetFlag(FLAGS_step_threads);
   options.auth_token = absl::GetFlag(FLAGS_auth_token);
   options.stall_timeout = absl::GetFlag(FLAGS_stall_timeout);
   options.max_receive_message_bytes = absl::GetFlag(FLAGS_max_receive_message_bytes);

@@ -1,5 +1,5 @@
-add_library(tdbn_util STATIC file.cc sha256.cc)
+add_library(tdbn_util STATIC file.cc fork_join.cc sha256.cc)
 tdbn_strict(tdbn_util)
 target_include_directories(tdbn_util PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(tdbn_util PUBLIC absl::status absl::statusor absl::strings absl::time
+target_link_libraries(tdbn_util PUBLIC absl::function_ref absl::status absl::statusor absl::strings absl::time
                       Threads::Threads)
