@@ -1,6 +1,6 @@
 # The gRPC edge. tdbn_server: session logic (plain classes) plus the callback service; the binary
 # adds flags, model-file loading and signal handling.
-add_library(tdbn_server STATIC convert.cc session.cc session_registry.cc model_repository.cc
+add_library(tdbn_server STATIC convert.cc frame_wire.cc session.cc session_registry.cc model_repository.cc
             pacing_loop.cc stream_request.cc motion_service.cc server.cc)
 tdbn_strict(tdbn_server)
 target_include_directories(tdbn_server PUBLIC ${PROJECT_SOURCE_DIR})

@@ -10,13 +10,13 @@
 #include "absl/strings/str_cat.h"
 #include "core/util/tsan_annotations.h"
 #include "server/convert.h"
+#include "server/frame_wire.h"
 #include "server/stream_request.h"
 
 namespace tdbn::server {
 namespace {
 
-using StreamReactorBase =
-    grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>;
+using StreamReactorBase = grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>;
 
 grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const grpc::Status& status) {
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
@@ -98,7 +98,7 @@ class StreamReactor final : public StreamReactorBase {
       return;
     }
     TDBN_HAPPENS_BEFORE(this);
-    StartRead(&request_);
+    StartRead(&request_bytes_);
   }
 
   // gRPC hands the reactor from the thread that called Start*/Finish to the one that runs the
@@ -118,8 +118,14 @@ class StreamReactor final : public StreamReactorBase {
       }
       return;
     }
-    grpc::Status status = sessions_.empty() ? HandleAttach() : HandleControl();
-    const v1::StreamMotionResponse* write;
+    grpc::Status status;
+    if (!grpc::SerializationTraits<v1::StreamMotionRequest>::Deserialize(&request_bytes_, &request_)
+             .ok()) {
+      status = Invalid("request", "not a valid tdbn.v1.StreamMotionRequest message");
+    } else {
+      status = sessions_.empty() ? HandleAttach() : HandleControl();
+    }
+    const grpc::ByteBuffer* write;
     {
       tdbn::MutexLock lock(&mu_);
       if (!status.ok()) {
@@ -129,14 +135,14 @@ class StreamReactor final : public StreamReactorBase {
       if (finished_) return;
       write = PrepareWriteLocked();
       TDBN_HAPPENS_BEFORE(this);
-      StartRead(&request_);
+      StartRead(&request_bytes_);
     }
     PumpWrites(write);
   }
 
   void OnWriteDone(bool ok) override {
     TDBN_TSAN_REACTION(this);
-    const v1::StreamMotionResponse* write;
+    const grpc::ByteBuffer* write;
     {
       tdbn::MutexLock lock(&mu_);
       writing_ = false;
@@ -177,7 +183,7 @@ class StreamReactor final : public StreamReactorBase {
 
   // From the handle (any thread).
   void FramesReady() {
-    const v1::StreamMotionResponse* write;
+    const grpc::ByteBuffer* write;
     {
       tdbn::MutexLock lock(&mu_);
       write = PrepareWriteLocked();
@@ -189,7 +195,7 @@ class StreamReactor final : public StreamReactorBase {
     FinishLocked(status);
   }
   void SlotEnded(uint32_t slot, const absl::Status& status) {
-    const v1::StreamMotionResponse* write;
+    const grpc::ByteBuffer* write;
     {
       tdbn::MutexLock lock(&mu_);
       if (finished_ || slot >= slot_ended_.size() || slot_ended_[slot]) return;
@@ -409,7 +415,7 @@ class StreamReactor final : public StreamReactorBase {
   // StartWrite returns); a completion that comes while starting_ leaves the follow-up (the next
   // write, a deferred Finish) to the starting thread, so a message is only ever changed under mu_
   // after the thread that wrote it is done with it, which ThreadSanitizer can see.
-  void PumpWrites(const v1::StreamMotionResponse* write) ABSL_LOCKS_EXCLUDED(mu_) {
+  void PumpWrites(const grpc::ByteBuffer* write) ABSL_LOCKS_EXCLUDED(mu_) {
     while (write != nullptr) {
       TDBN_HAPPENS_BEFORE(this);
       StartWrite(write);
@@ -421,7 +427,7 @@ class StreamReactor final : public StreamReactorBase {
   }
 
   // After a write completed (last_write_ok_): a deferred Finish, or the next write.
-  const v1::StreamMotionResponse* AfterWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+  const grpc::ByteBuffer* AfterWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     // A Finish deferred behind this write must be issued whether or not the write succeeded:
     // otherwise the call never completes and Server::Shutdown waits for it forever.
     if (pending_finish_.has_value()) {
@@ -439,73 +445,85 @@ class StreamReactor final : public StreamReactorBase {
 
   // The next message to write, if any and no write is outstanding (sets writing_ and starting_:
   // the caller passes it to PumpWrites after releasing mu_).
-  const v1::StreamMotionResponse* PrepareWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+  const grpc::ByteBuffer* PrepareWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (writing_ || starting_ || finished_) return nullptr;
+    // Replies (acks, session_ended) and frames take turns: a burst of control messages (a game
+    // steering all of an attach_many stream's sessions at once) would otherwise hold the frames
+    // back behind one write per ack. The attach reply is queued before any frame can be taken,
+    // so it is still the first message.
+    if (frames_turn_ && !sessions_.empty()) {
+      frames_turn_ = false;
+      if (const grpc::ByteBuffer* frames = PrepareFramesLocked()) return frames;
+    }
     if (!pending_.empty()) {
-      response_ = std::move(pending_.front());
+      frames_turn_ = true;
+      bool own_buffer;
+      write_bytes_.Clear();  // Serialize wants an empty buffer
+      const grpc::Status s = grpc::SerializationTraits<v1::StreamMotionResponse>::Serialize(
+          pending_.front(), &write_bytes_, &own_buffer);
       pending_.pop_front();
-      writing_ = true;
-      starting_ = true;
-      return &response_;
+      if (!s.ok()) {  // a message of ours that protobuf cannot encode: a bug, not the client's
+        FinishLocked(grpc::Status(grpc::StatusCode::INTERNAL, s.error_message()));
+        return nullptr;
+      }
+      return StartingLocked();
     }
     if (sessions_.empty()) return nullptr;  // not attached yet
+    return PrepareFramesLocked();
+  }
+
+  const grpc::ByteBuffer* PrepareFramesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (multi_) return PrepareSessionFramesLocked();
     Session& session = *sessions_[0];
     // No frames waiting (the usual case after a REALTIME write): don't contend for the session's
     // lock, which the pacing loop holds while it steps a batch.
     if (!session.HasFramesToTake()) return nullptr;
     // Taking frames wakes the pacing loop if the outbox was full (Session::TakeFrames).
-    session.TakeFrames(handle_.get(), chunks_[0], &taken_);
-    if (taken_.empty()) return nullptr;
-    // frames_response_ only ever holds frames: its Frame objects are reused write after write,
-    // so a steady stream allocates nothing here.
-    FillChunkLocked(session, frames_response_.mutable_frames());
-    writing_ = true;
-    starting_ = true;
-    return &frames_response_;
+    taken_.clear();
+    if (session.TakeFrames(handle_.get(), chunks_[0], &taken_) == 0) return nullptr;
+    wire_.clear();  // keeps its capacity: a steady stream allocates nothing here
+    AppendFrameChunkResponse(taken_, session.last_lag_ms(), &wire_);
+    return FramesWriteLocked();
   }
 
   // attach_many: one message with every session's ready frames, at most kMaxFramesPerMessage,
   // starting where the previous message stopped so that no session waits behind the others.
-  const v1::StreamMotionResponse* PrepareSessionFramesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    auto* chunks = session_frames_response_.mutable_session_frames()->mutable_chunks();
+  const grpc::ByteBuffer* PrepareSessionFramesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     const size_t n = sessions_.size();
-    int used = 0, frames = 0;
+    taken_.clear();
+    ranges_.clear();
     size_t visited = 0;
-    for (; visited < n && frames < kMaxFramesPerMessage; ++visited) {
+    for (; visited < n && taken_.size() < kMaxFramesPerMessage; ++visited) {
       const size_t slot = (next_slot_ + visited) % n;
       if (slot_ended_[slot]) continue;
       Session& session = *sessions_[slot];
       if (!session.HasFramesToTake()) continue;
-      session.TakeFrames(sinks_[slot].get(), std::min(chunks_[slot], kMaxFramesPerMessage - frames),
-                         &taken_);
-      if (taken_.empty()) continue;
-      frames += static_cast<int>(taken_.size());
-      v1::SlotChunk* chunk = used < chunks->size() ? chunks->Mutable(used) : chunks->Add();
-      ++used;
-      chunk->set_slot(static_cast<uint32_t>(slot));
-      FillChunkLocked(session, chunk->mutable_chunk());
+      const size_t begin = taken_.size();
+      const int room = static_cast<int>(kMaxFramesPerMessage - begin);
+      if (session.TakeFrames(sinks_[slot].get(), std::min(chunks_[slot], room), &taken_) == 0) {
+        continue;
+      }
+      ranges_.push_back({static_cast<uint32_t>(slot), session.last_lag_ms(), begin, taken_.size()});
     }
     next_slot_ = (next_slot_ + visited) % n;
-    while (chunks->size() > used) chunks->RemoveLast();
-    if (used == 0) return nullptr;
-    writing_ = true;
-    starting_ = true;
-    return &session_frames_response_;
+    if (ranges_.empty()) return nullptr;
+    wire_.clear();
+    AppendSessionFramesResponse(ranges_, taken_, &wire_);
+    return FramesWriteLocked();
   }
 
-  // Copies taken_ into `chunk`, reusing its Frame objects, and hands the frames back.
-  void FillChunkLocked(const Session& session, v1::FrameChunk* chunk)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    auto* out = chunk->mutable_frames();
-    while (out->size() > static_cast<int>(taken_.size())) out->RemoveLast();
-    for (size_t i = 0; i < taken_.size(); ++i) {
-      v1::Frame* f =
-          i < static_cast<size_t>(out->size()) ? out->Mutable(static_cast<int>(i)) : out->Add();
-      f->CopyFrom(*taken_[i]);
-    }
-    chunk->set_lag_ms(session.last_lag_ms());
-    taken_.clear();  // the frames go back to the session for reuse
+  // wire_ as the message to write; the frames go back to their sessions for reuse.
+  const grpc::ByteBuffer* FramesWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    taken_.clear();
+    grpc::Slice slice(wire_);  // a copy: gRPC may keep the slice after the write completes
+    write_bytes_ = grpc::ByteBuffer(&slice, 1);
+    return StartingLocked();
+  }
+
+  const grpc::ByteBuffer* StartingLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    writing_ = true;
+    starting_ = true;
+    return &write_bytes_;
   }
 
   void FinishLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
@@ -526,7 +544,8 @@ class StreamReactor final : public StreamReactorBase {
   const int64_t wall_minus_mono_ns_ = WallNowUnixNs() - MonotonicNowNs();
   const std::shared_ptr<StreamHandle> handle_;
   bool registered_ = false;
-  v1::StreamMotionRequest request_;  // reads are sequential: one outstanding
+  grpc::ByteBuffer request_bytes_;   // reads are sequential: one outstanding
+  v1::StreamMotionRequest request_;  // request_bytes_ parsed
   // Set once, under mu_, by the attach (the first read): one entry per slot (one for `attach`).
   // Only the reading thread writes them, so it reads them unlocked.
   std::vector<std::shared_ptr<Session>> sessions_;
@@ -535,16 +554,16 @@ class StreamReactor final : public StreamReactorBase {
   bool multi_ = false;
 
   tdbn::Mutex mu_;
-  // The one write outstanding is one of these two.
-  v1::StreamMotionResponse response_ ABSL_GUARDED_BY(mu_);                 // attached, acks
-  v1::StreamMotionResponse frames_response_ ABSL_GUARDED_BY(mu_);          // frame chunks
-  v1::StreamMotionResponse session_frames_response_ ABSL_GUARDED_BY(mu_);  // attach_many frames
+  grpc::ByteBuffer write_bytes_ ABSL_GUARDED_BY(mu_);  // the one write outstanding
+  std::string wire_ ABSL_GUARDED_BY(mu_);              // a frames message being assembled
+  std::vector<SlotRange> ranges_ ABSL_GUARDED_BY(mu_);
   std::vector<bool> slot_ended_ ABSL_GUARDED_BY(mu_);
   size_t next_slot_ ABSL_GUARDED_BY(mu_) = 0;
   std::vector<SharedFrame> taken_ ABSL_GUARDED_BY(mu_);
   std::deque<v1::StreamMotionResponse> pending_ ABSL_GUARDED_BY(mu_);  // attached, acks
-  bool writing_ ABSL_GUARDED_BY(mu_) = false;   // a write started and not completed
-  bool starting_ ABSL_GUARDED_BY(mu_) = false;  // a thread is in (or about to call) StartWrite
+  bool frames_turn_ ABSL_GUARDED_BY(mu_) = false;  // the last write was from pending_
+  bool writing_ ABSL_GUARDED_BY(mu_) = false;      // a write started and not completed
+  bool starting_ ABSL_GUARDED_BY(mu_) = false;     // a thread is in (or about to call) StartWrite
   bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   std::optional<grpc::Status> pending_finish_ ABSL_GUARDED_BY(mu_);
@@ -782,8 +801,8 @@ grpc::Status MotionServiceImpl::HandleUpdateControl(grpc::CallbackServerContext*
   return grpc::Status::OK;
 }
 
-grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>*
-MotionServiceImpl::StreamMotion(grpc::CallbackServerContext* ctx) {
+grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* MotionServiceImpl::StreamMotion(
+    grpc::CallbackServerContext* ctx) {
   return new StreamReactor(this, ctx);
 }
 

@@ -19,9 +19,10 @@ namespace tdbn::server {
 
 class StreamHandle;
 
-// The unary methods are registered raw (bytes in and out) and parsed by MotionServiceImpl, so a
-// request that is not a valid message gets INVALID_ARGUMENT naming its type: gRPC's typed callback
-// handlers answer UNIMPLEMENTED before any code of ours runs. The stream stays typed.
+// Every method is registered raw (bytes in and out) and parsed by MotionServiceImpl, so a request
+// that is not a valid message gets INVALID_ARGUMENT naming its type: gRPC's typed callback
+// handlers answer UNIMPLEMENTED before any code of ours runs. StreamMotion writes its frames as
+// the bytes each frame was serialised to when generated (server/frame_wire.h).
 using MotionServiceBase = v1::MotionService::WithRawCallbackMethod_ListModels<
     v1::MotionService::WithRawCallbackMethod_GetModel<
         v1::MotionService::WithRawCallbackMethod_CreateSession<
@@ -29,7 +30,7 @@ using MotionServiceBase = v1::MotionService::WithRawCallbackMethod_ListModels<
                 v1::MotionService::WithRawCallbackMethod_CloseSession<
                     v1::MotionService::WithRawCallbackMethod_UpdateControl<
                         v1::MotionService::WithRawCallbackMethod_GetStats<
-                            v1::MotionService::WithCallbackMethod_StreamMotion<
+                            v1::MotionService::WithRawCallbackMethod_StreamMotion<
                                 v1::MotionService::Service>>>>>>>>;
 
 class MotionServiceImpl final : public MotionServiceBase {
@@ -69,7 +70,7 @@ class MotionServiceImpl final : public MotionServiceBase {
   grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx,
                                      const grpc::ByteBuffer* request,
                                      grpc::ByteBuffer* response) override;
-  grpc::ServerBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse>* StreamMotion(
+  grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* StreamMotion(
       grpc::CallbackServerContext* ctx) override;
 
   // For reactors.

@@ -136,7 +136,7 @@ int64_t Session::Resume(int64_t now_ns) {
 }
 
 int64_t Session::RetainedFromLocked() const {
-  return retained_.empty() ? next_frame_ : retained_.front()->index();
+  return retained_.empty() ? next_frame_ : retained_.front()->index;
 }
 
 absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> sink,
@@ -165,7 +165,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   chunk_ = std::max(chunk_, 1);
   outbox_.clear();
   for (const auto& f : retained_) {
-    if (f->index() >= first) outbox_.push_back(f);
+    if (f->index >= first) outbox_.push_back(f);
   }
   outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
   schedule_start_ns_ = now_ns;
@@ -206,12 +206,11 @@ std::vector<SharedFrame> Session::TakeFrames(const StreamSink* sink, int max) {
   return out;
 }
 
-void Session::TakeFrames(const StreamSink* sink, int max, std::vector<SharedFrame>* out) {
-  out->clear();
+int Session::TakeFrames(const StreamSink* sink, int max, std::vector<SharedFrame>* out) {
   tdbn::MutexLock lock(&mu_);
-  if (sink_.get() != sink || sink == nullptr) return;
+  if (sink_.get() != sink || sink == nullptr) return 0;
   const int n = std::min<int>(max, static_cast<int>(outbox_.size()));
-  out->reserve(n);
+  out->reserve(out->size() + n);
   for (int i = 0; i < n; ++i) {
     out->push_back(std::move(outbox_.front()));
     outbox_.pop_front();
@@ -221,6 +220,7 @@ void Session::TakeFrames(const StreamSink* sink, int max, std::vector<SharedFram
   unreported_sent_ += n;
   // Parked (the outbox was full, or AS_FAST_AS_READ had its chunks buffered): there may be room.
   if (n > 0 && scheduled_due_ns_ == kNever) WakeLoopLocked();
+  return n;
 }
 
 int64_t Session::ScheduleNs(int64_t index) const {
@@ -278,20 +278,23 @@ bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
 
 std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t now_ns,
                                              int64_t wall_unix_ns) {
-  std::shared_ptr<v1::Frame> proto;
+  std::shared_ptr<EncodedFrame> encoded;
   if (static_cast<int>(retained_.size()) >= limits_.retained_frames &&
       retained_.front().use_count() == 1) {
     // Nobody else holds the oldest frame (only the retention and outbox hand out references, and
-    // both under mu_): it is reused rather than freed and a new one allocated.
-    proto = std::move(retained_.front());
-    retained_.pop_front();  // ToProtoFrame overwrites every field
+    // both under mu_): it is reused, and its bytes' capacity with it, rather than freed and a new
+    // one allocated.
+    encoded = std::move(retained_.front());
+    retained_.pop_front();
   } else {
-    proto = std::make_shared<v1::Frame>();
+    encoded = std::make_shared<EncodedFrame>();
   }
-  ToProtoFrame(frame, *control_, fps_, model_->layout.root_motion, wall_unix_ns, proto.get());
-  proto->set_index(next_frame_);
-  proto->set_timestamp_ns(static_cast<int64_t>(std::llround(next_frame_ * 1e9 / fps_)));
-  proto->set_perturbed(next_frame_ < perturbed_until_);
+  ToProtoFrame(frame, *control_, fps_, model_->layout.root_motion, wall_unix_ns, &scratch_);
+  scratch_.set_index(next_frame_);
+  scratch_.set_timestamp_ns(static_cast<int64_t>(std::llround(next_frame_ * 1e9 / fps_)));
+  scratch_.set_perturbed(next_frame_ < perturbed_until_);
+  encoded->index = next_frame_;
+  scratch_.SerializeToString(&encoded->wire);  // keeps the string's capacity
   if (pacing_ == v1::PACING_REALTIME) {
     const double lag_ms = std::max<double>(0, (now_ns - ScheduleNs(next_frame_)) / 1e6);
     counters_.lag_ms = lag_ms;
@@ -302,9 +305,9 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
       ++unreported_late_;
     }
   }
-  outbox_.push_back(proto);
+  outbox_.push_back(encoded);
   outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
-  retained_.push_back(std::move(proto));
+  retained_.push_back(std::move(encoded));
   while (static_cast<int>(retained_.size()) > limits_.retained_frames) retained_.pop_front();
   ++next_frame_;
   std::shared_ptr<StreamSink> sink = sink_;

@@ -17,6 +17,7 @@
 #include "core/model/generator.h"
 #include "core/util/mutex.h"
 #include "server/convert.h"
+#include "server/frame_wire.h"
 #include "server/session_wakeups.h"
 #include "tdbn/v1/motion_service.pb.h"
 
@@ -43,8 +44,6 @@ struct StreamCounters {
   double lag_ms = 0;
   double max_lag_ms = 0;
 };
-
-using SharedFrame = std::shared_ptr<const v1::Frame>;
 
 // Owned through std::shared_ptr when the pacing loop is to be told of its changes (`wakeups`).
 class Session : public std::enable_shared_from_this<Session> {
@@ -91,8 +90,8 @@ class Session : public std::enable_shared_from_this<Session> {
 
   // Up to `max` frames for the attached `sink`, oldest first; counts them as sent.
   std::vector<SharedFrame> TakeFrames(const StreamSink* sink, int max);
-  // The same into `out` (cleared first), so the caller can reuse its capacity.
-  void TakeFrames(const StreamSink* sink, int max, std::vector<SharedFrame>* out);
+  // The same appended to `out`, so the caller can reuse its capacity; returns how many.
+  int TakeFrames(const StreamSink* sink, int max, std::vector<SharedFrame>* out);
   // Lock-free hint: false if the outbox was empty when last changed. A frame appended after this
   // returned false is followed by the sink's OnFramesReady, so a false never loses a frame.
   bool HasFramesToTake() const { return outbox_size_.load(std::memory_order_acquire) > 0; }
@@ -165,7 +164,8 @@ class Session : public std::enable_shared_from_this<Session> {
   int64_t last_touched_ns_ ABSL_GUARDED_BY(mu_);
   // Contiguous, ends at next_frame_ - 1. Mutable frames only so that the oldest one is reused
   // for the next frame once nobody else holds it: no allocation per frame after warm-up.
-  std::deque<std::shared_ptr<v1::Frame>> retained_ ABSL_GUARDED_BY(mu_);
+  std::deque<std::shared_ptr<EncodedFrame>> retained_ ABSL_GUARDED_BY(mu_);
+  v1::Frame scratch_ ABSL_GUARDED_BY(mu_);  // each frame is built here, then serialised
 
   // The attached stream.
   std::shared_ptr<StreamSink> sink_ ABSL_GUARDED_BY(mu_);

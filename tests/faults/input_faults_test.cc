@@ -208,8 +208,9 @@ grpc::Status StreamGarbage(grpc::GenericStub* stub, const std::string& bytes) {
   return status;
 }
 
-// Each one is INVALID_ARGUMENT naming what it should have been (the server parses unary requests
-// itself: gRPC's typed handlers would answer UNIMPLEMENTED with no message).
+// Each one is INVALID_ARGUMENT naming what it should have been (the server parses requests
+// itself: gRPC's typed handlers would answer UNIMPLEMENTED with no message, and a stream's
+// unparsable message would look like the client half-closing).
 TEST_F(MalformedInputTest, GarbageBytesToEveryMethodAreErrorsAndTheServerLivesOn) {
   grpc::GenericStub generic(channel_);
   const std::vector<std::string> unary = {"ListModels", "GetModel",     "CreateSession",
@@ -232,7 +233,7 @@ TEST_F(MalformedInputTest, GarbageBytesToEveryMethodAreErrorsAndTheServerLivesOn
   for (const std::string& bytes : Garbage()) {
     const grpc::Status s = StreamGarbage(&generic, bytes);
     EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
-    EXPECT_THAT(s.error_message(), HasSubstr("attach"));
+    EXPECT_THAT(s.error_message(), HasSubstr("not a valid tdbn.v1.StreamMotionRequest"));
     ++codes[absl::StrCat("StreamMotion ", s.error_code(), " ", s.error_message())];
   }
   for (const auto& [outcome, n] : codes) std::printf("%dx %s\n", n, outcome.c_str());

@@ -62,7 +62,7 @@ class PacingLoopTest : public ::testing::Test {
 
   std::vector<int64_t> Take(Session& s, const StreamSink* sink) {
     std::vector<int64_t> out;
-    for (const auto& f : s.TakeFrames(sink, 1000)) out.push_back(f->index());
+    for (const auto& f : s.TakeFrames(sink, 1000)) out.push_back(f->index);
     return out;
   }
 
@@ -83,8 +83,9 @@ TEST_F(PacingLoopTest, LookaheadStepsFramesDueWithinItAndNoEarlier) {
   loop.RunOnce(t0_ + kFrame - 1 * kMs);
   auto frames = s->TakeFrames(sink.get(), 10);
   ASSERT_EQ(frames.size(), 1u);
-  EXPECT_EQ(frames[0]->index(), 1);
-  EXPECT_EQ(frames[0]->timestamp_ns(), kFrame);  // stamped with its schedule, not its making
+  EXPECT_EQ(frames[0]->index, 1);
+  EXPECT_EQ(DecodeFrame(*frames[0]).timestamp_ns(),
+            kFrame);  // stamped with its schedule, not its making
   v1::Pacing pacing;
   EXPECT_EQ(s->stream_counters(&pacing)->late_frames, 0);
 }
@@ -156,6 +157,56 @@ TEST_F(PacingLoopTest, AStaleHeapEntryDoesNotDelayAReattachedStream) {
   // The old entry (t0 + 25 ms) is stale: nothing is stepped then; the next is at t0 + 35 ms.
   EXPECT_EQ(loop.RunOnce(t0_ + kFrame), t0_ + 10 * kMs + kFrame);
   EXPECT_TRUE(Take(*s, sink2.get()).empty());
+}
+
+// Two step threads and chunks of one session, so every wake is cut and shared: each session
+// still gets each frame once, in order, with the same motion as when one thread steps it, and each
+// stream is told once per wake.
+TEST_F(PacingLoopTest, StepThreadsShareAWakeAndChangeNothingButWhoSteps) {
+  PacingOptions threaded = NoRescan(0);
+  threaded.step_threads = 2;
+  threaded.sessions_per_chunk = 1;
+  threaded.streams_per_chunk = 1;
+  PacingLoop parallel(registry_.get(), threaded);
+  constexpr int kSessions = 4;  // and a fifth below, a single-threaded twin (the registry holds 8)
+  std::vector<std::shared_ptr<CountingSink>> sinks;
+  std::vector<std::shared_ptr<Session>> sessions;
+  for (int i = 0; i < kSessions; ++i) {
+    sinks.push_back(std::make_shared<CountingSink>());
+    sessions.push_back(Attached(sinks.back(), t0_, v1::PACING_AS_FAST_AS_READ));
+  }
+  std::vector<std::vector<std::string>> wires(kSessions);
+  for (int wake = 0; wake < 20; ++wake) {
+    parallel.RunOnce(t0_ + wake * kMs);
+    for (int i = 0; i < kSessions; ++i) {
+      for (const auto& f : sessions[i]->TakeFrames(sinks[i].get(), 1000)) {
+        ASSERT_EQ(f->index, static_cast<int64_t>(wires[i].size())) << "session " << i;
+        wires[i].push_back(f->wire);
+      }
+    }
+  }
+  for (int i = 0; i < kSessions; ++i) {
+    EXPECT_GE(wires[i].size(), 40u) << i;  // 2 chunks of 4 per wake it was not parked
+    EXPECT_LE(sinks[i]->ready, 20) << i;   // told at most once per wake
+  }
+
+  // The same seed stepped by one thread, one session at a time: the same frames (the wall-clock
+  // stamp aside, which the comparison leaves out).
+  PacingLoop serial(registry_.get(), NoRescan(0));
+  auto sink = std::make_shared<CountingSink>();
+  auto twin = Attached(sink, t0_, v1::PACING_AS_FAST_AS_READ);
+  std::vector<v1::Frame> got;
+  while (got.size() < wires[0].size()) {
+    serial.RunOnce(t0_);
+    for (const auto& f : twin->TakeFrames(sink.get(), 1000)) got.push_back(DecodeFrame(*f));
+  }
+  for (size_t k = 0; k < wires[0].size(); ++k) {
+    v1::Frame want;
+    ASSERT_TRUE(want.ParseFromString(wires[0][k]));
+    want.clear_server_time_unix_ns();
+    got[k].clear_server_time_unix_ns();
+    ASSERT_EQ(got[k].SerializeAsString(), want.SerializeAsString()) << "frame " << k;
+  }
 }
 
 }  // namespace

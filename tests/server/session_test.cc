@@ -54,7 +54,7 @@ class SessionTest : public ::testing::Test {
                              std::vector<SharedFrame>* frames = nullptr) {
     std::vector<int64_t> out;
     for (const auto& f : s.TakeFrames(sink, 1000)) {
-      out.push_back(f->index());
+      out.push_back(f->index);
       if (frames) frames->push_back(f);
     }
     return out;
@@ -148,7 +148,9 @@ TEST_F(SessionTest, ResumeFromRetainedFrameHasNoGapOrRepeat) {
   for (size_t i = 0; i < resumed.size(); ++i) EXPECT_EQ(resumed[i], static_cast<int64_t>(3 + i));
   // Re-sent frames are the same frames, not regenerated ones.
   for (size_t i = 3; i < before.size(); ++i) {
-    EXPECT_EQ(after[i - 3]->joint_angles_deg(0), before[i]->joint_angles_deg(0));
+    EXPECT_EQ(after[i - 3]->wire, before[i]->wire);
+    EXPECT_EQ(DecodeFrame(*after[i - 3]).joint_angles_deg(0),
+              DecodeFrame(*before[i]).joint_angles_deg(0));
   }
 }
 
@@ -183,9 +185,11 @@ TEST_F(SessionTest, ControlAppliesFromTheNextGeneratedFrame) {
   ASSERT_TRUE(applies.ok());
   EXPECT_EQ(*applies, 5);
   loop_->RunOnce(now_ + kSec / 5);
-  for (const auto& f : s->TakeFrames(sink.get(), 100)) {
-    EXPECT_EQ(f->control().named(), f->index() < 5 ? "walk" : "run") << f->index();
-    ASSERT_EQ(f->control_weights_size(), 1);
+  for (const auto& encoded : s->TakeFrames(sink.get(), 100)) {
+    const v1::Frame f = DecodeFrame(*encoded);
+    EXPECT_EQ(f.index(), encoded->index);
+    EXPECT_EQ(f.control().named(), f.index() < 5 ? "walk" : "run") << f.index();
+    ASSERT_EQ(f.control_weights_size(), 1);
   }
   v1::Control bad;
   bad.set_named("fly");
