@@ -294,7 +294,17 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
   scratch_.set_timestamp_ns(static_cast<int64_t>(std::llround(next_frame_ * 1e9 / fps_)));
   scratch_.set_perturbed(next_frame_ < perturbed_until_);
   encoded->index = next_frame_;
-  scratch_.SerializeToString(&encoded->wire);  // keeps the string's capacity
+  // A string grown in place doubles its capacity, and over a session's life every retained frame
+  // would end up with about twice the room it needs: a frame that outgrows its string gets a new
+  // one sized for it, with a little slack as frames grow by a few bytes over a session.
+  const size_t size = scratch_.ByteSizeLong();  // also caches the sizes for the write below
+  if (encoded->wire.capacity() < size) {
+    std::string fresh;
+    fresh.reserve(size + 32);
+    encoded->wire.swap(fresh);
+  }
+  encoded->wire.resize(size);  // within the capacity: no allocation
+  scratch_.SerializeWithCachedSizesToArray(reinterpret_cast<uint8_t*>(encoded->wire.data()));
   if (pacing_ == v1::PACING_REALTIME) {
     const double lag_ms = std::max<double>(0, (now_ns - ScheduleNs(next_frame_)) / 1e6);
     counters_.lag_ms = lag_ms;

@@ -240,6 +240,63 @@ TEST_F(MalformedInputTest, GarbageBytesToEveryMethodAreErrorsAndTheServerLivesOn
   ExpectServing(stub_.get());
 }
 
+// After a good attach, an unparsable message ends the stream with INVALID_ARGUMENT (it is not
+// taken for the client half-closing, which would keep the frames flowing), and the session is
+// left detached and resumable.
+TEST_F(MalformedInputTest, GarbageAfterTheAttachEndsTheStreamAndKeepsTheSession) {
+  grpc::GenericStub generic(channel_);
+  const std::string id = CreateSession(stub_.get());
+  grpc::CompletionQueue cq;
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, seconds(10));
+  void* tag;
+  bool ok;
+  auto next = [&](intptr_t want) {
+    EXPECT_TRUE(cq.Next(&tag, &ok));
+    EXPECT_EQ(tag, reinterpret_cast<void*>(want));
+    return ok;
+  };
+  auto call = generic.PrepareCall(&ctx, "/tdbn.v1.MotionService/StreamMotion", &cq);
+  call->StartCall(reinterpret_cast<void*>(1));
+  ASSERT_TRUE(next(1));
+  v1::StreamMotionRequest attach;
+  attach.mutable_attach()->set_session_id(id);
+  attach.mutable_attach()->set_pacing(v1::PACING_REALTIME);
+  grpc::Slice attach_bytes(attach.SerializeAsString());
+  call->Write(grpc::ByteBuffer(&attach_bytes, 1), reinterpret_cast<void*>(2));
+  ASSERT_TRUE(next(2));
+  grpc::ByteBuffer reply;
+  call->Read(&reply, reinterpret_cast<void*>(3));
+  ASSERT_TRUE(next(3));
+  std::vector<grpc::Slice> slices;
+  ASSERT_TRUE(reply.Dump(&slices).ok());
+  std::string bytes;
+  for (const grpc::Slice& sl : slices)
+    bytes.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+  v1::StreamMotionResponse attached;
+  ASSERT_TRUE(attached.ParseFromString(bytes));
+  ASSERT_TRUE(attached.has_attached());
+
+  grpc::Slice garbage(Garbage()[1]);
+  call->Write(grpc::ByteBuffer(&garbage, 1), reinterpret_cast<void*>(4));
+  next(4);
+  int reads = 0;  // frames that were already on their way
+  for (;; ++reads) {
+    call->Read(&reply, reinterpret_cast<void*>(5));
+    if (!next(5)) break;
+    ASSERT_LT(reads, 1000) << "the stream did not end";
+  }
+  grpc::Status status;
+  call->Finish(&status, reinterpret_cast<void*>(6));
+  next(6);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+  EXPECT_THAT(status.error_message(), HasSubstr("not a valid tdbn.v1.StreamMotionRequest"));
+  v1::SessionInfo info;
+  EXPECT_TRUE(WaitFor([&] { return GetSession(stub_.get(), id, &info).ok() && !info.attached(); },
+                      seconds(5)));
+  ExpectServing(stub_.get());
+}
+
 // The status of a stream whose first message is `attach` and, if given, a second message.
 grpc::Status StreamWith(Stub* stub, const v1::StreamMotionRequest& first,
                         const v1::StreamMotionRequest* second = nullptr,
