@@ -18,7 +18,9 @@ add_custom_command(
   DEPENDS ${_fuzz_proto} protobuf::protoc
   COMMENT "tdbn.v1 messages for the fuzzers (no gRPC stubs)")
 add_library(tdbn_fuzz_session STATIC ${_fuzz_gen}/tdbn/v1/motion_service.pb.cc
-            ${PROJECT_SOURCE_DIR}/server/convert.cc ${PROJECT_SOURCE_DIR}/server/session.cc)
+            ${PROJECT_SOURCE_DIR}/server/convert.cc ${PROJECT_SOURCE_DIR}/server/session.cc
+            ${PROJECT_SOURCE_DIR}/server/frame_wire.cc
+            ${PROJECT_SOURCE_DIR}/server/stream_request.cc)
 target_include_directories(tdbn_fuzz_session PUBLIC ${_fuzz_gen} ${PROJECT_SOURCE_DIR})
 target_link_libraries(tdbn_fuzz_session PUBLIC protobuf::libprotobuf tdbn_model tdbn_util
                       absl::status absl::statusor absl::strings absl::time Threads::Threads)

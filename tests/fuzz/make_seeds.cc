@@ -108,6 +108,19 @@ int main(int argc, char** argv) {
   resume_attach.mutable_attach()->set_pacing(v1::PACING_REALTIME);
   Add(1, resume_attach, &mix);
   Write(dir + "/server_request/mix_resume", mix);
+
+  std::string many;
+  Add(0, create, &many);
+  v1::StreamMotionRequest attach_many;
+  *attach_many.mutable_attach_many()->add_sessions() = attach.attach();
+  Add(1, attach_many, &many);
+  v1::StreamMotionRequest slot_run = run;
+  slot_run.set_slot(0);
+  Add(1, slot_run, &many);
+  v1::StreamMotionRequest bad_slot = run;
+  bad_slot.set_slot(1);
+  Add(1, bad_slot, &many);
+  Write(dir + "/server_request/attach_many_slot", many);
   std::printf("seeds written under %s\n", dir.c_str());
   return 0;
 }

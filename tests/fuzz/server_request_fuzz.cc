@@ -2,20 +2,25 @@
 // session logic (server/session.h, server/convert.h) without gRPC, against the shipped default
 // model. The script is records [kind: 1 byte][length: 2 bytes LE][serialized message]:
 //   kind % 3 == 0  CreateSessionRequest  (replaces the current session)
-//   kind % 3 == 1  StreamMotionRequest   (attach first, then controls, as MotionService does)
+//   kind % 3 == 1  StreamMotionRequest   (attach or attach_many first, then controls, as
+//                                         MotionService does; the one session is named "s")
 //   kind % 3 == 2  UpdateControlRequest
 // After each accepted request the session generates and hands out a couple of frames, so the
-// controls and perturbations really reach the generator.
+// controls and perturbations really reach the generator, and the frames are assembled into the
+// stream's messages (server/frame_wire.h), which must parse back with every frame in them.
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/io/model_file.h"
 #include "google/protobuf/stubs/logging.h"
 #include "server/convert.h"
+#include "server/frame_wire.h"
 #include "server/session.h"
+#include "server/stream_request.h"
 #include "tdbn/v1/motion_service.pb.h"
 #include "tests/fuzz/fuzz_util.h"
 
@@ -39,7 +44,8 @@ class NullSink : public tdbn::server::StreamSink {
   void OnSessionEnded(const absl::Status&) override {}
 };
 
-// Generates up to `n` frames the way the pacing loop does, then lets the stream take them.
+// Generates up to `n` frames the way the pacing loop does, then lets the stream take them and
+// writes them as both kinds of frames message.
 void Generate(Session* session, const NullSink* sink, int64_t* now_ns, int n) {
   for (int i = 0; i < n; ++i) {
     *now_ns += 25'000'000;
@@ -51,7 +57,26 @@ void Generate(Session* session, const NullSink* sink, int64_t* now_ns, int n) {
     if (!status.ok()) tdbn::fuzz::Die("Generator::Step", status);
     session->EndStep(frame, *now_ns, *now_ns);
   }
-  session->TakeFrames(sink, 64);
+  const std::vector<tdbn::server::SharedFrame> frames = session->TakeFrames(sink, 64);
+  std::string single, many;
+  tdbn::server::AppendFrameChunkResponse(frames, session->last_lag_ms(), &single);
+  const tdbn::server::SlotRange range{0, session->last_lag_ms(), 0, frames.size()};
+  tdbn::server::AppendSessionFramesResponse({&range, 1}, frames, &many);
+  tdbn::v1::StreamMotionResponse parsed;
+  if (!parsed.ParseFromString(single) ||
+      parsed.frames().frames_size() != static_cast<int>(frames.size())) {
+    tdbn::fuzz::Die("AppendFrameChunkResponse", absl::InternalError("does not parse back"));
+  }
+  if (!parsed.ParseFromString(many) || parsed.session_frames().chunks_size() != 1 ||
+      parsed.session_frames().chunks(0).chunk().frames_size() != static_cast<int>(frames.size())) {
+    tdbn::fuzz::Die("AppendSessionFramesResponse", absl::InternalError("does not parse back"));
+  }
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (parsed.session_frames().chunks(0).chunk().frames(static_cast<int>(i)).index() !=
+        frames[i]->index) {
+      tdbn::fuzz::Die("AppendSessionFramesResponse", absl::InternalError("frame index changed"));
+    }
+  }
 }
 
 // MotionService::StreamMotion's handling of one message, minus the transport.
@@ -59,13 +84,14 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
                           const std::shared_ptr<NullSink>& sink, bool* attached, int64_t now_ns) {
   using Request = tdbn::v1::StreamMotionRequest;
   if (!*attached) {
-    if (request.kind_case() != Request::kAttach) return absl::InvalidArgumentError("attach");
-    const tdbn::v1::Attach& attach = request.attach();
-    if (attach.pacing() != tdbn::v1::PACING_UNSPECIFIED &&
-        attach.pacing() != tdbn::v1::PACING_REALTIME &&
-        attach.pacing() != tdbn::v1::PACING_AS_FAST_AS_READ) {
-      return absl::InvalidArgumentError("attach.pacing");
+    if (absl::Status s = tdbn::server::ValidateAttachMessage(request); !s.ok()) return s;
+    // The registry knows one session, "s": an attach_many naming it alone attaches it as slot 0.
+    const bool many = request.kind_case() == Request::kAttachMany;
+    if (many && request.attach_many().sessions_size() != 1) {
+      return absl::NotFoundError("attach_many.sessions[1]: no such session");
     }
+    const tdbn::v1::Attach& attach = many ? request.attach_many().sessions(0) : request.attach();
+    if (attach.session_id() != "s") return absl::NotFoundError("attach.session_id");
     Session::AttachOptions options;
     if (attach.has_from_frame()) options.from_frame = attach.from_frame();
     options.pacing = attach.pacing();
@@ -76,6 +102,7 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
     *attached = true;
     return absl::OkStatus();
   }
+  if (request.slot() != 0) return absl::InvalidArgumentError("slot");
   switch (request.kind_case()) {
     case Request::kSetControl:
       return session->SetControl(request.set_control(), "set_control", now_ns).status();
