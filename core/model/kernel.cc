@@ -10,7 +10,10 @@ namespace {
 // run anywhere, and these two functions are most of a frame's cost. Floating-point contraction is
 // off for this file (CMake), so every clone does the same roundings in the same order and a seed
 // gives the same frames on every CPU.
-#if defined(__x86_64__) && defined(__ELF__)
+// Not under the sanitizers: the loader runs the clone resolver before their runtime is set up
+// (ThreadSanitizer crashes there), and they test the same source in its baseline build.
+#if defined(__x86_64__) && defined(__ELF__) && !defined(__SANITIZE_THREAD__) && \
+    !defined(__SANITIZE_ADDRESS__)
 #define TDBN_KERNEL_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define TDBN_KERNEL_CLONES
