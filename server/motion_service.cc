@@ -107,14 +107,12 @@ class StreamReactor final : public StreamReactorBase {
   void OnReadDone(bool ok) override {
     TDBN_TSAN_REACTION(this);
     if (!ok) {
-      // gRPC reports a message it cannot parse like a half-close. Before the attach either one
-      // leaves the stream with nothing to do: end it rather than wait for the client's deadline.
-      // After it: no more control messages; frames keep flowing until cancel.
+      // The client half-closed. Before the attach that leaves the stream with nothing to do: end
+      // it rather than wait for the client's deadline. After it: no more control messages;
+      // frames keep flowing until cancel. (Unparsable messages arrive as bytes: see below.)
       if (sessions_.empty()) {
         tdbn::MutexLock lock(&mu_);
-        FinishLocked(Invalid("attach",
-                             "the stream ended, or its first message could not be "
-                             "parsed, before an attach message"));
+        FinishLocked(Invalid("attach", "the stream ended before an attach message"));
       }
       return;
     }
