@@ -3,6 +3,7 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <sched.h>
 
 #include <algorithm>
 #include <chrono>
@@ -11,6 +12,20 @@
 #include "absl/strings/str_cat.h"
 
 namespace tdbn::server {
+
+namespace {
+
+// The CPUs this process may run on (a container's cpuset, taskset), at most 8: chunks of 32
+// sessions rarely find more threads work, and every thread is one more to wake.
+int DefaultStepThreads() {
+  cpu_set_t cpus;
+  int n = 0;
+  if (sched_getaffinity(0, sizeof cpus, &cpus) == 0) n = CPU_COUNT(&cpus);
+  if (n <= 0) n = static_cast<int>(std::thread::hardware_concurrency());
+  return std::clamp(n, 1, 8);
+}
+
+}  // namespace
 
 absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
     std::unique_ptr<ModelRepository> models, const ServerOptions& options) {
@@ -43,10 +58,7 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   s->registry_ = std::make_unique<SessionRegistry>(s->models_.get(), ro, options.log);
   // Frames due within 1 ms are generated together (at most 1 ms early; see PacingLoop).
   PacingOptions pacing{.lookahead_ns = 1000000};
-  pacing.step_threads =
-      options.step_threads > 0
-          ? options.step_threads
-          : std::max<int>(1, static_cast<int>(std::thread::hardware_concurrency()));
+  pacing.step_threads = options.step_threads > 0 ? options.step_threads : DefaultStepThreads();
   s->loop_ = std::make_unique<PacingLoop>(s->registry_.get(), pacing);
   s->service_ = std::make_unique<MotionServiceImpl>(s->models_.get(), s->registry_.get(),
                                                     s->loop_.get(), options.auth_token);

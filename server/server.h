@@ -25,8 +25,8 @@ struct ServerOptions {
   absl::Duration idle_ttl = absl::Minutes(5);
   int max_frames_per_chunk = 64;
   int retained_frames = 256;
-  // Threads that generate frames (and build the streams' messages), in [0, 256]; 0 = one per
-  // hardware thread. Each wake of the pacing loop is split over them (see PacingLoop).
+  // Threads that generate frames (and build the streams' messages), in [0, 256]; 0 = one per CPU
+  // the process may run on, at most 8. Each wake of the pacing loop is shared by them (PacingLoop).
   int step_threads = 0;
   std::string tls_cert_pem;  // both empty = plaintext
   std::string tls_key_pem;

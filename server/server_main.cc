@@ -22,7 +22,7 @@ ABSL_FLAG(absl::Duration, idle_ttl, absl::Minutes(5), "Detached sessions are evi
 ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ message");
 ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
 ABSL_FLAG(int, step_threads, 0,
-          "Threads generating frames and building messages (0 = one per hardware thread)");
+          "Threads generating frames and building messages (0 = one per CPU available, at most 8)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain file (with --tls_key: TLS)");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key file");
 ABSL_FLAG(std::string, auth_token, "",

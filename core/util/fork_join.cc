@@ -1,5 +1,7 @@
 #include "core/util/fork_join.h"
 
+#include <algorithm>
+
 namespace tdbn {
 
 ForkJoinPool::ForkJoinPool(int size) {
@@ -35,7 +37,10 @@ void ForkJoinPool::Run(int chunks, absl::FunctionRef<void(int, int)> fn) {
     chunks_ = chunks;
     ++generation_;
   }
-  start_.SignalAll();
+  // Wake only as many threads as there are chunks for besides the caller's first: a wake of a
+  // few chunks on a many-core machine should not get every thread out of bed.
+  const int helpers = std::min(chunks - 1, static_cast<int>(threads_.size()));
+  for (int i = 0; i < helpers; ++i) start_.Signal();
   Claim(fn, chunks, 0);
   // Every chunk is claimed: wait only for those pool threads are still running.
   tdbn::MutexLock lock(&mu_);

@@ -778,5 +778,61 @@ TEST_F(ServerTest, AttachManyReportsAClosedSessionAndStreamsTheOthers) {
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
 }
 
+// Options out of range are refused before anything listens, naming the option.
+TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
+  struct Case {
+    const char* name;
+    void (*edit)(ServerOptions*);
+  };
+  const Case cases[] = {
+      {"max_sessions", [](ServerOptions* o) { o->max_sessions = 0; }},
+      {"max_frames_per_chunk", [](ServerOptions* o) { o->max_frames_per_chunk = 4097; }},
+      {"step_threads", [](ServerOptions* o) { o->step_threads = -1; }},
+      {"step_threads", [](ServerOptions* o) { o->step_threads = 257; }},
+      {"tls_cert", [](ServerOptions* o) { o->tls_cert_pem = "x"; }},
+  };
+  for (const Case& c : cases) {
+    ServerOptions options;
+    options.listen = "127.0.0.1:0";
+    c.edit(&options);
+    auto models = std::make_unique<ModelRepository>();
+    auto server = TdbnServer::Start(std::move(models), options);
+    ASSERT_FALSE(server.ok()) << c.name;
+    EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument) << c.name;
+    EXPECT_THAT(server.status().message(), HasSubstr(c.name));
+  }
+}
+
+// A server with an explicit number of step threads streams like the default one.
+TEST(ServerOptionsTest, OneStepThreadStillStreams) {
+  ServerOptions options;
+  options.step_threads = 1;
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  auto stub = Connect(server->port());
+  grpc::ClientContext cctx;
+  SetDeadline(&cctx);
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  v1::CreateSessionResponse created;
+  ASSERT_TRUE(stub->CreateSession(&cctx, req, &created).ok());
+  grpc::ClientContext sctx;
+  SetDeadline(&sctx);
+  auto stream = stub->StreamMotion(&sctx);
+  v1::StreamMotionRequest attach;
+  attach.mutable_attach()->set_session_id(created.session_id());
+  attach.mutable_attach()->set_pacing(v1::PACING_AS_FAST_AS_READ);
+  ASSERT_TRUE(stream->Write(attach));
+  int64_t next = 0;
+  v1::StreamMotionResponse resp;
+  while (next < 100 && stream->Read(&resp)) {
+    for (const v1::Frame& f : resp.frames().frames()) ASSERT_EQ(f.index(), next++);
+  }
+  EXPECT_GE(next, 100);  // whole chunks
+  sctx.TryCancel();
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  server->Shutdown(absl::Seconds(2));
+}
+
 }  // namespace
 }  // namespace tdbn::server
