@@ -3,9 +3,11 @@
 #include <grpcpp/grpcpp.h>
 
 #include <deque>
+#include <memory>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "client/frame_copy.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
 
@@ -17,6 +19,9 @@ class MultiStream::Call final
   Call(std::unique_ptr<grpc::ClientContext> context, int num_sessions, MultiStreamOptions options)
       : context_(std::move(context)),
         options_(std::move(options)),
+        arena_block_(new char[kArenaBlockBytes]),
+        arena_(ArenaOptionsFor(arena_block_.get())),
+        read_(NewRead()),
         counters_(num_sessions),
         origin_ns_(num_sessions, 0) {}
 
@@ -43,7 +48,7 @@ class MultiStream::Call final
     }
     TDBN_HAPPENS_BEFORE(this);
     StartWrite(&write_);
-    StartRead(&read_);
+    StartRead(read_);
     StartCall();
   }
 
@@ -91,22 +96,22 @@ class MultiStream::Call final
   void OnReadDone(bool ok) override {
     TDBN_TSAN_REACTION(this);
     if (!ok) return;  // the server finished: OnDone follows
-    deliver_.clear();
+    size_t delivered = 0;
     std::vector<std::pair<uint32_t, absl::Status>> ended;
     bool finish = false;
     const int64_t now = SteadyNowNs();
     {
       tdbn::MutexLock lock(&mu_);
-      switch (read_.kind_case()) {
+      switch (read_->kind_case()) {
         case v1::StreamMotionResponse::kAttachedMany:
-          attached_ = read_.attached_many();
+          attached_ = read_->attached_many();
           for (int i = 0; i < attached_.sessions_size() && i < static_cast<int>(origin_ns_.size());
                ++i) {
             origin_ns_[i] = ScheduleOriginNs(attached_.sessions(i), now, sent_ns_);
           }
           break;
         case v1::StreamMotionResponse::kSessionFrames:
-          for (v1::SlotChunk& chunk : *read_.mutable_session_frames()->mutable_chunks()) {
+          for (const v1::SlotChunk& chunk : read_->session_frames().chunks()) {
             const uint32_t slot = chunk.slot();
             if (slot >= counters_.size()) continue;
             const bool known = slot < static_cast<uint32_t>(attached_.sessions_size());
@@ -114,7 +119,7 @@ class MultiStream::Call final
                 known && attached_.sessions(slot).fps() > 0 ? attached_.sessions(slot).fps() : 40.0;
             const int64_t first = known ? attached_.sessions(slot).first_frame() : 0;
             StreamCounters& c = counters_[slot];
-            for (v1::Frame& frame : *chunk.mutable_chunk()->mutable_frames()) {
+            for (const v1::Frame& frame : chunk.chunk().frames()) {
               // A session that has its max_frames_per_session waits for the others silently.
               if (options_.max_frames_per_session > 0 &&
                   c.frames >= options_.max_frames_per_session) {
@@ -123,18 +128,19 @@ class MultiStream::Call final
               const int64_t index = frame.index();
               if (!c.Count(index)) continue;
               if (c.frames == options_.max_frames_per_session) ++sessions_complete_;
-              ReceivedFrame received;
-              received.arrival_ns = now;
-              if (options_.pacing != v1::PACING_AS_FAST_AS_READ) {
-                received.lateness_ms = LatenessMs(now, origin_ns_[slot], first, index, fps);
-              }
-              received.frame = std::move(frame);
-              deliver_.push_back({slot, std::move(received)});
+              if (delivered == deliver_.size()) deliver_.emplace_back();
+              Delivery& d = deliver_[delivered++];
+              d.slot = slot;
+              d.frame.arrival_ns = now;
+              d.frame.lateness_ms = options_.pacing != v1::PACING_AS_FAST_AS_READ
+                                        ? LatenessMs(now, origin_ns_[slot], first, index, fps)
+                                        : 0;
+              OverwriteFrame(frame, &d.frame.frame);
             }
           }
           break;
         case v1::StreamMotionResponse::kSessionEnded: {
-          const v1::SessionEnded& e = read_.session_ended();
+          const v1::SessionEnded& e = read_->session_ended();
           ended.push_back(
               {e.slot(), absl::Status(static_cast<absl::StatusCode>(e.code()), e.message())});
           break;
@@ -148,16 +154,19 @@ class MultiStream::Call final
         finish = true;
       }
     }
-    for (const Delivery& d : deliver_) options_.on_frame(d.slot, d.frame);
+    for (size_t i = 0; i < delivered; ++i) options_.on_frame(deliver_[i].slot, deliver_[i].frame);
     if (options_.on_session_ended) {
       for (auto& [slot, status] : ended) options_.on_session_ended(slot, status);
     }
+    // The next message is parsed into a fresh arena: the last one's objects go all at once.
+    arena_.Reset();
+    read_ = NewRead();
     TDBN_HAPPENS_BEFORE(this);
     if (finish) {
       context_->TryCancel();  // every session has its frames: OnDone reports OK
       return;
     }
-    StartRead(&read_);
+    StartRead(read_);
   }
 
   // StartWrite outside mu_ (see OnWriteDone), then whatever a write that completed meanwhile left
@@ -246,10 +255,27 @@ class MultiStream::Call final
   bool starting_ ABSL_GUARDED_BY(mu_) = false;  // a thread is in (or about to call) StartWrite
   bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
   bool write_side_closed_ ABSL_GUARDED_BY(mu_) = false;
-  v1::StreamMotionResponse read_;  // one read outstanding; touched only by its callback
-  // The frames of one read, handed to on_frame after mu_ is released; reused read after read.
+  // Reads are parsed on an arena reset after each message: parsing into a reused heap message
+  // would free and reallocate every frame's sub-messages (Clear() deletes them), which was most
+  // of a load client's CPU at 80k frames/s. The first block is ours and is kept across resets.
+  static constexpr size_t kArenaBlockBytes = 256 << 10;  // a 100-frame message fits
+  static google::protobuf::ArenaOptions ArenaOptionsFor(char* block) {
+    google::protobuf::ArenaOptions o;
+    o.initial_block = block;
+    o.initial_block_size = kArenaBlockBytes;
+    o.max_block_size = 1 << 20;
+    return o;
+  }
+  v1::StreamMotionResponse* NewRead() {
+    return google::protobuf::Arena::CreateMessage<v1::StreamMotionResponse>(&arena_);
+  }
+  const std::unique_ptr<char[]> arena_block_;
+  google::protobuf::Arena arena_;   // touched only by the reading side, like read_
+  v1::StreamMotionResponse* read_;  // one read outstanding; touched only by its callback
+  // The frames of one read, handed to on_frame after mu_ is released; the entries (and their
+  // frames' sub-messages) are reused read after read (OverwriteFrame).
   struct Delivery {
-    uint32_t slot;
+    uint32_t slot = 0;
     ReceivedFrame frame;
   };
   std::vector<Delivery> deliver_;  // like read_, touched only by OnReadDone
