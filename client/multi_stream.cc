@@ -2,6 +2,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <algorithm>
 #include <deque>
 #include <memory>
 #include <utility>
@@ -12,6 +13,12 @@
 #include "core/util/tsan_annotations.h"
 
 namespace tdbn {
+namespace {
+
+// The server's limit on requests per steer_many (server/stream_request.h).
+constexpr size_t kMaxSteeringPerMessage = 16384;
+
+}  // namespace
 
 class MultiStream::Call final
     : public grpc::ClientBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse> {
@@ -190,8 +197,21 @@ class MultiStream::Call final
       return false;
     }
     if (queued_.empty() || done_) return false;
-    write_ = std::move(queued_.front());
-    queued_.pop_front();
+    if (queued_.size() == 1) {
+      write_ = std::move(queued_.front());
+      queued_.pop_front();
+    } else {
+      // What queued while the last write was in flight goes as one steer_many: steering all of a
+      // stream's sessions at once costs both sides one message, not one per session.
+      write_.Clear();
+      auto* requests = write_.mutable_steer_many()->mutable_requests();
+      const size_t n = std::min<size_t>(queued_.size(), kMaxSteeringPerMessage);
+      requests->Reserve(static_cast<int>(n));
+      for (size_t i = 0; i < n; ++i) {
+        *requests->Add() = std::move(queued_.front());
+        queued_.pop_front();
+      }
+    }
     writing_ = true;
     starting_ = true;
     return true;

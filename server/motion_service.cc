@@ -360,28 +360,43 @@ class StreamReactor final : public StreamReactorBase {
   }
 
   grpc::Status HandleControl() {
+    if (absl::Status s = SteeringRequests(request_, &steering_); !s.ok()) return ToGrpcStatus(s);
     const int64_t now = MonotonicNowNs();
-    const uint32_t slot = request_.slot();
+    for (size_t i = 0; i < steering_.size(); ++i) {
+      const grpc::Status s = HandleSteering(*steering_[i], static_cast<int>(i), now);
+      if (!s.ok()) return s;
+    }
+    return grpc::Status::OK;
+  }
+
+  // One steering request (set_control, perturb, pause or resume: SteeringRequests checked),
+  // the `index`th of request_.
+  grpc::Status HandleSteering(const v1::StreamMotionRequest& request, int index, int64_t now) {
+    const uint32_t slot = request.slot();
     if (slot >= sessions_.size()) {
-      return Invalid("slot",
+      return Invalid(absl::StrCat(SteeringField(request_, index), "slot"),
                      multi_ ? absl::StrCat("must be below ", sessions_.size(), ", got ", slot)
                             : absl::StrCat("must be 0 on a single-session stream, got ", slot));
     }
     {
       tdbn::MutexLock lock(&mu_);
       if (slot_ended_[slot]) {
-        return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
-                            absl::StrCat("slot ", slot, ": the session has ended"));
+        return grpc::Status(
+            grpc::StatusCode::FAILED_PRECONDITION,
+            absl::StrCat(SteeringField(request_, index), "slot ", slot, ": the session has ended"));
       }
     }
     Session& session = *sessions_[slot];
     absl::StatusOr<int64_t> applies;
-    switch (request_.kind_case()) {
+    switch (request.kind_case()) {
       case v1::StreamMotionRequest::kSetControl:
-        applies = session.SetControl(request_.set_control(), "set_control", now);
+        applies =
+            session.SetControl(request.set_control(),
+                               absl::StrCat(SteeringField(request_, index), "set_control"), now);
         break;
       case v1::StreamMotionRequest::kPerturb:
-        applies = session.Perturb(request_.perturb(), "perturb", now);
+        applies = session.Perturb(request.perturb(),
+                                  absl::StrCat(SteeringField(request_, index), "perturb"), now);
         break;
       case v1::StreamMotionRequest::kPause:
         applies = session.Pause(now);
@@ -389,16 +404,13 @@ class StreamReactor final : public StreamReactorBase {
       case v1::StreamMotionRequest::kResume:
         applies = session.Resume(now);
         break;
-      case v1::StreamMotionRequest::kAttach:
-      case v1::StreamMotionRequest::kAttachMany:
-        return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, "attach: already attached");
-      default:
-        return Invalid("kind", "one of set_control, perturb, pause, resume is required");
+      default:  // SteeringRequests lets nothing else through
+        return grpc::Status(grpc::StatusCode::INTERNAL, "unexpected steering request");
     }
     if (!applies.ok()) return ToGrpcStatus(applies.status());
-    if (request_.sequence() != 0) {
+    if (request.sequence() != 0) {
       v1::StreamMotionResponse response;
-      response.mutable_ack()->set_sequence(request_.sequence());
+      response.mutable_ack()->set_sequence(request.sequence());
       response.mutable_ack()->set_applies_from_frame(*applies);
       if (multi_) response.mutable_ack()->set_slot(slot);
       tdbn::MutexLock lock(&mu_);
@@ -542,8 +554,9 @@ class StreamReactor final : public StreamReactorBase {
   const int64_t wall_minus_mono_ns_ = WallNowUnixNs() - MonotonicNowNs();
   const std::shared_ptr<StreamHandle> handle_;
   bool registered_ = false;
-  grpc::ByteBuffer request_bytes_;   // reads are sequential: one outstanding
-  v1::StreamMotionRequest request_;  // request_bytes_ parsed
+  grpc::ByteBuffer request_bytes_;                        // reads are sequential: one outstanding
+  v1::StreamMotionRequest request_;                       // request_bytes_ parsed
+  std::vector<const v1::StreamMotionRequest*> steering_;  // request_'s, by HandleControl
   // Set once, under mu_, by the attach (the first read): one entry per slot (one for `attach`).
   // Only the reading thread writes them, so it reads them unlocked.
   std::vector<std::shared_ptr<Session>> sessions_;

@@ -27,6 +27,12 @@ absl::Status ValidateAttach(const v1::Attach& attach, const std::string& field) 
   return absl::OkStatus();
 }
 
+bool IsSteering(v1::StreamMotionRequest::KindCase kind) {
+  return kind == v1::StreamMotionRequest::kSetControl ||
+         kind == v1::StreamMotionRequest::kPerturb || kind == v1::StreamMotionRequest::kPause ||
+         kind == v1::StreamMotionRequest::kResume;
+}
+
 }  // namespace
 
 absl::Status ValidateAttachMessage(const v1::StreamMotionRequest& request) {
@@ -52,6 +58,48 @@ absl::Status ValidateAttachMessage(const v1::StreamMotionRequest& request) {
     }
   }
   return absl::OkStatus();
+}
+
+absl::Status SteeringRequests(const v1::StreamMotionRequest& request,
+                              std::vector<const v1::StreamMotionRequest*>* out) {
+  out->clear();
+  const auto kind = request.kind_case();
+  if (kind == v1::StreamMotionRequest::kAttach || kind == v1::StreamMotionRequest::kAttachMany) {
+    return absl::FailedPreconditionError("attach: already attached");
+  }
+  if (IsSteering(kind)) {
+    out->push_back(&request);
+    return absl::OkStatus();
+  }
+  if (kind != v1::StreamMotionRequest::kSteerMany) {
+    return Invalid("kind", "one of set_control, perturb, pause, resume, steer_many is required");
+  }
+  if (request.slot() != 0) {
+    return Invalid("slot", "must be 0 on steer_many: each of its requests names its own slot");
+  }
+  if (request.sequence() != 0) {
+    return Invalid("sequence",
+                   "must be 0 on steer_many: each of its requests carries its own sequence");
+  }
+  const auto& requests = request.steer_many().requests();
+  if (requests.empty() || requests.size() > kMaxSteeringPerMessage) {
+    return Invalid("steer_many.requests", absl::StrCat("needs 1 to ", kMaxSteeringPerMessage,
+                                                       " requests, got ", requests.size()));
+  }
+  out->reserve(requests.size());
+  for (int i = 0; i < requests.size(); ++i) {
+    if (!IsSteering(requests[i].kind_case())) {
+      return Invalid(absl::StrCat("steer_many.requests[", i, "]"),
+                     "must be one of set_control, perturb, pause, resume");
+    }
+    out->push_back(&requests[i]);
+  }
+  return absl::OkStatus();
+}
+
+std::string SteeringField(const v1::StreamMotionRequest& request, int index) {
+  if (request.kind_case() != v1::StreamMotionRequest::kSteerMany) return "";
+  return absl::StrCat("steer_many.requests[", index, "].");
 }
 
 }  // namespace tdbn::server

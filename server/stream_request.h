@@ -1,7 +1,11 @@
-// Checks of StreamMotion's first message (attach or attach_many) that need no session: the
-// stream reactor runs them before touching any session, and the request fuzzer runs them too.
+// Checks of StreamMotion's messages that need no session (the attach or attach_many that opens a
+// stream, the steering messages after it): the stream reactor runs them before touching any
+// session, and the request fuzzer runs them too.
 #ifndef TDBN_SERVER_STREAM_REQUEST_H_
 #define TDBN_SERVER_STREAM_REQUEST_H_
+
+#include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "tdbn/v1/motion_service.pb.h"
@@ -15,6 +19,21 @@ inline constexpr int kMaxSessionsPerStream = 4096;
 // unless `request` is an attach or an attach_many of 1..kMaxSessionsPerStream distinct sessions,
 // each with a session id, a known pacing and from_frame >= 0 if set.
 absl::Status ValidateAttachMessage(const v1::StreamMotionRequest& request);
+
+// Requests one steer_many may hold.
+inline constexpr int kMaxSteeringPerMessage = 16384;
+
+// The steering requests a message after the attach stands for, in order, into `out` (cleared):
+// the message itself if it is a set_control, perturb, pause or resume; its requests if it is a
+// steer_many of 1..kMaxSteeringPerMessage of those with slot and sequence 0 on the steer_many
+// itself. An attach (or attach_many) is FAILED_PRECONDITION, anything else INVALID_ARGUMENT naming
+// the field. Pointers into `request`.
+absl::Status SteeringRequests(const v1::StreamMotionRequest& request,
+                              std::vector<const v1::StreamMotionRequest*>* out);
+
+// The field prefix of steering request `index` of `request` in error messages: "" for a single
+// steering message, "steer_many.requests[3]." in a steer_many.
+std::string SteeringField(const v1::StreamMotionRequest& request, int index);
 
 }  // namespace tdbn::server
 

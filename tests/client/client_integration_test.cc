@@ -226,6 +226,49 @@ TEST(MotionClientTest, StreamManyDeliversEverySessionAndSteersBySlot) {
   EXPECT_TRUE(client->CloseSession(fresh).ok());
 }
 
+// Steering every session at once: what queues behind the write in flight goes as one steer_many
+// and applies in order (slot 0 is sent run, then walk, and ends walking).
+TEST(MotionClientTest, StreamManySteersEverySessionAtOnceInOrder) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  constexpr int kSessions = 20;
+  std::vector<std::string> sessions;
+  for (int i = 0; i < kSessions; ++i) sessions.push_back(CreateSession(*client));
+  std::mutex mu;
+  std::vector<std::vector<v1::Frame>> frames(kSessions);
+  MultiStreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames_per_session = 40;
+  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
+    std::lock_guard<std::mutex> lock(mu);
+    frames.at(slot).push_back(f.frame);
+  };
+  auto stream = client->StreamMany(sessions, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  for (int i = 0; i < 1000; ++i) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (!frames[kSessions - 1].empty()) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  v1::Control run, walk;
+  run.set_named("run");
+  walk.set_named("walk");
+  for (uint32_t slot = 0; slot < kSessions; ++slot)
+    ASSERT_TRUE((*stream)->SetControl(slot, run).ok());
+  ASSERT_TRUE((*stream)->SetControl(0, walk).ok());
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(20)));
+  EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
+  ASSERT_EQ(frames[0].size(), 40u);
+  EXPECT_EQ(frames[0].back().control().named(), "walk");
+  for (int i = 1; i < kSessions; ++i) {
+    ASSERT_EQ(frames[i].size(), 40u) << i;
+    EXPECT_EQ(frames[i].front().control().named(), "walk") << i;
+    EXPECT_EQ(frames[i].back().control().named(), "run") << i;
+  }
+  for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
+}
+
 TEST(TdbnLoadTest, SessionsPerStreamShareCallsWithoutGaps) {
   Environment& env = Environment::Get();
   Process load(

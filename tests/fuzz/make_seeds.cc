@@ -121,6 +121,20 @@ int main(int argc, char** argv) {
   bad_slot.set_slot(1);
   Add(1, bad_slot, &many);
   Write(dir + "/server_request/attach_many_slot", many);
+
+  std::string steer;
+  Add(0, create, &steer);
+  Add(1, attach_many, &steer);
+  v1::StreamMotionRequest steer_many;
+  *steer_many.mutable_steer_many()->add_requests() = slot_run;
+  *steer_many.mutable_steer_many()->add_requests() = perturb;
+  *steer_many.mutable_steer_many()->add_requests() = pause;
+  *steer_many.mutable_steer_many()->add_requests() = resume;
+  Add(1, steer_many, &steer);
+  v1::StreamMotionRequest nested = steer_many;
+  *nested.mutable_steer_many()->add_requests() = steer_many;
+  Add(1, nested, &steer);
+  Write(dir + "/server_request/steer_many", steer);
   std::printf("seeds written under %s\n", dir.c_str());
   return 0;
 }

@@ -2,8 +2,9 @@
 // session logic (server/session.h, server/convert.h) without gRPC, against the shipped default
 // model. The script is records [kind: 1 byte][length: 2 bytes LE][serialized message]:
 //   kind % 3 == 0  CreateSessionRequest  (replaces the current session)
-//   kind % 3 == 1  StreamMotionRequest   (attach or attach_many first, then controls, as
-//                                         MotionService does; the one session is named "s")
+//   kind % 3 == 1  StreamMotionRequest   (attach or attach_many first, then controls or
+//                                         steer_many, as MotionService does; the one session is
+//                                         named "s")
 //   kind % 3 == 2  UpdateControlRequest
 // After each accepted request the session generates and hands out a couple of frames, so the
 // controls and perturbations really reach the generator, and the frames are assembled into the
@@ -102,21 +103,32 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
     *attached = true;
     return absl::OkStatus();
   }
-  if (request.slot() != 0) return absl::InvalidArgumentError("slot");
-  switch (request.kind_case()) {
-    case Request::kSetControl:
-      return session->SetControl(request.set_control(), "set_control", now_ns).status();
-    case Request::kPerturb:
-      return session->Perturb(request.perturb(), "perturb", now_ns).status();
-    case Request::kPause:
-      session->Pause(now_ns);
-      return absl::OkStatus();
-    case Request::kResume:
-      session->Resume(now_ns);
-      return absl::OkStatus();
-    default:
-      return absl::InvalidArgumentError("kind");
+  std::vector<const tdbn::v1::StreamMotionRequest*> steering;
+  if (absl::Status s = tdbn::server::SteeringRequests(request, &steering); !s.ok()) return s;
+  for (size_t i = 0; i < steering.size(); ++i) {
+    const Request& r = *steering[i];
+    const std::string field = tdbn::server::SteeringField(request, static_cast<int>(i));
+    if (r.slot() != 0) return absl::InvalidArgumentError(field + "slot");
+    absl::Status s;
+    switch (r.kind_case()) {
+      case Request::kSetControl:
+        s = session->SetControl(r.set_control(), field + "set_control", now_ns).status();
+        break;
+      case Request::kPerturb:
+        s = session->Perturb(r.perturb(), field + "perturb", now_ns).status();
+        break;
+      case Request::kPause:
+        session->Pause(now_ns);
+        break;
+      case Request::kResume:
+        session->Resume(now_ns);
+        break;
+      default:
+        tdbn::fuzz::Die("SteeringRequests", absl::InternalError("let a non-steering kind through"));
+    }
+    if (!s.ok()) return s;
   }
+  return absl::OkStatus();
 }
 
 void IgnoreProtobufLog(google::protobuf::LogLevel, const char*, int, const std::string&) {}

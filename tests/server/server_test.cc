@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -689,6 +690,65 @@ TEST_F(ServerTest, AttachManySteersOneSlotAndAcksIt) {
   grpc::Status s = stream->Finish();
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(s.error_message(), HasSubstr("slot"));
+}
+
+// steer_many: each request applies as if sent alone (its slot, its ack); the first that fails
+// ends the stream naming it, and those before it stay applied.
+TEST_F(ServerTest, SteerManyAppliesEachRequestAndNamesTheOneThatFails) {
+  const std::vector<std::string> ids = {
+      CreateSession(stub_.get(), 1), CreateSession(stub_.get(), 2), CreateSession(stub_.get(), 3)};
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ));
+  v1::StreamMotionRequest steer;
+  for (uint32_t slot : {0u, 2u}) {
+    v1::StreamMotionRequest* r = steer.mutable_steer_many()->add_requests();
+    r->set_slot(slot);
+    r->set_sequence(10 + slot);
+    r->mutable_set_control()->set_named("run");
+  }
+  ASSERT_TRUE(stream->Write(steer));
+  std::map<uint32_t, v1::Ack> acks;  // by slot
+  std::map<uint32_t, int64_t> run_from;
+  bool slot1_ran = false;
+  v1::StreamMotionResponse resp;
+  while ((acks.size() < 2 || run_from.size() < 2) && stream->Read(&resp)) {
+    if (resp.has_ack()) acks[resp.ack().slot()] = resp.ack();
+    for (const v1::SlotChunk& chunk : resp.session_frames().chunks()) {
+      for (const v1::Frame& f : chunk.chunk().frames()) {
+        if (f.control().named() != "run") continue;
+        if (chunk.slot() == 1) slot1_ran = true;
+        run_from.emplace(chunk.slot(), f.index());
+      }
+    }
+  }
+  ASSERT_EQ(acks.size(), 2u);
+  for (uint32_t slot : {0u, 2u}) {
+    EXPECT_EQ(acks[slot].sequence(), 10 + slot);
+    EXPECT_EQ(run_from[slot], acks[slot].applies_from_frame()) << slot;
+  }
+  EXPECT_FALSE(slot1_ran);
+  // Slot 1 to run, then an unknown control for slot 0: the stream ends naming the second request.
+  steer.Clear();
+  v1::StreamMotionRequest* first = steer.mutable_steer_many()->add_requests();
+  first->set_slot(1);
+  first->mutable_set_control()->set_named("run");
+  v1::StreamMotionRequest* second = steer.mutable_steer_many()->add_requests();
+  second->mutable_set_control()->set_named("fly");
+  ASSERT_TRUE(stream->Write(steer));
+  while (stream->Read(&resp)) {
+  }
+  const grpc::Status s = stream->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("steer_many.requests[1].set_control.named"));
+  grpc::ClientContext get_ctx;
+  SetDeadline(&get_ctx);
+  v1::GetSessionRequest get;
+  get.set_session_id(ids[1]);
+  v1::GetSessionResponse got;
+  ASSERT_TRUE(stub_->GetSession(&get_ctx, get, &got).ok());
+  EXPECT_EQ(got.session().control().named(), "run") << "the request before the bad one applied";
 }
 
 TEST_F(ServerTest, AttachManyIsAllOrNothing) {
