@@ -41,7 +41,10 @@ data::ChannelLayout DefaultLayout() {
 
 // With `with_skeleton`, the real subject-35 skeleton and layout, so that a step includes the
 // features-to-channels conversion (root integration, Euler decomposition).
-std::shared_ptr<const Model> RandomModel(int num_free_hidden, bool with_skeleton = false) {
+// `groups` = 0: the paper's two-gait control layer (30 units, walk all 0, run all 1); 3: the
+// default recipe's (walk, run and bend, one group of 30 units each).
+std::shared_ptr<const Model> RandomModel(int num_free_hidden, bool with_skeleton = false,
+                                         int groups = 0) {
   Rng rng(1);
   Model m;
   m.layout = DefaultLayout();
@@ -64,16 +67,26 @@ std::shared_ptr<const Model> RandomModel(int num_free_hidden, bool with_skeleton
     const int rows = static_cast<int>(m.layout.part_features[p].size());
     m.parts[p] = {Random(rows, kHidden, 0.1f, &rng), VectorF::Zero(rows), VectorF::Zero(kHidden)};
   }
-  const int nv = data::kNumBodyParts * kHidden, nh = kControl + num_free_hidden;
+  const int num_control = groups == 0 ? kControl : groups * kControl;
+  const int nv = data::kNumBodyParts * kHidden, nh = num_control + num_free_hidden;
   m.crbm.order = kOrder;
-  m.crbm.num_control = kControl;
+  m.crbm.num_control = num_control;
   m.crbm.num_free_hidden = num_free_hidden;
   m.crbm.w = Random(nv, nh, 0.05f, &rng);
   m.crbm.a = Random(nv, kOrder * nv, 0.05f, &rng);
   m.crbm.bp = Random(nh, kOrder * nv, 0.05f, &rng);
   m.crbm.b = VectorF::Zero(nv);
   m.crbm.c = VectorF::Zero(nh);
-  m.controls = {{"walk", VectorF::Zero(kControl)}, {"run", VectorF::Ones(kControl)}};
+  if (groups == 0) {
+    m.controls = {{"walk", VectorF::Zero(kControl)}, {"run", VectorF::Ones(kControl)}};
+  } else {
+    const char* names[] = {"walk", "run", "bend"};
+    for (int g = 0; g < groups; ++g) {
+      VectorF pattern = VectorF::Zero(num_control);
+      pattern.segment(g * kControl, kControl).setOnes();
+      m.controls.push_back({names[g % 3], pattern});
+    }
+  }
   MatrixF codes(nv, 100);
   for (Eigen::Index i = 0; i < codes.size(); ++i) codes.data()[i] = rng.Uniform();
   m.seed_clips = {{"walk_0", "walk", codes}};
@@ -116,8 +129,12 @@ BENCHMARK(BM_Step)
     ->Args({0, 1, 1})
     ->ArgNames({"free_hidden", "channels", "noise"});
 
+// Arg 1 (`named`): 0 = the two-gait model, each session at its own gait; 1 = the default recipe's
+// three-motion control layer, every session of the batch under one named motion (the server steps
+// chunks of 32 sessions, and a game steers its characters by named motion).
 void BM_StepBatch(benchmark::State& state) {
-  auto model = RandomModel(0);
+  const bool named = state.range(1) != 0;
+  auto model = RandomModel(0, false, named ? 3 : 0);
   const int n = static_cast<int>(state.range(0));
   std::vector<Generator> generators;
   std::vector<Generator*> pointers;
@@ -129,7 +146,8 @@ void BM_StepBatch(benchmark::State& state) {
     options.feedback_noise = 0;
     options.feedback_sampling = 0.05f;
     generators.push_back(*Generator::Create(model, options));
-    controls.push_back(*ControlPattern(*model, Gait(static_cast<float>(i % 11) / 10)));
+    controls.push_back(named ? *ControlPattern(*model, Named(model->controls[1].name))
+                             : *ControlPattern(*model, Gait(static_cast<float>(i % 11) / 10)));
   }
   for (Generator& g : generators) pointers.push_back(&g);
   std::vector<Frame> frames(n);
@@ -143,7 +161,13 @@ void BM_StepBatch(benchmark::State& state) {
       benchmark::Counter(macs * n * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetItemsProcessed(state.iterations() * n);  // frames
 }
-BENCHMARK(BM_StepBatch)->Arg(1)->Arg(64)->Arg(1024)->ArgName("sessions");
+BENCHMARK(BM_StepBatch)
+    ->Args({1, 0})
+    ->Args({64, 0})
+    ->Args({1024, 0})
+    ->Args({32, 0})
+    ->Args({32, 1})
+    ->ArgNames({"sessions", "named"});
 
 // A default-sized dataset: 5,000 frames in 20 clips of 3 labels, 63 correlated features.
 data::Dataset DefaultDataset() {

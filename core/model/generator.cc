@@ -108,6 +108,7 @@ void internal::StepScratch::Resize(const Model& model, int n) {
   visible.resize(nv, n);
   part_out.resize(max_part, n);
   features.resize(model.layout.num_features(), n);
+  active_hidden.reserve(hidden.rows());
   columns = n;
 }
 
@@ -290,9 +291,23 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
   }
   for (int j = 0; j < n; ++j) s->hidden.col(j).head(nc) = controls[j];
 
+  // Hidden units that are zero in every stream of the batch add nothing to the visible layer, so
+  // their columns of W are skipped (AddProductsOfColumns: same bits). A named control sets one
+  // group of the control units: two thirds of W's products in the default model.
   auto visible_from_hidden = [&] {
     for (int j = 0; j < n; ++j) s->visible.col(j) = s->dynamic.col(j).head(nv);
-    AddProducts(View(crbm.w), s->hidden.data(), nh, n, s->visible.data(), nv);
+    s->active_hidden.clear();
+    for (int i = 0; i < nh; ++i) {
+      for (int j = 0; j < n; ++j) {
+        if (s->hidden(i, j) != 0) {
+          s->active_hidden.push_back(i);
+          break;
+        }
+      }
+    }
+    AddProductsOfColumns(View(crbm.w), s->active_hidden.data(),
+                         static_cast<int>(s->active_hidden.size()), s->hidden.data(), nh, n,
+                         s->visible.data(), nv);
     SigmoidInPlace(&s->visible);
   };
   if (nf == 0) {

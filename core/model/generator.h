@@ -61,6 +61,7 @@ namespace internal {
 // Working buffers of one step over n streams (columns).
 struct StepScratch {
   MatrixF past, dynamic, hidden, visible, part_out, features;
+  std::vector<int> active_hidden;  // hidden units non-zero in some stream of the batch
   int columns = -1;
   void Resize(const Model& model, int n);
 };

@@ -100,6 +100,47 @@ TDBN_KERNEL_CLONES void AddProducts(ConstView a, const float* x, int ldx, int n,
   }
 }
 
+TDBN_KERNEL_CLONES void AddProductsOfColumns(ConstView a, const int* columns, int num_columns,
+                                             const float* x, int ldx, int n, float* out, int ldo) {
+  const int c4 = num_columns - num_columns % 4;
+  float gathered[kColumnBlock][4];  // x's values for the group's four columns, per output column
+  for (int j0 = 0; j0 < n; j0 += kColumnBlock) {
+    const int jn = std::min(kColumnBlock, n - j0);
+    for (int c = 0; c < c4; c += 4) {
+      const float* a0 = a.data + static_cast<long>(columns[c]) * a.stride;
+      const float* a1 = a.data + static_cast<long>(columns[c + 1]) * a.stride;
+      const float* a2 = a.data + static_cast<long>(columns[c + 2]) * a.stride;
+      const float* a3 = a.data + static_cast<long>(columns[c + 3]) * a.stride;
+      for (int j = 0; j < jn; ++j) {
+        const float* xj = x + static_cast<long>(j0 + j) * ldx;
+        for (int l = 0; l < 4; ++l) gathered[j][l] = xj[columns[c + l]];
+      }
+      int j = 0;
+      for (; j + 3 < jn; j += 4) {
+        float* oj = out + static_cast<long>(j0 + j) * ldo;
+        Axpy4x4(a.rows, a0, a1, a2, a3, gathered[j], gathered[j + 1], gathered[j + 2],
+                gathered[j + 3], oj, oj + ldo, oj + 2L * ldo, oj + 3L * ldo);
+      }
+      for (; j + 1 < jn; j += 2) {
+        float* oj = out + static_cast<long>(j0 + j) * ldo;
+        Axpy4x2(a.rows, a0, a1, a2, a3, gathered[j], gathered[j + 1], oj, oj + ldo);
+      }
+      if (j < jn) {
+        const float* g = gathered[j];
+        Axpy4(a.rows, a0, a1, a2, a3, g[0], g[1], g[2], g[3],
+              out + static_cast<long>(j0 + j) * ldo);
+      }
+    }
+    for (int c = c4; c < num_columns; ++c) {
+      const float* a0 = a.data + static_cast<long>(columns[c]) * a.stride;
+      for (int j = j0; j < j0 + jn; ++j) {
+        Axpy1(a.rows, a0, x[static_cast<long>(j) * ldx + columns[c]],
+              out + static_cast<long>(j) * ldo);
+      }
+    }
+  }
+}
+
 TDBN_KERNEL_CLONES void AddTransposedProducts(ConstView a, const float* x, int ldx, int n,
                                               float* out, int ldo) {
   const int r8 = a.rows - a.rows % 8;

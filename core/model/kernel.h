@@ -19,6 +19,12 @@ struct ConstView {
 // out: a.rows x n, column stride ldo).
 void AddProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo);
 
+// AddProducts over the listed columns of a only (`columns` ascending, each < a.cols), in the same
+// order. A skipped column whose x entries are all zero adds exactly nothing (o + w * 0 == o), so
+// listing the columns with a non-zero entry gives AddProducts' result for less work.
+void AddProductsOfColumns(ConstView a, const int* columns, int num_columns, const float* x, int ldx,
+                          int n, float* out, int ldo);
+
 // out[i, j] += Σ_r a[r, i] * x[r, j] (aᵀ x) for j < n, with 8 interleaved partial sums over r
 // combined in a fixed order.
 void AddTransposedProducts(ConstView a, const float* x, int ldx, int n, float* out, int ldo);

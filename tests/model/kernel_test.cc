@@ -60,6 +60,45 @@ TEST(KernelTest, AddProductsEqualsScalarSumsInColumnOrder) {
   }
 }
 
+// Listing only the columns whose x entries are not all zero gives AddProducts' bits; listing all
+// columns is AddProducts.
+TEST(KernelTest, AddProductsOfColumnsSkipsZeroColumnsWithoutChangingABit) {
+  Rng rng(7);
+  for (int rows : {1, 7, 150}) {
+    for (int cols : {1, 5, 90}) {
+      for (int n : {1, 2, 3, 4, 7, 8, 9, 19}) {
+        const int stride = rows + 3, ldx = cols + 1, ldo = rows + 2;
+        const std::vector<float> a = RandomValues(stride * cols, &rng);
+        std::vector<float> x = RandomValues(ldx * n, &rng);
+        std::vector<int> all, nonzero;
+        for (int k = 0; k < cols; ++k) {
+          all.push_back(k);
+          if (rng.Uniform() < 0.6f) {  // a column of zeros in every output column
+            for (int j = 0; j < n; ++j) x[k + j * ldx] = 0;
+          } else {
+            nonzero.push_back(k);
+            if (n > 1) x[k + (n - 1) * ldx] = 0;  // zero in some outputs only: still listed
+          }
+        }
+        const std::vector<float> start = RandomValues(ldo * n, &rng);
+        std::vector<float> expected = start, listed_all = start, listed_nonzero = start;
+        AddProducts({a.data(), rows, cols, stride}, x.data(), ldx, n, expected.data(), ldo);
+        AddProductsOfColumns({a.data(), rows, cols, stride}, all.data(), cols, x.data(), ldx, n,
+                             listed_all.data(), ldo);
+        AddProductsOfColumns({a.data(), rows, cols, stride}, nonzero.data(),
+                             static_cast<int>(nonzero.size()), x.data(), ldx, n,
+                             listed_nonzero.data(), ldo);
+        ASSERT_TRUE(BitEqual(listed_all, expected)) << rows << "x" << cols << ", n " << n;
+        ASSERT_TRUE(BitEqual(listed_nonzero, expected))
+            << rows << "x" << cols << ", n " << n << ", " << nonzero.size() << " listed";
+        if (!nonzero.empty()) {
+          ASSERT_FALSE(BitEqual(listed_nonzero, start));
+        }
+      }
+    }
+  }
+}
+
 TEST(KernelTest, AddTransposedProductsEqualsEightLaneScalarSums) {
   Rng rng(6);
   for (int rows : {1, 8, 13, 150}) {
