@@ -5,7 +5,8 @@
 // figure is for both together; the machine (nproc, CPU model) is printed in the context.
 //
 // Environment: TDBN_BENCH_SECONDS (seconds per run, default 5), TDBN_BENCH_MAX_SESSIONS (search
-// cap, default 4000), TDBN_BENCH_MODELS (model directory, default <source>/models).
+// cap, default 4000), TDBN_BENCH_MODELS (model directory, default <source>/models),
+// TDBN_BENCH_CPU_IDLE=1 (let the CPUs idle; see KeepCpusOutOfIdle).
 #include <benchmark/benchmark.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -293,6 +294,24 @@ BENCHMARK(BM_AsFastAsRead)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
 
+// On this project's VMs a CPU that goes idle takes milliseconds to wake now and then, so a lightly
+// loaded run (100 REALTIME sessions on one call: p99 6-9 ms) missed where a busier one held, and
+// the capacity search stopped there. Holding /dev/cpu_dma_latency at 0 (what latency-sensitive
+// deployments do, e.g. tuned's latency-performance profile) keeps the CPUs out of idle states
+// while the bench runs: the same run gave p99 1.9-3.0 ms. Needs root; the context says what held.
+std::string KeepCpusOutOfIdle() {
+  if (EnvOr("TDBN_BENCH_CPU_IDLE", "0") == "1") return "allowed (TDBN_BENCH_CPU_IDLE=1)";
+  const int fd = open("/dev/cpu_dma_latency", O_WRONLY | O_CLOEXEC);
+  if (fd < 0) return "allowed (/dev/cpu_dma_latency cannot be opened; needs root)";
+  const int32_t zero = 0;
+  if (write(fd, &zero, sizeof(zero)) != static_cast<ssize_t>(sizeof(zero))) {
+    close(fd);
+    return "allowed (writing /dev/cpu_dma_latency failed)";
+  }
+  // Kept open until the process exits: closing it drops the request.
+  return "kept out of idle states (/dev/cpu_dma_latency held at 0 us)";
+}
+
 std::string CpuModel() {
   std::ifstream in("/proc/cpuinfo");
   std::string line;
@@ -307,6 +326,7 @@ std::string CpuModel() {
 int main(int argc, char** argv) {
   benchmark::AddCustomContext("nproc", std::to_string(std::thread::hardware_concurrency()));
   benchmark::AddCustomContext("cpu_model", CpuModel());
+  benchmark::AddCustomContext("cpu_idle", KeepCpusOutOfIdle());
   benchmark::AddCustomContext("setup",
                               "tdbn-server and tdbn-load are separate processes on this machine "
                               "over loopback TCP and share its cores");
