@@ -168,19 +168,26 @@ TEST(MotionClientTest, StreamsContiguousFramesAndSteers) {
   EXPECT_TRUE(client->CloseSession(session).ok());
 }
 
+// REALTIME StreamMany options that append each slot's frames to (*frames)[slot] under *mu.
+MultiStreamOptions CollectFramesBySlot(int frames_per_session, std::mutex* mu,
+                                       std::vector<std::vector<v1::Frame>>* frames) {
+  MultiStreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames_per_session = frames_per_session;
+  options.on_frame = [mu, frames](uint32_t slot, const ReceivedFrame& f) {
+    std::lock_guard<std::mutex> lock(*mu);
+    frames->at(slot).push_back(f.frame);
+  };
+  return options;
+}
+
 TEST(MotionClientTest, StreamManyDeliversEverySessionAndSteersBySlot) {
   auto client = ConnectTo(Environment::Get().in_process_address());
   const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client),
                                              CreateSession(*client, "run")};
   std::mutex mu;
   std::vector<std::vector<v1::Frame>> frames(3);
-  MultiStreamOptions options;
-  options.pacing = v1::PACING_REALTIME;
-  options.max_frames_per_session = 60;
-  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
-    std::lock_guard<std::mutex> lock(mu);
-    frames.at(slot).push_back(f.frame);
-  };
+  const MultiStreamOptions options = CollectFramesBySlot(60, &mu, &frames);
   auto stream = client->StreamMany(sessions, options);
   ASSERT_TRUE(stream.ok()) << stream.status();
   EXPECT_EQ((*stream)->SetControl(3, v1::Control()).code(), absl::StatusCode::kInvalidArgument);
@@ -235,14 +242,7 @@ TEST(MotionClientTest, StreamManySteersEverySessionAtOnceInOrder) {
   for (int i = 0; i < kSessions; ++i) sessions.push_back(CreateSession(*client));
   std::mutex mu;
   std::vector<std::vector<v1::Frame>> frames(kSessions);
-  MultiStreamOptions options;
-  options.pacing = v1::PACING_REALTIME;
-  options.max_frames_per_session = 40;
-  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
-    std::lock_guard<std::mutex> lock(mu);
-    frames.at(slot).push_back(f.frame);
-  };
-  auto stream = client->StreamMany(sessions, options);
+  auto stream = client->StreamMany(sessions, CollectFramesBySlot(40, &mu, &frames));
   ASSERT_TRUE(stream.ok()) << stream.status();
   for (int i = 0; i < 1000; ++i) {
     {
