@@ -8,7 +8,9 @@
 // - No automatic reconnection (unlike MotionStream): when the call breaks, the stream ends with
 //   the error, and counters()[slot].next_frame is where each session resumes (a new StreamMany
 //   with from_frames, within the server's retained window).
-// - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network.
+// - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network;
+//   what queues while a write is in flight goes as one steer_many message, in order (steering every
+//   session at once costs one message, not one per session).
 // - REALTIME lateness is measured against the schedule the server reports
 //   (Attached.first_frame_due_unix_ns, exact on the server's machine), or else from when the
 //   attach was sent (so it errs late, never early); Pause/Resume shift it.
