@@ -390,13 +390,10 @@ class StreamReactor final : public StreamReactorBase {
     absl::StatusOr<int64_t> applies;
     switch (request.kind_case()) {
       case v1::StreamMotionRequest::kSetControl:
-        applies =
-            session.SetControl(request.set_control(),
-                               absl::StrCat(SteeringField(request_, index), "set_control"), now);
+        applies = session.SetControl(request.set_control(), "set_control", now);
         break;
       case v1::StreamMotionRequest::kPerturb:
-        applies = session.Perturb(request.perturb(),
-                                  absl::StrCat(SteeringField(request_, index), "perturb"), now);
+        applies = session.Perturb(request.perturb(), "perturb", now);
         break;
       case v1::StreamMotionRequest::kPause:
         applies = session.Pause(now);
@@ -407,7 +404,7 @@ class StreamReactor final : public StreamReactorBase {
       default:  // SteeringRequests lets nothing else through
         return grpc::Status(grpc::StatusCode::INTERNAL, "unexpected steering request");
     }
-    if (!applies.ok()) return ToGrpcStatus(applies.status());
+    if (!applies.ok()) return ToGrpcStatus(WithSteeringField(request_, index, applies.status()));
     if (request.sequence() != 0) {
       v1::StreamMotionResponse response;
       response.mutable_ack()->set_sequence(request.sequence());

@@ -102,4 +102,10 @@ std::string SteeringField(const v1::StreamMotionRequest& request, int index) {
   return absl::StrCat("steer_many.requests[", index, "].");
 }
 
+absl::Status WithSteeringField(const v1::StreamMotionRequest& request, int index,
+                               absl::Status status) {
+  if (status.ok() || request.kind_case() != v1::StreamMotionRequest::kSteerMany) return status;
+  return absl::Status(status.code(), absl::StrCat(SteeringField(request, index), status.message()));
+}
+
 }  // namespace tdbn::server

@@ -35,6 +35,12 @@ absl::Status SteeringRequests(const v1::StreamMotionRequest& request,
 // steering message, "steer_many.requests[3]." in a steer_many.
 std::string SteeringField(const v1::StreamMotionRequest& request, int index);
 
+// `status` of steering request `index` with its message prefixed by SteeringField: a message that
+// names a field ("set_control.named: ...") then names it within the steer_many. Built only on
+// failure, so a request that applies costs no string.
+absl::Status WithSteeringField(const v1::StreamMotionRequest& request, int index,
+                               absl::Status status);
+
 }  // namespace tdbn::server
 
 #endif  // TDBN_SERVER_STREAM_REQUEST_H_

@@ -107,15 +107,18 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
   if (absl::Status s = tdbn::server::SteeringRequests(request, &steering); !s.ok()) return s;
   for (size_t i = 0; i < steering.size(); ++i) {
     const Request& r = *steering[i];
-    const std::string field = tdbn::server::SteeringField(request, static_cast<int>(i));
-    if (r.slot() != 0) return absl::InvalidArgumentError(field + "slot");
+    const int index = static_cast<int>(i);
+    if (r.slot() != 0) {  // the one session is slot 0
+      return tdbn::server::WithSteeringField(request, index,
+                                             absl::InvalidArgumentError("slot: must be 0"));
+    }
     absl::Status s;
     switch (r.kind_case()) {
       case Request::kSetControl:
-        s = session->SetControl(r.set_control(), field + "set_control", now_ns).status();
+        s = session->SetControl(r.set_control(), "set_control", now_ns).status();
         break;
       case Request::kPerturb:
-        s = session->Perturb(r.perturb(), field + "perturb", now_ns).status();
+        s = session->Perturb(r.perturb(), "perturb", now_ns).status();
         break;
       case Request::kPause:
         session->Pause(now_ns);
@@ -126,7 +129,7 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
       default:
         tdbn::fuzz::Die("SteeringRequests", absl::InternalError("let a non-steering kind through"));
     }
-    if (!s.ok()) return s;
+    if (!s.ok()) return tdbn::server::WithSteeringField(request, index, s);
   }
   return absl::OkStatus();
 }

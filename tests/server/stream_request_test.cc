@@ -46,6 +46,18 @@ TEST(SteeringRequestsTest, SteerManyFlattensInOrderKeepingEachSlotAndSequence) {
   EXPECT_EQ(SteeringField(many, 2), "steer_many.requests[2].");
 }
 
+TEST(SteeringRequestsTest, WithSteeringFieldNamesTheRequestInASteerMany) {
+  const absl::Status bad = absl::InvalidArgumentError("set_control.named: unknown control");
+  v1::StreamMotionRequest many;
+  *many.mutable_steer_many()->add_requests() = SetControl(0, 0, "run");
+  *many.mutable_steer_many()->add_requests() = SetControl(0, 0, "fly");
+  const absl::Status named = WithSteeringField(many, 1, bad);
+  EXPECT_EQ(named.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(named.message(), "steer_many.requests[1].set_control.named: unknown control");
+  EXPECT_EQ(WithSteeringField(SetControl(0, 0, "fly"), 0, bad), bad);
+  EXPECT_TRUE(WithSteeringField(many, 0, absl::OkStatus()).ok());
+}
+
 TEST(SteeringRequestsTest, RejectsWhatIsNotSteeringNamingTheField) {
   std::vector<const v1::StreamMotionRequest*> out;
   struct Case {
