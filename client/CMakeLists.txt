@@ -14,12 +14,16 @@ if(TARGET tdbn_grpc_proto)
 endif()
 
 if(TARGET tdbn_client)
+  # The flags both tools connect with (ABSL_FLAG definitions: only the tools link this).
+  add_library(tdbn_client_flags STATIC connection_flags.cc)
+  tdbn_strict(tdbn_client_flags)
+  target_link_libraries(tdbn_client_flags PUBLIC tdbn_client absl::flags)
   add_executable(tdbn-client tdbn_client_main.cc)
   tdbn_strict(tdbn-client)
-  target_link_libraries(tdbn-client PRIVATE tdbn_client tdbn_mocap tdbn_util absl::flags
-                        absl::flags_parse absl::flags_usage)
+  target_link_libraries(tdbn-client PRIVATE tdbn_client_flags tdbn_client tdbn_mocap tdbn_util absl::flags
+                        absl::flags_parse tdbn_cli absl::flags_usage)
   add_executable(tdbn-load tdbn_load_main.cc)
   tdbn_strict(tdbn-load)
-  target_link_libraries(tdbn-load PRIVATE tdbn_client absl::flags absl::flags_parse
-                        absl::flags_usage Threads::Threads)
+  target_link_libraries(tdbn-load PRIVATE tdbn_client_flags tdbn_client absl::flags absl::flags_parse
+                        tdbn_cli absl::flags_usage Threads::Threads)
 endif()

@@ -21,16 +21,15 @@
 #include "absl/strings/str_join.h"
 #include "absl/time/time.h"
 #include "client/command.h"
+#include "client/connection_flags.h"
 #include "client/control_spec.h"
 #include "client/frame_export.h"
 #include "client/motion_client.h"
 #include "client/stats.h"
 #include "core/mocap/bvh.h"
 #include "core/util/file.h"
+#include "tools/cli/usage.h"
 
-ABSL_FLAG(std::string, server, "localhost:50051", "Server address host:port");
-ABSL_FLAG(std::string, token, "", "Bearer token (default: env TDBN_AUTH_TOKEN)");
-ABSL_FLAG(std::string, tls_ca, "", "PEM CA bundle: connect with TLS and verify against it");
 ABSL_FLAG(absl::Duration, timeout, absl::Seconds(5), "Deadline of each unary call");
 ABSL_FLAG(std::string, model, "default", "Model to stream");
 ABSL_FLAG(double, seconds, 12,
@@ -62,15 +61,7 @@ int Fail(const absl::Status& status) {
 }
 
 absl::StatusOr<std::unique_ptr<MotionClient>> ConnectFromFlags() {
-  tdbn::ClientOptions options;
-  options.target = absl::GetFlag(FLAGS_server);
-  options.token = absl::GetFlag(FLAGS_token);
-  if (options.token.empty()) {
-    if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.token = env;
-  }
-  options.tls_ca_file = absl::GetFlag(FLAGS_tls_ca);
-  options.rpc_timeout = absl::GetFlag(FLAGS_timeout);
-  return MotionClient::Connect(options);
+  return MotionClient::Connect(tdbn::ClientOptionsFromFlags(absl::GetFlag(FLAGS_timeout)));
 }
 
 int RunModels() {
@@ -359,7 +350,7 @@ int RunStream() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(
+  tdbn::cli::SetUsage(
       "tdbn-client models | health | stream [--model M --seconds S --control SCHEDULE --bvh F "
       "--csv F --pacing realtime|fast --seed N --interactive] [--server host:port --token T "
       "--tls_ca F]");

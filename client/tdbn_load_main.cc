@@ -23,13 +23,12 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
 #include "absl/time/time.h"
+#include "client/connection_flags.h"
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
 #include "client/stats.h"
+#include "tools/cli/usage.h"
 
-ABSL_FLAG(std::string, server, "localhost:50051", "Server address host:port");
-ABSL_FLAG(std::string, token, "", "Bearer token (default: env TDBN_AUTH_TOKEN)");
-ABSL_FLAG(std::string, tls_ca, "", "PEM CA bundle: connect with TLS and verify against it");
 ABSL_FLAG(absl::Duration, timeout, absl::Seconds(10), "Deadline of each unary call");
 ABSL_FLAG(std::string, model, "default", "Model to stream");
 ABSL_FLAG(int, sessions, 10, "Concurrent sessions (streams)");
@@ -79,9 +78,10 @@ std::vector<std::string> NormalizeFlagNames(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(
+  tdbn::cli::SetUsage(
       "tdbn-load --sessions N --seconds S [--pacing realtime|fast] [--switch-every 2s] "
-      "[--model default] [--connections 4] [--sessions-per-stream K] [--json] [--server host:port]");
+      "[--model default] [--connections 4] [--sessions-per-stream K] [--json] [--server "
+      "host:port]");
   std::vector<std::string> normalized = NormalizeFlagNames(argc, argv);
   std::vector<char*> normalized_argv;
   for (std::string& a : normalized) normalized_argv.push_back(a.data());
@@ -111,17 +111,11 @@ int main(int argc, char** argv) {
   const tdbn::v1::Pacing pacing =
       pacing_name == "fast" ? tdbn::v1::PACING_AS_FAST_AS_READ : tdbn::v1::PACING_REALTIME;
 
-  tdbn::ClientOptions options;
-  options.target = absl::GetFlag(FLAGS_server);
-  options.token = absl::GetFlag(FLAGS_token);
-  if (options.token.empty()) {
-    if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.token = env;
-  }
-  options.tls_ca_file = absl::GetFlag(FLAGS_tls_ca);
-  options.rpc_timeout = absl::GetFlag(FLAGS_timeout);
+  const tdbn::ClientOptions client_options =
+      tdbn::ClientOptionsFromFlags(absl::GetFlag(FLAGS_timeout));
   std::vector<std::unique_ptr<tdbn::MotionClient>> clients;
   for (int i = 0; i < num_connections; ++i) {
-    auto client = tdbn::MotionClient::Connect(options);
+    auto client = tdbn::MotionClient::Connect(client_options);
     if (!client.ok()) {
       std::fprintf(stderr, "tdbn-load: %s\n", client.status().ToString().c_str());
       return 1;

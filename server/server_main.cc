@@ -7,12 +7,12 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
-#include "absl/flags/usage.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "core/io/model_file.h"
 #include "core/util/file.h"
 #include "server/server.h"
+#include "tools/cli/usage.h"
 
 ABSL_FLAG(std::string, models, "models", "Directory of .tdbn model files (name = file stem)");
 ABSL_FLAG(std::string, listen, "0.0.0.0:50051", "Address to listen on (port 0 = any free port)");
@@ -46,7 +46,7 @@ void Log(const std::string& line) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage("tdbn-server --models DIR [--listen 0.0.0.0:50051] ...");
+  tdbn::cli::SetUsage("tdbn-server --models DIR [--listen 0.0.0.0:50051] ...");
   absl::ParseCommandLine(argc, argv);
 
   // Signals are taken synchronously by this thread (sigwait); every other thread blocks them.

@@ -6,7 +6,6 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
-#include "absl/flags/usage.h"
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
@@ -20,6 +19,7 @@
 #include "core/mocap/asf.h"
 #include "core/mocap/bvh.h"
 #include "core/util/file.h"
+#include "tools/cli/usage.h"
 
 ABSL_FLAG(std::string, asf, "", "ASF skeleton file (required)");
 ABSL_FLAG(std::string, amc, "", "AMC motion file (required)");
@@ -116,7 +116,7 @@ absl::Status Run() {
 }  // namespace tdbn
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(
+  tdbn::cli::SetUsage(
       "converts CMU ASF/AMC motion capture.\n"
       "  tdbn-convert --asf S.asf --amc M.amc --out M.bvh [--fps 40] [--frames A:B] [--scale s]\n"
       "  tdbn-convert --asf S.asf --amc M.amc --out M.csv [--fps 40]   (59 joint angles)\n"

@@ -13,4 +13,4 @@ target_link_libraries(tdbn_experiments_lib PUBLIC tdbn_experiments_report tdbn_a
 add_executable(tdbn-experiments main.cc)
 tdbn_strict(tdbn-experiments)
 target_link_libraries(tdbn-experiments PRIVATE tdbn_experiments_lib tdbn_io absl::flags
-                      absl::flags_parse absl::flags_usage)
+                      absl::flags_parse tdbn_cli absl::flags_usage)

@@ -12,6 +12,7 @@
 #include "absl/strings/str_format.h"
 #include "core/io/model_file.h"
 #include "core/util/file.h"
+#include "tools/cli/usage.h"
 #include "tools/experiments/experiments.h"
 #include "tools/experiments/plot.h"
 #include "tools/experiments/report.h"
@@ -28,7 +29,7 @@ ABSL_FLAG(double, feedback_sampling, -1,
 ABSL_FLAG(bool, plots, true, "render PNGs with gnuplot (scripts and data are always written)");
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(
+  tdbn::cli::SetUsage(
       "tdbn-experiments --model M.tdbn --out DIR [--quick] [--seed N] [--data data/cmu]");
   absl::ParseCommandLine(argc, argv);
   const std::string model_path = absl::GetFlag(FLAGS_model);

@@ -8,11 +8,11 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
-#include "absl/flags/usage.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "core/mocap/bvh.h"
+#include "tools/cli/usage.h"
 #include "tools/experiments/plot.h"
 
 ABSL_FLAG(std::string, bvh, "", "BVH file to draw");
@@ -41,7 +41,7 @@ struct Segment {
 }  // namespace
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage("tdbn-render --bvh M.bvh --out M.png [--step N] [--segments ...]");
+  tdbn::cli::SetUsage("tdbn-render --bvh M.bvh --out M.png [--step N] [--segments ...]");
   absl::ParseCommandLine(argc, argv);
   const std::string bvh_path = absl::GetFlag(FLAGS_bvh);
   const std::string out = absl::GetFlag(FLAGS_out);

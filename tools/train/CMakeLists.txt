@@ -12,4 +12,4 @@ target_link_libraries(tdbn_train_pipeline PUBLIC tdbn_io tdbn_model tdbn_data td
 add_executable(tdbn-train main.cc)
 tdbn_strict(tdbn-train)
 target_link_libraries(tdbn-train PRIVATE tdbn_train_pipeline absl::flags absl::flags_parse
-                      absl::flags_usage)
+                      tdbn_cli absl::flags_usage)

@@ -15,12 +15,12 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
-#include "absl/flags/usage.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/io/model_file.h"
 #include "core/io/recipe.h"
+#include "tools/cli/usage.h"
 #include "tools/train/progress.h"
 #include "tools/train/train_pipeline.h"
 
@@ -44,7 +44,7 @@ int Fail(const absl::Status& status) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(
+  tdbn::cli::SetUsage(
       "trains a Temporal DBN: tdbn-train --recipe R --out M.tdbn [--seed N] [--epochs-scale F]");
   // Accept --epochs-scale as well as absl's --epochs_scale spelling.
   std::vector<std::string> args(argv, argv + argc);

@@ -1,0 +1,5 @@
+# What every tdbn program's main shares: usage text and --help.
+add_library(tdbn_cli STATIC usage.cc)
+tdbn_strict(tdbn_cli)
+target_include_directories(tdbn_cli PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(tdbn_cli PUBLIC absl::flags_usage absl::flags_config absl::strings)
