@@ -1,5 +1,6 @@
 #include "client/control_spec.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 
@@ -8,6 +9,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 
@@ -169,6 +171,34 @@ absl::StatusOr<std::vector<ScheduledControl>> ParseControlSchedule(absl::string_
     schedule.push_back({*at, std::move(*control)});
   }
   return schedule;
+}
+
+absl::Status CheckControlNames(const ControlSpec& spec, const std::vector<std::string>& controls) {
+  auto known = [&](const std::string& name) {
+    return std::find(controls.begin(), controls.end(), name) != controls.end();
+  };
+  auto unknown = [&](const std::string& name) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "unknown control '", name, "'; the model has: ", absl::StrJoin(controls, ", ")));
+  };
+  switch (spec.kind) {
+    case ControlSpec::Kind::kNamed:
+      if (!known(spec.name)) return unknown(spec.name);
+      break;
+    case ControlSpec::Kind::kMix:
+      for (const auto& [name, weight] : spec.mix) {
+        if (!known(name)) return unknown(name);
+      }
+      break;
+    case ControlSpec::Kind::kGait:
+      if (controls.size() < 2) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("a gait parameter mixes the model's first two controls; the model has: ",
+                         controls.empty() ? "none" : absl::StrJoin(controls, ", ")));
+      }
+      break;
+  }
+  return absl::OkStatus();
 }
 
 const ScheduledControl* ControlAt(const std::vector<ScheduledControl>& schedule, double t_seconds) {

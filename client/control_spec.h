@@ -7,6 +7,7 @@
 #include <utility>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 
@@ -49,6 +50,12 @@ absl::StatusOr<std::vector<ScheduledControl>> ParseControlSchedule(absl::string_
 // The schedule entry in force at `t_seconds` (the last with at_seconds <= t), or nullptr before
 // the first entry.
 const ScheduledControl* ControlAt(const std::vector<ScheduledControl>& schedule, double t_seconds);
+
+// OK if the model whose named controls are `controls` (in the model's order) accepts `spec`: every
+// name it uses is one of them, and a gait parameter has the two controls it mixes (the first
+// two). INVALID_ARGUMENT naming the unknown control and listing the model's otherwise, so that a
+// tool can refuse a typo before sending it (the server would end the stream on it).
+absl::Status CheckControlNames(const ControlSpec& spec, const std::vector<std::string>& controls);
 
 // Parses a duration: "2s", "250ms", "1.5" (seconds), "1m". INVALID_ARGUMENT on junk or < 0.
 absl::StatusOr<double> ParseSeconds(absl::string_view text);

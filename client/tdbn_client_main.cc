@@ -191,6 +191,16 @@ int RunStream() {
   auto mapper = tdbn::client::ChannelMapper::Create(*model);
   if (!mapper.ok() && !absl::GetFlag(FLAGS_bvh).empty()) return Fail(mapper.status());
   const double fps = model->fps() > 0 ? model->fps() : 40.0;
+  // A control this model does not have would end the stream when its time came: refuse it now.
+  std::vector<std::string> control_names;
+  for (const auto& control : model->controls()) control_names.push_back(control.name());
+  for (const tdbn::client::ScheduledControl& entry : *schedule) {
+    if (absl::Status s = tdbn::client::CheckControlNames(entry.control, control_names); !s.ok()) {
+      std::fprintf(stderr, "tdbn-client: --control: at %gs: %s\n", entry.at_seconds,
+                   std::string(s.message()).c_str());
+      return kExitUsage;
+    }
+  }
 
   tdbn::v1::CreateSessionRequest create;
   create.set_model(model->name());
@@ -262,6 +272,11 @@ int RunStream() {
             quit = true;
             break;
           case Command::Kind::kControl:
+            if (absl::Status s = tdbn::client::CheckControlNames(command->control, control_names);
+                !s.ok()) {
+              say(absl::StrCat("? ", s.message()));  // a typo must not end the stream
+              break;
+            }
             sent = (*stream)->SetControl(command->control);
             say(absl::StrCat("> control ", command->control.ToString()));
             break;

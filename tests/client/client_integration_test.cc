@@ -37,6 +37,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using Process = testing::Subprocess;
 using testing::BinaryDir;
 
@@ -568,6 +569,12 @@ TEST(TdbnClientCliTest, BadArgumentsAreUsageErrorsAndWriteNothing) {
               env.dir);
   EXPECT_EQ(bad.Wait(), 2);
   EXPECT_THAT(bad.Stderr(), HasSubstr("does not increase"));
+  // A control the model lacks is refused before the session is made, not when its time comes.
+  Process typo({ClientBinary(), "stream", "--server", env.address(), "--control", "0s:walk,1s:rnu",
+                "--csv", csv.string()},
+               env.dir);
+  EXPECT_EQ(typo.Wait(), 2);
+  EXPECT_THAT(typo.Stderr(), HasSubstr("at 1s: unknown control 'rnu'; the model has: walk, run"));
   Process pacing({ClientBinary(), "stream", "--server", env.address(), "--pacing", "warp"},
                  env.dir);
   EXPECT_EQ(pacing.Wait(), 2);
@@ -588,11 +595,14 @@ TEST(TdbnClientCliTest, InteractiveSteeringThroughAPipe) {
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
   stream.Write("run\n");
   stream.Write("bogus command here\n");
+  stream.Write("rnu\n");  // a control the model lacks: refused, and the stream goes on
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
   stream.Write("quit\n");
   ASSERT_EQ(stream.Wait(std::chrono::seconds(20)), 0) << stream.Stderr();
   EXPECT_THAT(stream.Stderr(), HasSubstr("> control run"));
   EXPECT_THAT(stream.Stderr(), HasSubstr("unknown command"));
+  EXPECT_THAT(stream.Stderr(), HasSubstr("? unknown control 'rnu'"));
+  EXPECT_THAT(stream.Stderr(), Not(HasSubstr("INVALID_ARGUMENT")));
   auto rows = ReadCsv(csv);
   ASSERT_GT(rows.size(), 40u);  // ~1.6 s at 40 fps
   EXPECT_EQ(rows[1][2], "walk");

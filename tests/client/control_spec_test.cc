@@ -91,5 +91,22 @@ TEST(ControlAtTest, PicksTheEntryInForce) {
   EXPECT_EQ(ControlAt({}, 1.0), nullptr);
 }
 
+TEST(CheckControlNamesTest, AcceptsWhatTheModelHasNamesWhatItLacks) {
+  const std::vector<std::string> controls = {"walk", "run", "bend"};
+  EXPECT_TRUE(CheckControlNames(ControlSpec::Named("run"), controls).ok());
+  EXPECT_TRUE(CheckControlNames(ControlSpec::Gait(0.4f), controls).ok());
+  EXPECT_TRUE(CheckControlNames(*ParseControlSpec("walk=0.5,bend=0.5"), controls).ok());
+
+  const absl::Status typo = CheckControlNames(ControlSpec::Named("rnu"), controls);
+  EXPECT_EQ(typo.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(typo.message(), HasSubstr("unknown control 'rnu'; the model has: walk, run, bend"));
+  EXPECT_THAT(CheckControlNames(*ParseControlSpec("walk=0.5,jump=0.5"), controls).message(),
+              HasSubstr("'jump'"));
+  // A gait parameter mixes the first two controls: a one-control model has no gait.
+  EXPECT_THAT(CheckControlNames(ControlSpec::Gait(0.5f), {"walk"}).message(),
+              HasSubstr("the model has: walk"));
+  EXPECT_FALSE(CheckControlNames(ControlSpec::Named("walk"), {}).ok());
+}
+
 }  // namespace
 }  // namespace tdbn::client
