@@ -53,6 +53,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
   }
   model::GeneratorOptions options = model::ModelGeneratorOptions(*model);
   options.seed = seed;
+  options.fill_channels = false;  // frames go out as joint angles + root (convert.h)
   options.start_clip = request.start_clip();
   options.start_frame = std::max(request.start_frame(), model->crbm.order);
   options.init_noise = request.init_noise();

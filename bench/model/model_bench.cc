@@ -132,10 +132,8 @@ BENCHMARK(BM_Step)
 // Arg 1 (`named`): 0 = the two-gait model, each session at its own gait; 1 = the default recipe's
 // three-motion control layer, every session of the batch under one named motion (the server steps
 // chunks of 32 sessions, and a game steers its characters by named motion).
-void BM_StepBatch(benchmark::State& state) {
-  const bool named = state.range(1) != 0;
-  auto model = RandomModel(0, false, named ? 3 : 0);
-  const int n = static_cast<int>(state.range(0));
+void RunStepBatch(benchmark::State& state, const std::shared_ptr<const Model>& model, int n,
+                  bool named, bool fill_channels) {
   std::vector<Generator> generators;
   std::vector<Generator*> pointers;
   std::vector<VectorF> controls;
@@ -145,6 +143,7 @@ void BM_StepBatch(benchmark::State& state) {
     options.seed = i + 1;
     options.feedback_noise = 0;
     options.feedback_sampling = 0.05f;
+    options.fill_channels = fill_channels;
     generators.push_back(*Generator::Create(model, options));
     controls.push_back(named ? *ControlPattern(*model, Named(model->controls[1].name))
                              : *ControlPattern(*model, Gait(static_cast<float>(i % 11) / 10)));
@@ -161,6 +160,12 @@ void BM_StepBatch(benchmark::State& state) {
       benchmark::Counter(macs * n * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetItemsProcessed(state.iterations() * n);  // frames
 }
+
+void BM_StepBatch(benchmark::State& state) {
+  const bool named = state.range(1) != 0;
+  RunStepBatch(state, RandomModel(0, false, named ? 3 : 0), static_cast<int>(state.range(0)), named,
+               true);
+}
 BENCHMARK(BM_StepBatch)
     ->Args({1, 0})
     ->Args({64, 0})
@@ -168,6 +173,15 @@ BENCHMARK(BM_StepBatch)
     ->Args({32, 0})
     ->Args({32, 1})
     ->ArgNames({"sessions", "named"});
+
+// The server's step: a chunk of 32 sessions under one named motion, on the real subject-35
+// skeleton with root motion. channels:1 also builds each frame's channel vector (root Euler
+// composition and decomposition), as tdbn-experiments and BVH export do; channels:0 is what the
+// server runs (GeneratorOptions::fill_channels off: joint angles and the root's path only).
+void BM_StepBatchSkeleton(benchmark::State& state) {
+  RunStepBatch(state, RandomModel(0, true, 3), 32, true, state.range(0) != 0);
+}
+BENCHMARK(BM_StepBatchSkeleton)->Arg(1)->Arg(0)->ArgName("channels");
 
 // A default-sized dataset: 5,000 frames in 20 clips of 3 labels, 63 correlated features.
 data::Dataset DefaultDataset() {

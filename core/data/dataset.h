@@ -89,6 +89,12 @@ struct RootState {
 void FeaturesToChannels(const mocap::Skeleton& skeleton, const ChannelLayout& layout,
                         const float* features, RootState* root, double* channels);
 
+// FeaturesToChannels' update of `root.position` and `root.heading_deg` alone, with the same
+// arithmetic: for a caller that sends joint angles and the root's path but no channel vector, it
+// saves the Euler composition and decomposition. (`root.rotation_deg` is left as it was.)
+void AdvanceRoot(const mocap::Skeleton& skeleton, const ChannelLayout& layout,
+                 const float* features, RootState* root);
+
 }  // namespace tdbn::data
 
 #endif  // TDBN_CORE_DATA_DATASET_H_

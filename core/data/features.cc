@@ -59,6 +59,25 @@ int ChannelIndex(const mocap::Skeleton& skeleton, const ChannelLayout& layout, i
   return -1;
 }
 
+// The root's ground position and heading one frame on; false (nothing changed) unless the layout
+// and the skeleton both have root motion.
+bool AdvanceRootState(const RootChannels& r, const ChannelLayout& layout, const float* features,
+                      RootState* root) {
+  const bool has_root_motion = r.num_rotations == 3 && r.translation[0] >= 0 &&
+                               r.translation[1] >= 0 && r.translation[2] >= 0;
+  if (!layout.root_motion || !has_root_motion) return false;
+  const int base = layout.num_joint_channels();
+  const double forward = features[base + static_cast<int>(RootFeature::kForwardVelocity)];
+  const double lateral = features[base + static_cast<int>(RootFeature::kLateralVelocity)];
+  const Eigen::Vector3d step =
+      mocap::AxisRotation(1, root->heading_deg) * Eigen::Vector3d(lateral, 0.0, forward);
+  root->position.x() += step.x();
+  root->position.z() += step.z();
+  root->position.y() = features[base + static_cast<int>(RootFeature::kHeight)];
+  root->heading_deg += features[base + static_cast<int>(RootFeature::kHeadingRate)];
+  return true;
+}
+
 }  // namespace
 
 double HeadingDeg(const Eigen::Matrix3d& root_rotation) {
@@ -155,18 +174,7 @@ void FeaturesToChannels(const mocap::Skeleton& skeleton, const ChannelLayout& la
     if (index >= 0) channels[index] = features[i];
   }
   const RootChannels r = GetRootChannels(skeleton);
-  const bool has_root_motion = r.num_rotations == 3 && r.translation[0] >= 0 &&
-                               r.translation[1] >= 0 && r.translation[2] >= 0;
-  if (layout.root_motion && has_root_motion) {
-    const int base = layout.num_joint_channels();
-    const double forward = features[base + static_cast<int>(RootFeature::kForwardVelocity)];
-    const double lateral = features[base + static_cast<int>(RootFeature::kLateralVelocity)];
-    const Eigen::Vector3d step =
-        mocap::AxisRotation(1, root->heading_deg) * Eigen::Vector3d(lateral, 0.0, forward);
-    root->position.x() += step.x();
-    root->position.z() += step.z();
-    root->position.y() = features[base + static_cast<int>(RootFeature::kHeight)];
-    root->heading_deg += features[base + static_cast<int>(RootFeature::kHeadingRate)];
+  if (AdvanceRootState(r, layout, features, root)) {
     // The feature vector holds R_rel in the root's channels (just copied); R = Ry(heading) R_rel.
     const Eigen::Matrix3d absolute =
         mocap::AxisRotation(1, root->heading_deg) * RootRotation(r, channels);
@@ -180,6 +188,12 @@ void FeaturesToChannels(const mocap::Skeleton& skeleton, const ChannelLayout& la
   for (int a = 0; a < 3; ++a) {
     if (r.translation[a] >= 0) channels[r.translation[a]] = root->position[a];
   }
+}
+
+void AdvanceRoot(const mocap::Skeleton& skeleton, const ChannelLayout& layout,
+                 const float* features, RootState* root) {
+  if (skeleton.bones.empty()) return;
+  AdvanceRootState(GetRootChannels(skeleton), layout, features, root);
 }
 
 }  // namespace tdbn::data

@@ -392,10 +392,15 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
     frame.index = g.frame_index_++;
     frame.joint_angles_deg.resize(num_joints);
     std::copy_n(s->features.col(j).data(), num_joints, frame.joint_angles_deg.data());
-    frame.channels.resize(num_channels);
-    if (num_channels > 0) {
-      data::FeaturesToChannels(m.skeleton, m.layout, s->features.col(j).data(), &g.root_,
-                               frame.channels.data());
+    if (!g.options_.fill_channels) {
+      frame.channels.clear();
+      data::AdvanceRoot(m.skeleton, m.layout, s->features.col(j).data(), &g.root_);
+    } else {
+      frame.channels.resize(num_channels);
+      if (num_channels > 0) {
+        data::FeaturesToChannels(m.skeleton, m.layout, s->features.col(j).data(), &g.root_,
+                                 frame.channels.data());
+      }
     }
     frame.root_position = g.root_.position;
     frame.root_heading_deg = g.root_.heading_deg;

@@ -39,6 +39,10 @@ struct GeneratorOptions {
   // mean-field, 1 = the sampled binary code.
   float feedback_sampling = 0;
   int gibbs_steps = 3;  // only matters with free hidden units
+  // Fill Frame::channels (the skeleton's full channel vector, for BVH). Off, frames carry the
+  // joint angles and the root's position and heading only (the same values), and a step skips
+  // the root's Euler composition and decomposition: what a server that sends no channels wants.
+  bool fill_channels = true;
 };
 
 // GeneratorOptions with the model's own generation settings (the recipe's `generation` block,
@@ -53,7 +57,7 @@ struct Frame {
       Eigen::Vector3d::Zero();  // world, ASF units (zero if paper-exact)
   double root_heading_deg = 0;
   // The skeleton's full canonical channel vector (root translation included), ready for BVH.
-  // Empty when the model carries no skeleton.
+  // Empty when the model carries no skeleton or GeneratorOptions::fill_channels is off.
   std::vector<double> channels;
 };
 

@@ -10,3 +10,7 @@ endif()
 if(TARGET tdbn_data)
   tdbn_test(model_behaviour_test behaviour SOURCES behaviour_test.cc LIBS tdbn_model TIMEOUT 120)
 endif()
+if(TARGET tdbn_test_support)
+  tdbn_test(model_generator_root_test unit SOURCES generator_root_test.cc
+            LIBS tdbn_model tdbn_test_support TIMEOUT 120)
+endif()
