@@ -346,14 +346,19 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
     fed = code;
     if (g.options_.feedback_sampling > 0) {
       const float mix = g.options_.feedback_sampling;
+      // A local copy keeps the generator's state in registers: through g, every store to `fed`
+      // might alias it, so each draw wrote all four words back to memory.
+      Rng rng = g.rng_;
+      float* values = fed.data();
       for (int i = 0; i < nv; ++i) {
         if (i == replay_offset && replay_size > 0) {
           i += replay_size - 1;
           continue;
         }
-        const float p = fed(i);
-        fed(i) = p + mix * ((g.rng_.Uniform() < p ? 1.0f : 0.0f) - p);
+        const float p = values[i];
+        values[i] = p + mix * ((rng.Uniform() < p ? 1.0f : 0.0f) - p);
       }
+      g.rng_ = rng;
     }
     if (g.options_.feedback_noise > 0) {
       const float sigma = g.options_.feedback_noise;
