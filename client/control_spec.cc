@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <cctype>
+#include <charconv>
 #include <cmath>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
@@ -42,6 +42,11 @@ absl::StatusOr<ControlSpec> ParseMix(absl::string_view text, absl::string_view s
     if (!IsName(name)) {
       return absl::InvalidArgumentError(
           absl::StrCat("bad mix term '", term, "': expected NAME=WEIGHT"));
+    }
+    // "gait=G" is the gait parameter, so a mix term of that name would not read back as one.
+    if (absl::EqualsIgnoreCase(name, "gait")) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("bad mix term '", term, "': 'gait' is the gait parameter, not a control"));
     }
     absl::StatusOr<float> w = ParseWeight(kv.second, absl::StrCat("weight of '", name, "'"));
     if (!w.ok()) return w.status();
@@ -80,6 +85,16 @@ absl::StatusOr<ControlSpec> ParseSpec(absl::string_view text, absl::string_view 
   return ControlSpec::Named(std::string(text));
 }
 
+// The shortest fixed-point text that reads back as exactly `value` (0.4f -> "0.4", not
+// "0.400000006"), so that ToString round-trips: "%g" kept six digits and lost the rest, and its
+// exponents ("8.9e+15") hold a '+', which separates the terms of a mix.
+std::string FormatWeight(float value) {
+  char buffer[64];  // the longest: 39 digits of FLT_MAX, or "0." and 45 decimals of denormals
+  const std::to_chars_result r =
+      std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::fixed);
+  return std::string(buffer, r.ptr);
+}
+
 }  // namespace
 
 ControlSpec ControlSpec::Named(std::string name) {
@@ -108,11 +123,11 @@ std::string ControlSpec::ToString() const {
     case Kind::kNamed:
       return name;
     case Kind::kGait:
-      return absl::StrFormat("gait=%g", gait);
+      return absl::StrCat("gait=", FormatWeight(gait));
     case Kind::kMix: {
       std::string out;
       for (const auto& [n, w] : mix) {
-        absl::StrAppend(&out, out.empty() ? "" : "+", n, "=", absl::StrFormat("%g", w));
+        absl::StrAppend(&out, out.empty() ? "" : "+", n, "=", FormatWeight(w));
       }
       return out;
     }

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:-30}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(asf amc bvh model_file recipe server_request)
+[ ${#targets[@]} -gt 0 ] || targets=(asf amc bvh model_file recipe server_request client_text)
 command -v clang++ >/dev/null || {
   echo "fuzz: needs clang++ and libFuzzer: scripts/install-deps.sh (clang libclang-rt-14-dev)" >&2
   exit 1

@@ -26,11 +26,22 @@ TEST(ParseControlSpecTest, ToStringRoundTrips) {
     EXPECT_EQ(spec->ToString(), text);
     EXPECT_EQ(*ParseControlSpec(spec->ToString()), *spec);
   }
+  // Exactly, whatever the digits: six significant ones ("%g") turned 0.1234567 into 0.123457, and
+  // a huge or tiny weight into an exponent ("8.9e+15") whose '+' split the mix on reading.
+  for (const char* text : {"gait=0.1234567", "walk=0.33333334+run=0.0000001", "gait=1",
+                           "walk=0.5+bend=8888889011863552"}) {
+    absl::StatusOr<ControlSpec> spec = ParseControlSpec(text);
+    ASSERT_TRUE(spec.ok()) << text << ": " << spec.status();
+    EXPECT_EQ(spec->ToString(), text);
+    EXPECT_EQ(*ParseControlSpec(spec->ToString()), *spec) << spec->ToString();
+  }
 }
 
 TEST(ParseControlSpecTest, RejectsBadInput) {
   for (const char* text : {"", "   ", "gait=1.5", "gait=-0.1", "gait=abc", "gait=nan", "walk=-1",
-                           "walk=0.5,walk=0.5", "=0.3", "walk=", "wa lk", "run!"}) {
+                           "walk=0.5,walk=0.5", "=0.3", "walk=", "wa lk", "run!",
+                           // 'gait' in a mix would read back as the gait parameter.
+                           "run=0.5+gait=0.5", "gait\r=0.5", "Gait\t=1"}) {
     absl::StatusOr<ControlSpec> spec = ParseControlSpec(text);
     EXPECT_EQ(spec.status().code(), absl::StatusCode::kInvalidArgument) << "'" << text << "'";
   }

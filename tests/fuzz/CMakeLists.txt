@@ -41,6 +41,7 @@ tdbn_fuzzer(bvh_fuzz SOURCES bvh_fuzz.cc LIBS tdbn_mocap)
 tdbn_fuzzer(model_file_fuzz SOURCES model_file_fuzz.cc LIBS tdbn_io tdbn_util)
 tdbn_fuzzer(recipe_fuzz SOURCES recipe_fuzz.cc LIBS tdbn_io)
 tdbn_fuzzer(server_request_fuzz SOURCES server_request_fuzz.cc LIBS tdbn_fuzz_session tdbn_io)
+tdbn_fuzzer(client_text_fuzz SOURCES client_text_fuzz.cc LIBS tdbn_client_text)
 
 get_property(_fuzzers GLOBAL PROPERTY TDBN_FUZZERS)
 add_custom_target(tdbn_fuzzers DEPENDS ${_fuzzers})
