@@ -308,7 +308,7 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
     AddProductsOfColumns(View(crbm.w), s->active_hidden.data(),
                          static_cast<int>(s->active_hidden.size()), s->hidden.data(), nh, n,
                          s->visible.data(), nv);
-    SigmoidInPlace(&s->visible);
+    SigmoidsInPlace(s->visible.data(), static_cast<int>(s->visible.size()));
   };
   if (nf == 0) {
     visible_from_hidden();  // a single mean-field step: nothing to alternate with

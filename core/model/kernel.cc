@@ -1,6 +1,8 @@
 #include "core/model/kernel.h"
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 
 namespace tdbn::model {
 namespace {
@@ -156,6 +158,27 @@ TDBN_KERNEL_CLONES void AddTransposedProducts(ConstView a, const float* x, int l
       for (int r = r8; r < a.rows; ++r) total += ai[r] * xj[r];
       out[static_cast<long>(j) * ldo + i] += total;
     }
+  }
+}
+
+// e^t = 2^k e^r, k = round(t / ln 2), |r| <= ln 2 / 2, e^r by its Taylor polynomial to r^6
+// (truncation < 2e-8), ln 2 split in two so that t - k ln 2 is exact enough; 2^k from its bits.
+// Branch-free so that GCC vectorises it; libm's expf was a tenth of a batched step.
+TDBN_KERNEL_CLONES void SigmoidsInPlace(float* x, int n) {
+  constexpr float kRound = 12582912.0f;  // 1.5 * 2^23: adding it rounds to an integer
+  for (int i = 0; i < n; ++i) {
+    float t = -x[i];
+    t = t > -87.0f ? t : -87.0f;  // also NaN -> -87
+    t = t < 87.0f ? t : 87.0f;
+    const float k = (t * 1.44269504f + kRound) - kRound;
+    const float r = (t - k * 0.693145752f) - k * 1.42860677e-6f;
+    const float p =
+        1.0f +
+        r * (1.0f +
+             r * (0.5f + r * (0.166666672f +
+                              r * (0.0416666679f + r * (0.00833333377f + r * 0.00138888892f)))));
+    const float two_k = std::bit_cast<float>((static_cast<int32_t>(k) + 127) << 23);
+    x[i] = 1.0f / (1.0f + p * two_k);
   }
 }
 

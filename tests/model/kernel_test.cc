@@ -3,7 +3,13 @@
 // how the compiler vectorised the kernel nor on the batch a stream is stepped in.
 #include "core/model/kernel.h"
 
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <cstring>
+#include <limits>
 #include <vector>
 
 #include "core/model/random.h"
@@ -125,6 +131,55 @@ TEST(KernelTest, AddTransposedProductsEqualsEightLaneScalarSums) {
       }
     }
   }
+}
+
+// The same formula one value at a time, where the compiler cannot vectorise: the kernel's clone
+// (AVX-512 on the build machines) must give its bits.
+float ScalarSigmoid(float x) {
+  volatile float t = -x;  // volatile: keep this evaluation scalar and in the written order
+  t = t > -87.0f ? t : -87.0f;
+  t = t < 87.0f ? t : 87.0f;
+  const float k = (t * 1.44269504f + 12582912.0f) - 12582912.0f;
+  const float r = (t - k * 0.693145752f) - k * 1.42860677e-6f;
+  const float p =
+      1.0f +
+      r * (1.0f + r * (0.5f + r * (0.166666672f + r * (0.0416666679f + r * (0.00833333377f +
+                                                                            r * 0.00138888892f)))));
+  const float two_k = std::bit_cast<float>((static_cast<int32_t>(k) + 127) << 23);
+  return 1.0f / (1.0f + p * two_k);
+}
+
+TEST(KernelTest, SigmoidsAreWithinAFewUlpOfTheExactValueAndTheSameBitsAsScalar) {
+  std::vector<float> x;
+  for (float v = -100.0f; v <= 100.0f; v += 0.0137f) x.push_back(v);
+  for (float v :
+       {0.0f, -0.0f, 1e-30f, -1e-30f, 86.9f, -86.9f, 87.0f, -87.0f, 88.7f, -88.7f, 1e30f, -1e30f}) {
+    x.push_back(v);
+  }
+  x.push_back(std::numeric_limits<float>::infinity());
+  x.push_back(-std::numeric_limits<float>::infinity());
+  std::vector<float> y = x;
+  SigmoidsInPlace(y.data(), static_cast<int>(y.size()));
+  double worst_ulp = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    ASSERT_EQ(std::bit_cast<uint32_t>(y[i]), std::bit_cast<uint32_t>(ScalarSigmoid(x[i])))
+        << "x = " << x[i];
+    const double exact = 1.0 / (1.0 + std::exp(-static_cast<double>(x[i])));
+    ASSERT_TRUE(y[i] >= 0.0f && y[i] <= 1.0f) << x[i];
+    if (std::abs(x[i]) < 80) {  // beyond, both round to 0 or 1 within 2e-38
+      const double ulp =
+          std::abs(std::nextafter(static_cast<float>(exact), 2.0f) - static_cast<float>(exact));
+      worst_ulp = std::max(worst_ulp, std::abs(y[i] - exact) / std::max(ulp, 1e-45));
+    } else {
+      EXPECT_NEAR(y[i], exact, 2e-38) << x[i];
+    }
+  }
+  EXPECT_LE(worst_ulp, 4.0);
+  std::printf("worst error %.2f ulp over %zu values\n", worst_ulp, x.size());
+  // NaN does not propagate (the model's inputs are finite; Validate checks the weights).
+  float nan = std::numeric_limits<float>::quiet_NaN();
+  SigmoidsInPlace(&nan, 1);
+  EXPECT_TRUE(nan >= 0.0f && nan <= 1.0f);
 }
 
 }  // namespace
