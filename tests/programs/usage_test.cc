@@ -22,12 +22,18 @@ TEST(UsageTest, OwnSourcesAreListedAbseilsAreNot) {
 }
 
 TEST(UsageTest, PathsAreShownFromTheRepositoryTop) {
-  EXPECT_EQ(RepositoryRelative("/work/main/server/server_main.cc"), "server/server_main.cc");
-  EXPECT_EQ(RepositoryRelative("work/main/tools/train/main.cc"), "tools/train/main.cc");
-  EXPECT_EQ(RepositoryRelative("client/tdbn_load_main.cc"), "client/tdbn_load_main.cc");
-  // Nested names that merely contain a top-level folder's name keep the outermost match.
-  EXPECT_EQ(RepositoryRelative("/src/tools/render/render_main.cc"), "tools/render/render_main.cc");
-  EXPECT_EQ(RepositoryRelative("/elsewhere/x.cc"), "elsewhere/x.cc");
+  EXPECT_EQ(RepositoryRelative("/work/main/server/server_main.cc", "/work/main"),
+            "server/server_main.cc");
+  EXPECT_EQ(RepositoryRelative("/work/main/server/server_main.cc", "/work/main/"),
+            "server/server_main.cc");
+  // Folders named like the repository's own inside the path do not confuse it.
+  EXPECT_EQ(RepositoryRelative("/home/u/tools/tdbn/tests/server/x.cc", "/home/u/tools/tdbn"),
+            "tests/server/x.cc");
+  // Not under it (a prefix of a longer name is not a parent): the path, less its leading '/'.
+  EXPECT_EQ(RepositoryRelative("/work/main2/server/x.cc", "/work/main"), "work/main2/server/x.cc");
+  EXPECT_EQ(RepositoryRelative("/usr/include/absl/flags/parse.cc", "/work/main"),
+            "usr/include/absl/flags/parse.cc");
+  EXPECT_EQ(RepositoryRelative("client/tdbn_load_main.cc", ""), "client/tdbn_load_main.cc");
 }
 
 struct Program {
@@ -61,6 +67,9 @@ TEST(UsageTest, HelpListsEachProgramsOwnFlags) {
       EXPECT_THAT(text, HasSubstr(flag + " (")) << program.path << " --help:\n" << text;
     }
     EXPECT_THAT(text, Not(HasSubstr("absl/flags"))) << program.path;
+    EXPECT_THAT(text, HasSubstr("Flags from " + program.path.substr(0, program.path.find('/'))))
+        << program.path << " --help:\n"
+        << text;
   }
   EXPECT_GE(found, 1) << "no program found under " << testing::BinaryDir();
 }

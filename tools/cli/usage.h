@@ -18,9 +18,10 @@ void SetUsage(absl::string_view usage);
 // Whether --help lists a flag defined in `source_file` (exposed for the test).
 bool IsOwnFlagSource(absl::string_view source_file);
 
-// `source_file` from the repository's top level ("/src/tdbn/server/x.cc" -> "server/x.cc"), as
-// --help names the file a flag comes from.
-std::string RepositoryRelative(absl::string_view source_file);
+// `source_file` relative to `source_dir` (the repository the program was built from:
+// "/src/tdbn/server/x.cc", "/src/tdbn" -> "server/x.cc"), as --help names the file a flag comes
+// from; a file outside it keeps its path, less a leading '/'.
+std::string RepositoryRelative(absl::string_view source_file, absl::string_view source_dir);
 
 }  // namespace tdbn::cli
 
