@@ -168,7 +168,7 @@ TDBN_KERNEL_CLONES void SigmoidsInPlace(float* x, int n) {
   constexpr float kRound = 12582912.0f;  // 1.5 * 2^23: adding it rounds to an integer
   for (int i = 0; i < n; ++i) {
     float t = -x[i];
-    t = t > -87.0f ? t : -87.0f;  // also NaN -> -87
+    t = t > -87.0f ? t : -87.0f;  // also a NaN: t = -87, i.e. x read as 87
     t = t < 87.0f ? t : 87.0f;
     const float k = (t * 1.44269504f + kRound) - kRound;
     const float r = (t - k * 0.693145752f) - k * 1.42860677e-6f;

@@ -31,7 +31,7 @@ void AddTransposedProducts(ConstView a, const float* x, int ldx, int n, float* o
 
 // x[i] = 1 / (1 + e^-x[i]) for i < n, in float arithmetic of our own (no libm): within a few
 // ulp of the exact value, vectorised, and the same bits on every CPU. |x| is capped at 87 (the
-// result is then within 2e-38 of 0 or 1); NaN reads as -87.
+// result is then within 2e-38 of 0 or 1); a NaN gives 1 (it reads as 87).
 void SigmoidsInPlace(float* x, int n);
 
 }  // namespace tdbn::model
