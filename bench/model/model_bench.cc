@@ -96,11 +96,11 @@ std::shared_ptr<const Model> RandomModel(int num_free_hidden, bool with_skeleton
 
 // Multiply-accumulates per generated frame: A past (nv x np), the control or Gibbs products, and
 // the part decoders.
-double MacsPerStep(const Model& m, int gibbs_steps) {
+double MacsPerStep(const Model& m, int gibbs_steps, bool inferred_control = false) {
   const double nv = m.code_size(), np = m.crbm.order * nv, nc = m.crbm.num_control,
-               nf = m.crbm.num_free_hidden;
-  double macs = nv * np + nf * np;
-  macs += nf == 0 ? nv * nc : gibbs_steps * (2 * nv * nf + nv * nc);
+               nf = m.crbm.num_free_hidden, sampled = inferred_control ? nc + nf : nf;
+  double macs = nv * np + sampled * np;
+  macs += sampled == 0 ? nv * nc : gibbs_steps * (nv * sampled + nv * (nc + nf));
   for (const RbmParams& part : m.parts) macs += static_cast<double>(part.w.size());
   return macs;
 }
@@ -133,7 +133,7 @@ BENCHMARK(BM_Step)
 // three-motion control layer, every session of the batch under one named motion (the server steps
 // chunks of 32 sessions, and a game steers its characters by named motion).
 void RunStepBatch(benchmark::State& state, const std::shared_ptr<const Model>& model, int n,
-                  bool named, bool fill_channels) {
+                  bool named, bool fill_channels, float control_prior = 0) {
   std::vector<Generator> generators;
   std::vector<Generator*> pointers;
   std::vector<VectorF> controls;
@@ -144,6 +144,8 @@ void RunStepBatch(benchmark::State& state, const std::shared_ptr<const Model>& m
     options.feedback_noise = 0;
     options.feedback_sampling = 0.05f;
     options.fill_channels = fill_channels;
+    options.control_prior = control_prior;
+    options.gibbs_steps = control_prior > 0 ? 1 : options.gibbs_steps;
     generators.push_back(*Generator::Create(model, options));
     controls.push_back(named ? *ControlPattern(*model, Named(model->controls[1].name))
                              : *ControlPattern(*model, Gait(static_cast<float>(i % 11) / 10)));
@@ -155,7 +157,7 @@ void RunStepBatch(benchmark::State& state, const std::shared_ptr<const Model>& m
     benchmark::DoNotOptimize(stepper.Step(pointers, controls, absl::MakeSpan(frames)));
     benchmark::ClobberMemory();
   }
-  const double macs = MacsPerStep(*model, 3);
+  const double macs = control_prior > 0 ? MacsPerStep(*model, 1, true) : MacsPerStep(*model, 3);
   state.counters["GMAC/s"] =
       benchmark::Counter(macs * n * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetItemsProcessed(state.iterations() * n);  // frames
@@ -178,10 +180,17 @@ BENCHMARK(BM_StepBatch)
 // skeleton with root motion. channels:1 also builds each frame's channel vector (root Euler
 // composition and decomposition), as tdbn-experiments and BVH export do; channels:0 is what the
 // server runs (GeneratorOptions::fill_channels off: joint angles and the root's path only).
+// prior:6 infers the control layer (GeneratorOptions::control_prior 6, one Gibbs step) instead
+// of clamping it: B past and W' v on top of the clamped step's products.
 void BM_StepBatchSkeleton(benchmark::State& state) {
-  RunStepBatch(state, RandomModel(0, true, 3), 32, true, state.range(0) != 0);
+  RunStepBatch(state, RandomModel(0, true, 3), 32, true, state.range(0) != 0,
+               static_cast<float>(state.range(1)));
 }
-BENCHMARK(BM_StepBatchSkeleton)->Arg(1)->Arg(0)->ArgName("channels");
+BENCHMARK(BM_StepBatchSkeleton)
+    ->Args({1, 0})
+    ->Args({0, 0})
+    ->Args({0, 6})
+    ->ArgNames({"channels", "prior"});
 
 // A default-sized dataset: 5,000 frames in 20 clips of 3 labels, 63 correlated features.
 data::Dataset DefaultDataset() {

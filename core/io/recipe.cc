@@ -255,6 +255,8 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
   TDBN_RETURN_IF_ERROR(Pick(g.has_feedback_sampling(), g.feedback_sampling(), r.feedback_sampling,
                             0.f, 1.f, gen, "feedback_sampling", "generation.",
                             &r.feedback_sampling));
+  TDBN_RETURN_IF_ERROR(Pick(g.has_control_prior(), g.control_prior(), r.control_prior, 0.f, 100.f,
+                            gen, "control_prior", "generation.", &r.control_prior));
   return r;
 }
 
@@ -293,6 +295,7 @@ std::map<std::string, std::string> RecipeHyperParameters(const Recipe& recipe) {
   h["generation.feedback_noise"] = absl::StrCat(recipe.feedback_noise);
   h["generation.gibbs_steps"] = absl::StrCat(recipe.gibbs_steps);
   h["generation.feedback_sampling"] = absl::StrCat(recipe.feedback_sampling);
+  h["generation.control_prior"] = absl::StrCat(recipe.control_prior);
   return h;
 }
 

@@ -33,6 +33,7 @@ struct Recipe {
   float feedback_noise = 0.05f;  // generation defaults, stored in the model's hyper-parameters
   int gibbs_steps = 3;
   float feedback_sampling = 0;
+  float control_prior = 0;
 };
 
 struct RecipeOptions {

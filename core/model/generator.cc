@@ -60,6 +60,7 @@ GeneratorOptions ModelGeneratorOptions(const Model& model) {
   float gibbs = static_cast<float>(options.gibbs_steps);
   get("generation.gibbs_steps", 1, 1000, &gibbs);
   options.gibbs_steps = static_cast<int>(gibbs);
+  get("generation.control_prior", 0, 100, &options.control_prior);
   return options;
 }
 
@@ -103,6 +104,7 @@ void internal::StepScratch::Resize(const Model& model, int n) {
     max_part = std::max(max_part, static_cast<int>(index.size()));
   }
   past.resize(crbm.order * nv, n);
+  // With an inferred control layer StepWith adds the control units' rows.
   dynamic.resize(nv + crbm.num_free_hidden, n);
   hidden.resize(crbm.num_control + crbm.num_free_hidden, n);
   visible.resize(nv, n);
@@ -129,6 +131,9 @@ absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
   }
   if (!(options.feedback_sampling >= 0 && options.feedback_sampling <= 1)) {
     return absl::InvalidArgumentError("generator: feedback_sampling must be in [0, 1]");
+  }
+  if (!(options.control_prior >= 0 && options.control_prior <= 100)) {
+    return absl::InvalidArgumentError("generator: control_prior must be in [0, 100]");
   }
   for (float sigma : {options.init_noise, options.feedback_noise}) {
     if (!(sigma >= 0 && sigma <= 10)) {
@@ -254,11 +259,19 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
   const int nv = m.code_size(), order = crbm.order, np = order * nv;
   const int nc = crbm.num_control, nf = crbm.num_free_hidden, nh = nc + nf;
   const int gibbs_steps = generators[0]->options_.gibbs_steps;
+  const float control_prior = generators[0]->options_.control_prior;
+  // Hidden units sampled in the Gibbs steps: the free ones, and the control units too when the
+  // control layer is inferred rather than clamped.
+  const int first_sampled = control_prior > 0 ? 0 : nc;
+  const int num_sampled = nh - first_sampled;
   for (int j = 0; j < n; ++j) {
     if (generators[j]->model_.get() != &m) {
       return absl::InvalidArgumentError("step: a batch must share one Model object");
     }
-    if (nf > 0 && generators[j]->options_.gibbs_steps != gibbs_steps) {
+    if (generators[j]->options_.control_prior != control_prior) {
+      return absl::InvalidArgumentError("step: a batch must share control_prior");
+    }
+    if (num_sampled > 0 && generators[j]->options_.gibbs_steps != gibbs_steps) {
       return absl::InvalidArgumentError("step: a batch must share gibbs_steps");
     }
     if (controls[j].size() != nc || !controls[j].allFinite()) {
@@ -268,6 +281,7 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
     }
   }
   s->Resize(m, n);
+  if (s->dynamic.rows() != nv + num_sampled) s->dynamic.resize(nv + num_sampled, n);
 
   // Past codes, newest first, one column per stream.
   for (int j = 0; j < n; ++j) {
@@ -277,19 +291,29 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
       std::copy_n(g.past_.col(column).data(), nv, s->past.col(j).data() + (k - 1) * nv);
     }
   }
-  // Dynamic biases b + A past (visible) and c + B past (free hidden units only: the control
-  // units are clamped, so theirs are never needed).
-  const int ld_dynamic = nv + nf;
+  // Dynamic biases: b + A past for the visible units, then c + B past for the sampled hidden units
+  // (clamped control units never need theirs).
+  const int ld_dynamic = nv + num_sampled;
   for (int j = 0; j < n; ++j) {
     s->dynamic.col(j).head(nv) = crbm.b;
-    s->dynamic.col(j).tail(nf) = crbm.c.tail(nf);
+    s->dynamic.col(j).tail(num_sampled) = crbm.c.tail(num_sampled);
   }
   AddProducts(View(crbm.a), s->past.data(), np, n, s->dynamic.data(), ld_dynamic);
-  if (nf > 0) {
-    AddProducts({crbm.bp.data() + nc, nf, np, nh}, s->past.data(), np, n, s->dynamic.data() + nv,
-                ld_dynamic);
+  if (num_sampled > 0) {
+    AddProducts({crbm.bp.data() + first_sampled, num_sampled, np, nh}, s->past.data(), np, n,
+                s->dynamic.data() + nv, ld_dynamic);
   }
-  for (int j = 0; j < n; ++j) s->hidden.col(j).head(nc) = controls[j];
+  // The request: clamped into the control units, or added to their input as a prior.
+  for (int j = 0; j < n; ++j) {
+    if (control_prior > 0) {
+      float* bias = s->dynamic.col(j).data() + nv;
+      for (int i = 0; i < nc; ++i) {
+        bias[i] += control_prior * (2 * std::clamp(controls[j](i), 0.0f, 1.0f) - 1);
+      }
+    } else {
+      s->hidden.col(j).head(nc) = controls[j];
+    }
+  }
 
   // Hidden units that are zero in every stream of the batch add nothing to the visible layer, so
   // their columns of W are skipped (AddProductsOfColumns: same bits). A named control sets one
@@ -310,18 +334,25 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
                          s->visible.data(), nv);
     SigmoidsInPlace(s->visible.data(), static_cast<int>(s->visible.size()));
   };
-  if (nf == 0) {
+  if (num_sampled == 0) {
     visible_from_hidden();  // a single mean-field step: nothing to alternate with
   } else {
+    // Gibbs steps from the latest code: sample the hidden units given the code and the past,
+    // then the code's probabilities given them.
     for (int j = 0; j < n; ++j) s->visible.col(j) = s->past.col(j).head(nv);
     for (int step = 0; step < gibbs_steps; ++step) {
-      for (int j = 0; j < n; ++j) s->hidden.col(j).tail(nf) = s->dynamic.col(j).tail(nf);
-      AddTransposedProducts({crbm.w.data() + static_cast<long>(nc) * nv, nv, nf, nv},
-                            s->visible.data(), nv, n, s->hidden.data() + nc, nh);
       for (int j = 0; j < n; ++j) {
-        Rng& rng = generators[j]->rng_;
-        float* h = s->hidden.col(j).data() + nc;
-        for (int i = 0; i < nf; ++i) h[i] = rng.Uniform() < Sigmoid(h[i]) ? 1.0f : 0.0f;
+        s->hidden.col(j).segment(first_sampled, num_sampled) = s->dynamic.col(j).tail(num_sampled);
+      }
+      AddTransposedProducts(
+          {crbm.w.data() + static_cast<long>(first_sampled) * nv, nv, num_sampled, nv},
+          s->visible.data(), nv, n, s->hidden.data() + first_sampled, nh);
+      for (int j = 0; j < n; ++j) {
+        float* h = s->hidden.col(j).data() + first_sampled;
+        SigmoidsInPlace(h, num_sampled);
+        Rng rng = generators[j]->rng_;  // a local copy: see the feedback sampling below
+        for (int i = 0; i < num_sampled; ++i) h[i] = rng.Uniform() < h[i] ? 1.0f : 0.0f;
+        generators[j]->rng_ = rng;
       }
       visible_from_hidden();
     }

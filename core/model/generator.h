@@ -38,7 +38,14 @@ struct GeneratorOptions {
   // Fraction λ of a Bernoulli sample in the fed-back code: p + λ (s - p), s ~ Bernoulli(p). 0 =
   // mean-field, 1 = the sampled binary code.
   float feedback_sampling = 0;
-  int gibbs_steps = 3;  // only matters with free hidden units
+  // Gibbs steps per frame; they only matter with free hidden units or an inferred control layer.
+  int gibbs_steps = 3;
+  // 0 = the control units are clamped to the requested pattern (the paper). > 0 = they are
+  // inferred instead: sampled each Gibbs step from the CRBM's conditional p(h | code, past), with
+  // control_prior * (2 p - 1) added to each unit's input, p its requested value clipped to [0, 1]
+  // (so 0.5 is neutral). A change of control then acts through the model's own inference:
+  // transitions come after a random delay and depend on the direction. In [0, 100].
+  float control_prior = 0;
   // Fill Frame::channels (the skeleton's full channel vector, for BVH). Off, frames carry the
   // joint angles and the root's position and heading only (the same values), and a step skips
   // the root's Euler composition and decomposition: what a server that sends no channels wants.

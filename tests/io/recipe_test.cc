@@ -47,6 +47,7 @@ TEST(RecipeTest, MinimalRecipeTakesTheDefaultsAndResolvesAgainstTheRecipeDirecto
   EXPECT_EQ(r->training.order, defaults.order);
   EXPECT_EQ(r->training.part_decoder, model::PartDecoder::kTied);  // the paper's decoding
   EXPECT_EQ(r->feedback_sampling, 0.f);
+  EXPECT_EQ(r->control_prior, 0.f);  // the paper's clamped control layer
   EXPECT_EQ(r->training.part_rbm.epochs, defaults.part_rbm.epochs);
   EXPECT_EQ(r->training.crbm.learning_rate, defaults.crbm.learning_rate);
   EXPECT_EQ(r->feedback_noise, 0.05f);
@@ -76,7 +77,7 @@ TEST(RecipeTest, EveryFieldIsRead) {
         }
         crbm { epochs: 11 cd_k: 5 }
         seed: 99
-        generation { feedback_noise: 0.5 gibbs_steps: 7 feedback_sampling: 0.25 }
+        generation { feedback_noise: 0.5 gibbs_steps: 7 feedback_sampling: 0.25 control_prior: 6 }
       )pb",
       "r.recipe", {.data_root = "/data", .require_files = false});
   ASSERT_TRUE(r.ok()) << r.status();
@@ -110,11 +111,13 @@ TEST(RecipeTest, EveryFieldIsRead) {
   EXPECT_EQ(r->feedback_noise, 0.5f);
   EXPECT_EQ(r->gibbs_steps, 7);
   EXPECT_EQ(r->feedback_sampling, 0.25f);
+  EXPECT_EQ(r->control_prior, 6.f);
   const auto h = RecipeHyperParameters(*r);
   EXPECT_EQ(h.at("part_rbm.epochs"), "7");
   EXPECT_EQ(h.at("crbm.cd_k"), "5");
   EXPECT_EQ(h.at("generation.gibbs_steps"), "7");
   EXPECT_EQ(h.at("generation.feedback_sampling"), "0.25");
+  EXPECT_EQ(h.at("generation.control_prior"), "6");
   EXPECT_EQ(h.at("layers.part_decoder"), "least_squares");
   EXPECT_EQ(h.at("root_motion"), "false");
 }
@@ -169,6 +172,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"sampling_above_one",
                 "name: \"x\"\n" CLIP "generation { feedback_sampling: 1.5 }\n",
                 "models/bad.recipe:3:", "feedback_sampling is 1.5"},
+        BadCase{"prior_above_100", "name: \"x\"\n" CLIP "generation { control_prior: 101 }\n",
+                "models/bad.recipe:3:", "control_prior is 101"},
         BadCase{"unknown_decoder", "name: \"x\"\n" CLIP "layers { part_decoder: 7 }\n",
                 "models/bad.recipe:3:", "part_decoder"},
         BadCase{"zero_fps", "name: \"x\"\nfps: 0\n" CLIP, "models/bad.recipe:2:", "fps is 0"},

@@ -1,5 +1,6 @@
 // Generator: determinism per seed, batched stepping bit-identical to stepping alone, control
-// mixes and switching, the part-replay perturbation, and argument errors.
+// mixes and switching, the inferred control layer against a direct evaluation, the part-replay
+// perturbation, and argument errors.
 #include "core/model/generator.h"
 
 #include <gtest/gtest.h>
@@ -133,57 +134,125 @@ TEST(GeneratorTest, ModelGeneratorOptionsReadTheRecipesGenerationSettings) {
   m.hyper_parameters["generation.feedback_noise"] = "0.125";
   m.hyper_parameters["generation.feedback_sampling"] = "0.05";
   m.hyper_parameters["generation.gibbs_steps"] = "7";
+  m.hyper_parameters["generation.control_prior"] = "6";
   GeneratorOptions o = ModelGeneratorOptions(m);
   EXPECT_EQ(o.feedback_noise, 0.125f);
   EXPECT_EQ(o.feedback_sampling, 0.05f);
   EXPECT_EQ(o.gibbs_steps, 7);
+  EXPECT_EQ(o.control_prior, 6.f);
   // Unparsable or out-of-range values keep the defaults.
   m.hyper_parameters["generation.feedback_noise"] = "lots";
   m.hyper_parameters["generation.feedback_sampling"] = "1.5";
   m.hyper_parameters["generation.gibbs_steps"] = "0";
+  m.hyper_parameters["generation.control_prior"] = "-1";
   o = ModelGeneratorOptions(m);
   const GeneratorOptions defaults;
   EXPECT_EQ(o.feedback_noise, defaults.feedback_noise);
   EXPECT_EQ(o.feedback_sampling, defaults.feedback_sampling);
   EXPECT_EQ(o.gibbs_steps, defaults.gibbs_steps);
+  EXPECT_EQ(o.control_prior, defaults.control_prior);
 }
 
 TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
   for (const auto* model : {&ControlOnly(), &WithFreeHidden()}) {
-    for (int n : {1, 3, 64}) {
-      std::vector<Generator> alone, batched;
-      std::vector<VectorF> controls;
-      for (int i = 0; i < n; ++i) {
-        GeneratorOptions options;
-        options.seed = 100 + i;
-        options.start_clip = i % 2 ? "run" : "walk";
-        options.start_frame = 3 + i % 17;
-        options.init_noise = 0.05f * (i % 3);
-        options.feedback_sampling = i % 3 == 2 ? 0.5f : 0.0f;
-        alone.push_back(*Generator::Create(*model, options));
-        controls.push_back(*ControlPattern(**model, Gait(static_cast<float>(i % 5) / 4)));
-        if (i % 4 == 1) {
-          ASSERT_TRUE(alone.back().Perturb(data::BodyPart::kLeftLeg, 5, 10).ok());
-        }
-      }
-      batched = alone;
-      std::vector<Generator*> pointers;
-      for (Generator& g : batched) pointers.push_back(&g);
-      std::vector<Frame> batch_frames(n);
-      BatchStepper stepper;
-      Frame frame;
-      for (int t = 0; t < 25; ++t) {
-        if (t == 12) controls[0] = *ControlPattern(**model, Gait(1 - controls[0](0)));
-        ASSERT_TRUE(stepper.Step(pointers, controls, absl::MakeSpan(batch_frames)).ok());
+    for (float control_prior : {0.0f, 4.0f}) {
+      for (int n : {1, 3, 64}) {
+        std::vector<Generator> alone, batched;
+        std::vector<VectorF> controls;
         for (int i = 0; i < n; ++i) {
-          ASSERT_TRUE(alone[i].Step(controls[i], &frame).ok());
-          ASSERT_TRUE(BitEqual(frame.joint_angles_deg, batch_frames[i].joint_angles_deg))
-              << "n " << n << " stream " << i << " frame " << t;
-          ASSERT_EQ(frame.index, batch_frames[i].index);
-          ASSERT_EQ(alone[i].code(), batched[i].code());
+          GeneratorOptions options;
+          options.seed = 100 + i;
+          options.start_clip = i % 2 ? "run" : "walk";
+          options.start_frame = 3 + i % 17;
+          options.init_noise = 0.05f * (i % 3);
+          options.feedback_sampling = i % 3 == 2 ? 0.5f : 0.0f;
+          options.control_prior = control_prior;
+          alone.push_back(*Generator::Create(*model, options));
+          controls.push_back(*ControlPattern(**model, Gait(static_cast<float>(i % 5) / 4)));
+          if (i % 4 == 1) {
+            ASSERT_TRUE(alone.back().Perturb(data::BodyPart::kLeftLeg, 5, 10).ok());
+          }
+        }
+        batched = alone;
+        std::vector<Generator*> pointers;
+        for (Generator& g : batched) pointers.push_back(&g);
+        std::vector<Frame> batch_frames(n);
+        BatchStepper stepper;
+        Frame frame;
+        for (int t = 0; t < 25; ++t) {
+          if (t == 12) controls[0] = *ControlPattern(**model, Gait(1 - controls[0](0)));
+          ASSERT_TRUE(stepper.Step(pointers, controls, absl::MakeSpan(batch_frames)).ok());
+          for (int i = 0; i < n; ++i) {
+            ASSERT_TRUE(alone[i].Step(controls[i], &frame).ok());
+            ASSERT_TRUE(BitEqual(frame.joint_angles_deg, batch_frames[i].joint_angles_deg))
+                << "n " << n << " stream " << i << " frame " << t << " prior " << control_prior;
+            ASSERT_EQ(frame.index, batch_frames[i].index);
+            ASSERT_EQ(alone[i].code(), batched[i].code());
+          }
         }
       }
     }
+  }
+}
+
+// One step with an inferred control layer, evaluated directly: each Gibbs step samples every
+// control unit from sigmoid(c + B past + W' v + prior (2 p - 1)) with the generator's own random
+// numbers, then sets the code to sigmoid(b + A past + W h).
+TEST(GeneratorTest, InferredControlLayerSamplesTheCrbmConditional) {
+  const auto& model = ControlOnly();
+  const CrbmParams& crbm = model->crbm;
+  const int nv = model->code_size(), order = crbm.order;
+  const MatrixF& codes = model->seed_clips[0].codes;
+  int units_on = 0, units_drawn = 0;
+  for (float gait : {0.0f, 0.25f, 1.0f}) {
+    GeneratorOptions options;
+    options.seed = 21;
+    options.start_clip = model->seed_clips[0].name;
+    options.start_frame = 10;
+    options.feedback_noise = 0;
+    options.control_prior = 3;
+    options.gibbs_steps = 2;
+    absl::StatusOr<Generator> g = Generator::Create(model, options);
+    ASSERT_TRUE(g.ok()) << g.status();
+    const VectorF control = *ControlPattern(*model, Gait(gait));
+    Frame frame;
+    ASSERT_TRUE(g->Step(control, &frame).ok());
+
+    VectorF past(order * nv);
+    for (int k = 1; k <= order; ++k) past.segment((k - 1) * nv, nv) = codes.col(10 - k);
+    Rng rng(options.seed);
+    VectorF v = codes.col(9), h(crbm.num_control);
+    for (int step = 0; step < options.gibbs_steps; ++step) {
+      const VectorF input = crbm.c + crbm.bp * past + crbm.w.transpose() * v +
+                            options.control_prior * (2 * control.array() - 1).matrix();
+      for (int i = 0; i < h.size(); ++i) {
+        h(i) = rng.Uniform() < 1 / (1 + std::exp(-input(i))) ? 1.0f : 0.0f;
+      }
+      units_on += static_cast<int>(h.sum());
+      units_drawn += static_cast<int>(h.size());
+      v = (crbm.b + crbm.a * past + crbm.w * h).unaryExpr([](float x) {
+        return 1 / (1 + std::exp(-x));
+      });
+    }
+    EXPECT_LT((g->code() - v).cwiseAbs().maxCoeff(), 1e-5f) << "gait " << gait;
+  }
+  // The samples are real draws, not all one way.
+  EXPECT_GT(units_on, 0);
+  EXPECT_LT(units_on, units_drawn);
+}
+
+// A prior far beyond any evidence makes the sampled control layer the requested pattern, so the
+// frames are the clamped ones (the same products, bit for bit).
+TEST(GeneratorTest, OverwhelmingControlPriorReproducesTheClampedLayer) {
+  GeneratorOptions clamped;
+  clamped.feedback_noise = 0;
+  GeneratorOptions inferred = clamped;
+  inferred.control_prior = 100;
+  for (const char* name : {"walk", "run"}) {
+    const VectorF control = *ControlPattern(*ControlOnly(), Named(name));
+    const auto a = Generate(ControlOnly(), clamped, control, 30);
+    const auto b = Generate(ControlOnly(), inferred, control, 30);
+    for (int t = 0; t < 30; ++t) ASSERT_TRUE(BitEqual(a[t], b[t])) << name << " frame " << t;
   }
 }
 
@@ -260,6 +329,12 @@ TEST(GeneratorTest, RejectsBadArguments) {
     EXPECT_EQ(Generator::Create(model, options).status().code(),
               absl::StatusCode::kInvalidArgument);
   }
+  for (float bad : {-1.0f, 101.0f, std::nanf("")}) {
+    options = {};
+    options.control_prior = bad;
+    EXPECT_EQ(Generator::Create(model, options).status().code(),
+              absl::StatusCode::kInvalidArgument);
+  }
   EXPECT_EQ(Generator::Create(nullptr, {}).status().code(), absl::StatusCode::kInvalidArgument);
 
   absl::StatusOr<Generator> g = Generator::Create(model, {});
@@ -285,6 +360,14 @@ TEST(GeneratorTest, RejectsBadArguments) {
   EXPECT_EQ(
       StepBatch(pointers, absl::MakeConstSpan(controls.data(), 1), absl::MakeSpan(frames)).code(),
       absl::StatusCode::kInvalidArgument);
+  // So is one mixing clamped and inferred control layers.
+  options = {};
+  options.control_prior = 2;
+  absl::StatusOr<Generator> inferred = Generator::Create(model, options);
+  ASSERT_TRUE(inferred.ok());
+  pointers = {&*g, &*inferred};
+  EXPECT_EQ(StepBatch(pointers, controls, absl::MakeSpan(frames)).code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -84,6 +84,8 @@ class Lab {
     o.seed = options_.seed * 1000003ULL + seed_offset;
     if (options_.feedback_noise >= 0) o.feedback_noise = options_.feedback_noise;
     if (options_.feedback_sampling >= 0) o.feedback_sampling = options_.feedback_sampling;
+    if (options_.control_prior >= 0) o.control_prior = options_.control_prior;
+    if (options_.gibbs_steps >= 1) o.gibbs_steps = options_.gibbs_steps;
     return o;
   }
 

@@ -21,6 +21,8 @@ struct Options {
   uint64_t seed = 1;
   float feedback_noise = -1;     // >= 0: overrides the model's generation.feedback_noise
   float feedback_sampling = -1;  // >= 0: overrides the model's generation.feedback_sampling
+  float control_prior = -1;      // >= 0: overrides the model's generation.control_prior
+  int gibbs_steps = -1;          // >= 1: overrides the model's generation.gibbs_steps
   std::string terminal;          // gnuplot terminal; "" = write scripts only
 };
 

@@ -26,6 +26,10 @@ ABSL_FLAG(double, feedback_noise, -1,
           "sigma of the noise on fed-back codes; negative = the model's recipe value");
 ABSL_FLAG(double, feedback_sampling, -1,
           "fraction of a Bernoulli sample in fed-back codes; negative = the model's recipe value");
+ABSL_FLAG(double, control_prior, -1,
+          "strength of the request as a prior on an inferred control layer (0 = clamped); "
+          "negative = the model's recipe value");
+ABSL_FLAG(int32_t, gibbs_steps, -1, "Gibbs steps per frame; below 1 = the model's recipe value");
 ABSL_FLAG(bool, plots, true, "render PNGs with gnuplot (scripts and data are always written)");
 
 int main(int argc, char** argv) {
@@ -56,6 +60,14 @@ int main(int argc, char** argv) {
   options.seed = absl::GetFlag(FLAGS_seed);
   options.feedback_noise = static_cast<float>(absl::GetFlag(FLAGS_feedback_noise));
   options.feedback_sampling = static_cast<float>(absl::GetFlag(FLAGS_feedback_sampling));
+  options.control_prior = static_cast<float>(absl::GetFlag(FLAGS_control_prior));
+  options.gibbs_steps = absl::GetFlag(FLAGS_gibbs_steps);
+  if (!(options.control_prior <= 100) || options.gibbs_steps > 1000) {
+    absl::FPrintF(stderr,
+                  "tdbn-experiments: --control_prior must be at most 100 and "
+                  "--gibbs_steps at most 1000\n");
+    return 2;
+  }
   if (absl::GetFlag(FLAGS_plots)) {
     options.terminal = tdbn::experiments::DetectTerminal();
     if (options.terminal.empty()) {
