@@ -47,6 +47,15 @@ TEST(PlotTest, ScriptTitlesOnlyFirstCurveOfASeries) {
   EXPECT_THAT(script, HasSubstr("set label \"perturbation\""));
 }
 
+TEST(PlotTest, MarkLabelsNearTheRightEdgeGoLeftOfTheirLine) {
+  Plot p = TwoSeries();  // x from 0 to 2
+  p.vertical_marks = {0.2, 1.9};
+  p.mark_labels = {"early", "late"};
+  const std::string script = GnuplotScript(p, "marks", "pngcairo");
+  EXPECT_THAT(script, HasSubstr("set label \"early\" at 0.2, graph 0.97 offset 0.5,0 left"));
+  EXPECT_THAT(script, HasSubstr("set label \"late\" at 1.9, graph 0.92 offset -0.5,0 right"));
+}
+
 TEST(PlotTest, RendersPngWhenGnuplotIsInstalled) {
   const std::string terminal = DetectTerminal();
   if (terminal.empty()) GTEST_SKIP() << "gnuplot not installed (scripts/install-deps.sh)";

@@ -59,7 +59,7 @@ TEST(ReportTest, JsonEscapesAndWritesNullForNonFinite) {
   CheckResult c = Check(NAN, "<=", 20);
   c.name = std::string("quote") + '"' + "back" + '\\' + "slash" + '\n' + "nl";
   c.details = {{"inf", INFINITY}, {"ok", 1.5}};
-  const std::string json = SummaryJson({c}, "m.tdbn", true, 7);
+  const std::string json = SummaryJson({c}, "m.tdbn", true, 7, {{"control_prior", 6}, {"x", NAN}});
   EXPECT_THAT(json, HasSubstr("\"quote\\\"back\\\\slash\\nnl\""));
   EXPECT_THAT(json, HasSubstr("\"value\": null"));
   EXPECT_THAT(json, HasSubstr("\"inf\": null"));
@@ -67,6 +67,7 @@ TEST(ReportTest, JsonEscapesAndWritesNullForNonFinite) {
   EXPECT_THAT(json, HasSubstr("\"passed\": false"));
   EXPECT_THAT(json, HasSubstr("\"seed\": 7"));
   EXPECT_THAT(json, HasSubstr("\"quick\": true"));
+  EXPECT_THAT(json, HasSubstr("\"generation\": {\"control_prior\": 6, \"x\": null}"));
   EXPECT_EQ(JsonEscape(std::string("\x01", 1)), "\\u0001");
 }
 

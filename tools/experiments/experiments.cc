@@ -79,13 +79,8 @@ class Lab {
       const std::function<absl::Status(int, Generator*)>& before_step = nullptr) const;
 
   GeneratorOptions BaseOptions(uint64_t seed_offset) const {
-    // The recipe's generation settings, as the server uses them.
-    GeneratorOptions o = model::ModelGeneratorOptions(*model_);
+    GeneratorOptions o = SuiteGeneratorOptions(*model_, options_);
     o.seed = options_.seed * 1000003ULL + seed_offset;
-    if (options_.feedback_noise >= 0) o.feedback_noise = options_.feedback_noise;
-    if (options_.feedback_sampling >= 0) o.feedback_sampling = options_.feedback_sampling;
-    if (options_.control_prior >= 0) o.control_prior = options_.control_prior;
-    if (options_.gibbs_steps >= 1) o.gibbs_steps = options_.gibbs_steps;
     return o;
   }
 
@@ -1037,6 +1032,15 @@ std::vector<CheckResult> Quality(const Lab& lab, const ReferenceWalk& ref) {
 }
 
 }  // namespace
+
+model::GeneratorOptions SuiteGeneratorOptions(const model::Model& model, const Options& options) {
+  model::GeneratorOptions o = model::ModelGeneratorOptions(model);
+  if (options.feedback_noise >= 0) o.feedback_noise = options.feedback_noise;
+  if (options.feedback_sampling >= 0) o.feedback_sampling = options.feedback_sampling;
+  if (options.control_prior >= 0) o.control_prior = options.control_prior;
+  if (options.gibbs_steps >= 1) o.gibbs_steps = options.gibbs_steps;
+  return o;
+}
 
 std::vector<CheckResult> RunAll(std::shared_ptr<const model::Model> model, const Options& options) {
   std::vector<CheckResult> results;

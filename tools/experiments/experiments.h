@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "core/model/generator.h"
 #include "core/model/model.h"
 #include "tools/experiments/report.h"
 
@@ -28,6 +29,10 @@ struct Options {
 
 // Runs every experiment; never fails as a whole (a check that cannot run carries an error).
 std::vector<CheckResult> RunAll(std::shared_ptr<const model::Model> model, const Options& options);
+
+// The generation settings every experiment runs with: the model's own (its recipe's `generation`
+// block, as the server uses them) with the options' overrides. The seed is set per run.
+model::GeneratorOptions SuiteGeneratorOptions(const model::Model& model, const Options& options);
 
 }  // namespace tdbn::experiments
 

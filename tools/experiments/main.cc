@@ -76,13 +76,19 @@ int main(int argc, char** argv) {
                     "scripts only\n");
     }
   }
+  const tdbn::model::GeneratorOptions generation =
+      tdbn::experiments::SuiteGeneratorOptions(*model, options);
   const auto results = tdbn::experiments::RunAll(
       std::make_shared<const tdbn::model::Model>(std::move(*model)), options);
   absl::PrintF("%s", tdbn::experiments::FormatTable(results));
   const std::string summary = (std::filesystem::path(out_dir) / "summary.json").string();
   if (auto s = tdbn::util::WriteFileAtomically(
           summary,
-          tdbn::experiments::SummaryJson(results, model_path, options.quick, options.seed));
+          tdbn::experiments::SummaryJson(results, model_path, options.quick, options.seed,
+                                         {{"feedback_noise", generation.feedback_noise},
+                                          {"feedback_sampling", generation.feedback_sampling},
+                                          {"gibbs_steps", generation.gibbs_steps},
+                                          {"control_prior", generation.control_prior}}));
       !s.ok()) {
     absl::FPrintF(stderr, "tdbn-experiments: %s\n", s.ToString());
     return 2;

@@ -1,5 +1,6 @@
 #include "tools/experiments/plot.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -89,14 +90,27 @@ std::string GnuplotScript(const Plot& plot, const std::string& stem, const std::
     absl::StrAppend(&out, "set zlabel ", Quote(plot.zlabel), " noenhanced\nset view 60, 30\n");
   }
   absl::StrAppend(&out, "set grid\nset key outside right top box opaque noenhanced\n");
+  // The data's x range, so that a mark's label near the right edge goes on the line's left.
+  double x_min = 0, x_max = 0;
+  bool any_x = false;
+  for (const Series& s : plot.series) {
+    for (const Eigen::MatrixXd& curve : s.curves) {
+      if (curve.rows() == 0 || curve.cols() == 0) continue;
+      x_min = any_x ? std::min(x_min, curve.col(0).minCoeff()) : curve.col(0).minCoeff();
+      x_max = any_x ? std::max(x_max, curve.col(0).maxCoeff()) : curve.col(0).maxCoeff();
+      any_x = true;
+    }
+  }
   for (size_t i = 0; i < plot.vertical_marks.size(); ++i) {
     const double x = plot.vertical_marks[i];
+    const bool near_right = any_x && x_max > x_min && x > x_min + 0.75 * (x_max - x_min);
     absl::StrAppend(&out, "set arrow from ", x, ", graph 0 to ", x,
                     ", graph 1 nohead dashtype 2 lc rgb '#555555' lw 1.5\n");
     if (i < plot.mark_labels.size()) {
       // Staggered heights so labels of nearby marks do not overlap.
       absl::StrAppend(&out, "set label ", Quote(plot.mark_labels[i]), " at ", x, ", graph ",
-                      0.97 - 0.05 * static_cast<double>(i % 3), " offset 0.5,0 left noenhanced\n");
+                      0.97 - 0.05 * static_cast<double>(i % 3),
+                      near_right ? " offset -0.5,0 right" : " offset 0.5,0 left", " noenhanced\n");
     }
   }
   std::string plots;

@@ -87,12 +87,18 @@ std::string JsonEscape(const std::string& s) {
 }
 
 std::string SummaryJson(const std::vector<CheckResult>& checks, const std::string& model_path,
-                        bool quick, unsigned long long seed) {
+                        bool quick, unsigned long long seed,
+                        const std::vector<std::pair<std::string, double>>& generation) {
   bool all = true;
   for (const CheckResult& c : checks) all = all && c.passed;
-  std::string out = absl::StrCat(
-      "{\n  \"model\": \"", JsonEscape(model_path), "\",\n  \"quick\": ", quick ? "true" : "false",
-      ",\n  \"seed\": ", seed, ",\n  \"passed\": ", all ? "true" : "false", ",\n  \"checks\": [");
+  std::string out = absl::StrCat("{\n  \"model\": \"", JsonEscape(model_path),
+                                 "\",\n  \"quick\": ", quick ? "true" : "false",
+                                 ",\n  \"seed\": ", seed, ",\n  \"generation\": {");
+  for (size_t i = 0; i < generation.size(); ++i) {
+    absl::StrAppend(&out, i ? ", " : "", "\"", JsonEscape(generation[i].first),
+                    "\": ", JsonNumber(generation[i].second));
+  }
+  absl::StrAppend(&out, "},\n  \"passed\": ", all ? "true" : "false", ",\n  \"checks\": [");
   for (size_t i = 0; i < checks.size(); ++i) {
     const CheckResult& c = checks[i];
     absl::StrAppend(&out, i ? "," : "", "\n    {\"name\": \"", JsonEscape(c.name),

@@ -31,10 +31,12 @@ void Judge(CheckResult* check);
 // A fixed-width table: one row per check (name, measured, threshold, PASS/FAIL/INFO).
 std::string FormatTable(const std::vector<CheckResult>& checks);
 
-// The summary as JSON: {"model": ..., "quick": ..., "seed": ..., "passed": bool, "checks": [...]}.
+// The summary as JSON: {"model": ..., "quick": ..., "seed": ..., "generation": {name: value},
+// "passed": bool, "checks": [...]}; `generation` holds the generator settings the checks ran with.
 // Non-finite numbers are written as null.
 std::string SummaryJson(const std::vector<CheckResult>& checks, const std::string& model_path,
-                        bool quick, unsigned long long seed);
+                        bool quick, unsigned long long seed,
+                        const std::vector<std::pair<std::string, double>>& generation = {});
 
 // Escapes a string for a JSON string literal (without the quotes).
 std::string JsonEscape(const std::string& s);
