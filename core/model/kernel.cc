@@ -143,19 +143,57 @@ TDBN_KERNEL_CLONES void AddProductsOfColumns(ConstView a, const int* columns, in
   }
 }
 
+namespace {
+
+// Dot products of one column of a with `kColumns` columns of x, each summed as
+// AddTransposedProducts defines (8 lanes over the first r8 rows, combined in a fixed order, then
+// the tail in order): sharing each load of a between the columns is what makes the batch cheaper,
+// not a new order.
+template <int kColumns>
+inline void TransposedDots(int rows, const float* ai, const float* const* xs, float* totals) {
+  const int r8 = rows - rows % 8;
+  float s[kColumns][8] = {};
+  for (int r = 0; r < r8; r += 8) {
+    for (int c = 0; c < kColumns; ++c) {
+      for (int l = 0; l < 8; ++l) s[c][l] += ai[r + l] * xs[c][r + l];
+    }
+  }
+  for (int c = 0; c < kColumns; ++c) {
+    float total =
+        ((s[c][0] + s[c][1]) + (s[c][2] + s[c][3])) + ((s[c][4] + s[c][5]) + (s[c][6] + s[c][7]));
+    for (int r = r8; r < rows; ++r) total += ai[r] * xs[c][r];
+    totals[c] = total;
+  }
+}
+
+}  // namespace
+
 TDBN_KERNEL_CLONES void AddTransposedProducts(ConstView a, const float* x, int ldx, int n,
                                               float* out, int ldo) {
-  const int r8 = a.rows - a.rows % 8;
-  for (int j = 0; j < n; ++j) {
-    const float* xj = x + static_cast<long>(j) * ldx;
+  int j = 0;
+  for (; j + 7 < n; j += 8) {
+    const float* xs[8];
+    for (int c = 0; c < 8; ++c) xs[c] = x + static_cast<long>(j + c) * ldx;
     for (int i = 0; i < a.cols; ++i) {
-      const float* ai = a.data + static_cast<long>(i) * a.stride;
-      float s[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-      for (int r = 0; r < r8; r += 8) {
-        for (int l = 0; l < 8; ++l) s[l] += ai[r + l] * xj[r + l];
-      }
-      float total = ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]));
-      for (int r = r8; r < a.rows; ++r) total += ai[r] * xj[r];
+      float totals[8];
+      TransposedDots<8>(a.rows, a.data + static_cast<long>(i) * a.stride, xs, totals);
+      for (int c = 0; c < 8; ++c) out[static_cast<long>(j + c) * ldo + i] += totals[c];
+    }
+  }
+  for (; j + 3 < n; j += 4) {
+    const float* xs[4] = {x + static_cast<long>(j) * ldx, x + static_cast<long>(j + 1) * ldx,
+                          x + static_cast<long>(j + 2) * ldx, x + static_cast<long>(j + 3) * ldx};
+    for (int i = 0; i < a.cols; ++i) {
+      float totals[4];
+      TransposedDots<4>(a.rows, a.data + static_cast<long>(i) * a.stride, xs, totals);
+      for (int c = 0; c < 4; ++c) out[static_cast<long>(j + c) * ldo + i] += totals[c];
+    }
+  }
+  for (; j < n; ++j) {
+    const float* xs[1] = {x + static_cast<long>(j) * ldx};
+    for (int i = 0; i < a.cols; ++i) {
+      float total;
+      TransposedDots<1>(a.rows, a.data + static_cast<long>(i) * a.stride, xs, &total);
       out[static_cast<long>(j) * ldo + i] += total;
     }
   }

@@ -109,7 +109,7 @@ TEST(KernelTest, AddTransposedProductsEqualsEightLaneScalarSums) {
   Rng rng(6);
   for (int rows : {1, 8, 13, 150}) {
     for (int cols : {1, 5, 90}) {
-      for (int n : {1, 3, 8}) {
+      for (int n : {1, 3, 8, 13}) {  // 13: the 8- and 4-column blocks and a lone column
         const int stride = rows + 1, ldx = rows + 2, ldo = cols + 3;
         const std::vector<float> a = RandomValues(stride * cols, &rng);
         const std::vector<float> x = RandomValues(ldx * n, &rng);
