@@ -69,13 +69,17 @@ int RunModels() {
   if (!client.ok()) return Fail(client.status());
   auto models = (*client)->ListModels();
   if (!models.ok()) return Fail(models.status());
-  std::printf("%-20s %6s  %-24s %8s  %s\n", "NAME", "FPS", "CONTROLS", "CHANNELS", "ROOT_MOTION");
+  std::printf("%-20s %6s  %-24s %8s  %-11s  %s\n", "NAME", "FPS", "CONTROLS", "CHANNELS",
+              "ROOT_MOTION", "CONTROL_LAYER");
   for (const tdbn::v1::ModelInfo& m : *models) {
     std::vector<std::string> controls;
     for (const auto& c : m.controls()) controls.push_back(c.name());
-    std::printf("%-20s %6.1f  %-24s %8d  %s\n", m.name().c_str(), m.fps(),
+    const float prior = m.generation().control_prior();
+    const std::string control_layer =
+        prior > 0 ? absl::StrCat("inferred (prior ", prior, ")") : std::string("clamped");
+    std::printf("%-20s %6.1f  %-24s %8d  %-11s  %s\n", m.name().c_str(), m.fps(),
                 absl::StrJoin(controls, ",").c_str(), m.joint_channels_size(),
-                m.root_motion() ? "yes" : "no");
+                m.root_motion() ? "yes" : "no", control_layer.c_str());
   }
   return kExitOk;
 }

@@ -180,6 +180,12 @@ v1::ModelInfo ToModelInfo(const std::string& name, const model::Model& model) {
   info.set_order(model.crbm.order);
   info.set_library_version(model.provenance.library_version);
   info.set_created_unix_seconds(model.provenance.created_unix_seconds);
+  const model::GeneratorOptions generation = model::ModelGeneratorOptions(model);
+  v1::GenerationDefaults* g = info.mutable_generation();
+  g->set_feedback_noise(generation.feedback_noise);
+  g->set_feedback_sampling(generation.feedback_sampling);
+  g->set_gibbs_steps(generation.gibbs_steps);
+  g->set_control_prior(generation.control_prior);
   return info;
 }
 

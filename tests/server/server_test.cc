@@ -17,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/model/generator.h"
 #include "gmock/gmock.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "gtest/gtest.h"
@@ -120,6 +121,12 @@ TEST_F(ServerTest, DescribesTheModel) {
   EXPECT_EQ(m.controls(1).name(), "run");
   EXPECT_EQ(m.skeleton().bones(0).name(), "root");
   EXPECT_EQ(m.skeleton().bones(0).parent(), -1);
+  // The generation settings sessions get by default: the model's own.
+  const model::GeneratorOptions defaults = model::ModelGeneratorOptions(*testing::WalkRunModel());
+  EXPECT_EQ(m.generation().feedback_noise(), defaults.feedback_noise);
+  EXPECT_EQ(m.generation().feedback_sampling(), defaults.feedback_sampling);
+  EXPECT_EQ(m.generation().gibbs_steps(), defaults.gibbs_steps);
+  EXPECT_EQ(m.generation().control_prior(), 0);  // clamped, as the paper
   int total = 0;
   for (const auto& p : m.body_parts()) total += p.channel_indices_size();
   EXPECT_EQ(total, 59);
