@@ -39,6 +39,12 @@ void AddNoise(float sigma, int n, float* values, Rng* rng) {
   }
 }
 
+// Hidden units sampled in the Gibbs steps: the free ones, and the control units too when the
+// control layer is inferred rather than clamped. They are the last ones of the hidden layer.
+int SampledHiddenUnits(const Model& m, const GeneratorOptions& options) {
+  return m.crbm.num_free_hidden + (options.control_prior > 0 ? m.crbm.num_control : 0);
+}
+
 }  // namespace
 
 ControlMix Named(std::string name) { return {{{std::move(name), 1.0f}}}; }
@@ -95,8 +101,8 @@ absl::StatusOr<VectorF> ControlPattern(const Model& model, const ControlMix& mix
   return pattern;
 }
 
-void internal::StepScratch::Resize(const Model& model, int n) {
-  if (columns == n) return;
+void internal::StepScratch::Resize(const Model& model, int n, int num_sampled_hidden) {
+  if (columns == n && sampled_hidden == num_sampled_hidden) return;
   const CrbmParams& crbm = model.crbm;
   const int nv = model.code_size();
   int max_part = 0;
@@ -104,14 +110,14 @@ void internal::StepScratch::Resize(const Model& model, int n) {
     max_part = std::max(max_part, static_cast<int>(index.size()));
   }
   past.resize(crbm.order * nv, n);
-  // With an inferred control layer StepWith adds the control units' rows.
-  dynamic.resize(nv + crbm.num_free_hidden, n);
+  dynamic.resize(nv + num_sampled_hidden, n);
   hidden.resize(crbm.num_control + crbm.num_free_hidden, n);
   visible.resize(nv, n);
   part_out.resize(max_part, n);
   features.resize(model.layout.num_features(), n);
   active_hidden.reserve(hidden.rows());
   columns = n;
+  sampled_hidden = num_sampled_hidden;
 }
 
 absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
@@ -180,7 +186,7 @@ absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
   }
   g.head_ = 0;
   g.code_ = codes.col(start - 1);
-  g.scratch_.Resize(m, 1);
+  g.scratch_.Resize(m, 1, SampledHiddenUnits(m, options));
   return g;
 }
 
@@ -260,10 +266,8 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
   const int nc = crbm.num_control, nf = crbm.num_free_hidden, nh = nc + nf;
   const int gibbs_steps = generators[0]->options_.gibbs_steps;
   const float control_prior = generators[0]->options_.control_prior;
-  // Hidden units sampled in the Gibbs steps: the free ones, and the control units too when the
-  // control layer is inferred rather than clamped.
-  const int first_sampled = control_prior > 0 ? 0 : nc;
-  const int num_sampled = nh - first_sampled;
+  const int num_sampled = SampledHiddenUnits(m, generators[0]->options_);
+  const int first_sampled = nh - num_sampled;
   for (int j = 0; j < n; ++j) {
     if (generators[j]->model_.get() != &m) {
       return absl::InvalidArgumentError("step: a batch must share one Model object");
@@ -280,8 +284,7 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
                                                      " finite values"));
     }
   }
-  s->Resize(m, n);
-  if (s->dynamic.rows() != nv + num_sampled) s->dynamic.resize(nv + num_sampled, n);
+  s->Resize(m, n, num_sampled);
 
   // Past codes, newest first, one column per stream.
   for (int j = 0; j < n; ++j) {

@@ -74,7 +74,8 @@ struct StepScratch {
   MatrixF past, dynamic, hidden, visible, part_out, features;
   std::vector<int> active_hidden;  // hidden units non-zero in some stream of the batch
   int columns = -1;
-  void Resize(const Model& model, int n);
+  int sampled_hidden = -1;  // hidden units sampled in the Gibbs steps (rows of `dynamic` past nv)
+  void Resize(const Model& model, int n, int num_sampled_hidden);
 };
 }  // namespace internal
 

@@ -166,37 +166,26 @@ inline void TransposedDots(int rows, const float* ai, const float* const* xs, fl
   }
 }
 
+// Columns j .. j + kColumns - 1 of out += aᵀ x.
+template <int kColumns>
+inline void AddTransposedBlock(ConstView a, const float* x, int ldx, int j, float* out, int ldo) {
+  const float* xs[kColumns];
+  for (int c = 0; c < kColumns; ++c) xs[c] = x + static_cast<long>(j + c) * ldx;
+  for (int i = 0; i < a.cols; ++i) {
+    float totals[kColumns];
+    TransposedDots<kColumns>(a.rows, a.data + static_cast<long>(i) * a.stride, xs, totals);
+    for (int c = 0; c < kColumns; ++c) out[static_cast<long>(j + c) * ldo + i] += totals[c];
+  }
+}
+
 }  // namespace
 
 TDBN_KERNEL_CLONES void AddTransposedProducts(ConstView a, const float* x, int ldx, int n,
                                               float* out, int ldo) {
   int j = 0;
-  for (; j + 7 < n; j += 8) {
-    const float* xs[8];
-    for (int c = 0; c < 8; ++c) xs[c] = x + static_cast<long>(j + c) * ldx;
-    for (int i = 0; i < a.cols; ++i) {
-      float totals[8];
-      TransposedDots<8>(a.rows, a.data + static_cast<long>(i) * a.stride, xs, totals);
-      for (int c = 0; c < 8; ++c) out[static_cast<long>(j + c) * ldo + i] += totals[c];
-    }
-  }
-  for (; j + 3 < n; j += 4) {
-    const float* xs[4] = {x + static_cast<long>(j) * ldx, x + static_cast<long>(j + 1) * ldx,
-                          x + static_cast<long>(j + 2) * ldx, x + static_cast<long>(j + 3) * ldx};
-    for (int i = 0; i < a.cols; ++i) {
-      float totals[4];
-      TransposedDots<4>(a.rows, a.data + static_cast<long>(i) * a.stride, xs, totals);
-      for (int c = 0; c < 4; ++c) out[static_cast<long>(j + c) * ldo + i] += totals[c];
-    }
-  }
-  for (; j < n; ++j) {
-    const float* xs[1] = {x + static_cast<long>(j) * ldx};
-    for (int i = 0; i < a.cols; ++i) {
-      float total;
-      TransposedDots<1>(a.rows, a.data + static_cast<long>(i) * a.stride, xs, &total);
-      out[static_cast<long>(j) * ldo + i] += total;
-    }
-  }
+  for (; j + 7 < n; j += 8) AddTransposedBlock<8>(a, x, ldx, j, out, ldo);
+  for (; j + 3 < n; j += 4) AddTransposedBlock<4>(a, x, ldx, j, out, ldo);
+  for (; j < n; ++j) AddTransposedBlock<1>(a, x, ldx, j, out, ldo);
 }
 
 // e^t = 2^k e^r, k = round(t / ln 2), |r| <= ln 2 / 2, e^r by its Taylor polynomial to r^6
