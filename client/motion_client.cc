@@ -14,7 +14,9 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "client/frame_copy.h"
 #include "client/multi_stream.h"
+#include "client/read_arena.h"
 #include "core/util/file.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
@@ -170,7 +172,11 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   // so that no steering message can overtake the attach.
   Attempt(std::shared_ptr<MotionStream::State> state, bool resuming,
           std::deque<StreamRequest> first_writes)
-      : state_(std::move(state)), resuming_(resuming), to_write_(std::move(first_writes)) {
+      : state_(std::move(state)),
+        resuming_(resuming),
+        to_write_(std::move(first_writes)),
+        read_arena_(8 << 10),  // one REALTIME frame; a chunk of 64 takes a few more blocks
+        read_(read_arena_.Next()) {
     write_ = std::move(to_write_.front());
     to_write_.pop_front();
     writing_ = true;
@@ -180,17 +186,20 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   void Start() {
     state_->client->Prepare(&context_, /*with_deadline=*/false);
     state_->client->stub->async()->StreamMotion(&context_, this);
+    StreamResponse* read = read_;  // before the hand-off (see Action::read)
     TDBN_HAPPENS_BEFORE(this);
     AddHold();
     StartWrite(&write_);
-    StartRead(&read_);
+    StartRead(read);
     StartCall();
   }
 
   // The following are called with the state's mutex held and return what to do after unlocking.
   struct Action {
     bool write = false;
-    bool read = false;
+    // The read to start: taken under the mutex, since OnReadDone renews it under the mutex and
+    // gRPC's hand-off orders only what came before TDBN_HAPPENS_BEFORE.
+    StreamResponse* read = nullptr;
     bool cancel = false;
     Attempt* attempt = nullptr;
   };
@@ -207,7 +216,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     ++in_use_;
     if (reads_paused_ && !closing_) {  // a read must be outstanding to see the end of the call
       reads_paused_ = false;
-      action.read = true;
+      action.read = read_;
     }
     return action;
   }
@@ -215,7 +224,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     if (!reads_paused_ || closing_) return {};
     reads_paused_ = false;
     Action action;
-    action.read = true;
+    action.read = read_;
     action.attempt = this;
     ++in_use_;
     return action;
@@ -227,7 +236,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     TDBN_HAPPENS_BEFORE(a);
     if (action.cancel) a->context_.TryCancel();
     if (action.write) a->StartWrite(&a->write_);
-    if (action.read) a->StartRead(&a->read_);
+    if (action.read) a->StartRead(action.read);
     a->Release(state);
   }
 
@@ -259,24 +268,27 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       if (remove_hold) RemoveHold();
       return;
     }
-    std::vector<ReceivedFrame> deliver;
-    bool read_again = false;
+    size_t delivered = 0;
+    StreamResponse* read_again = nullptr;
     bool limit_reached = false;
     {
       tdbn::MutexLock lock(&state_->mu);
-      HandleResponseLocked(&deliver, &limit_reached);
+      HandleResponseLocked(&delivered, &limit_reached);
+      // Everything was copied out of the message: the next one is parsed into a fresh arena. Under
+      // the mutex, since a paused read is restarted by whichever thread drains the queue.
+      read_ = read_arena_.Next();
       if (state_->options.on_frame || state_->queue.size() < state_->options.queue_capacity) {
-        read_again = true;
+        read_again = read_;
       } else {
         reads_paused_ = true;
       }
     }
     if (state_->options.on_frame) {
-      for (const ReceivedFrame& frame : deliver) state_->options.on_frame(frame);
+      for (size_t i = 0; i < delivered; ++i) state_->options.on_frame(deliver_[i]);
     }
     TDBN_HAPPENS_BEFORE(this);
     if (limit_reached) context_.TryCancel();
-    if (read_again) StartRead(&read_);
+    if (read_again) StartRead(read_again);
   }
 
   void OnDone(const grpc::Status& status) override {
@@ -346,50 +358,50 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     if (delete_now) delete this;
   }
 
-  void HandleResponseLocked(std::vector<ReceivedFrame>* deliver, bool* limit_reached)
+  // Frames for on_frame go to deliver_[0, *delivered), the others to the queue.
+  void HandleResponseLocked(size_t* delivered, bool* limit_reached)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
     MotionStream::State& s = *state_;
     const int64_t now = SteadyNowNs();
-    switch (read_.kind_case()) {
+    switch (read_->kind_case()) {
       case StreamResponse::kAttached:
-        s.attached = read_.attached();
-        s.schedule_origin_ns = ScheduleOriginNs(read_.attached(), now, now);
-        s.schedule_first = read_.attached().first_frame();
+        s.attached = read_->attached();
+        s.schedule_origin_ns = ScheduleOriginNs(read_->attached(), now, now);
+        s.schedule_first = read_->attached().first_frame();
         if (resuming_) ++s.counters.reconnects;
         s.consecutive_failures = 0;
         s.backoff = s.client->options.reconnect_initial_backoff;
         break;
       case StreamResponse::kAck: {
-        const uint64_t sequence = read_.ack().sequence();
+        const uint64_t sequence = read_->ack().sequence();
         while (!s.unacked.empty() && s.unacked.front().sequence() <= sequence) {
           s.unacked.pop_front();
         }
         if (sequence != 0 && sequence == s.resume_sequence) {
           s.schedule_origin_ns = now;
-          s.schedule_first = read_.ack().applies_from_frame();
+          s.schedule_first = read_->ack().applies_from_frame();
         }
         break;
       }
       case StreamResponse::kFrames: {
         const double fps = s.attached.fps() > 0 ? s.attached.fps() : 40.0;
         const bool realtime = s.options.pacing != v1::PACING_AS_FAST_AS_READ;
-        for (v1::Frame& frame : *read_.mutable_frames()->mutable_frames()) {
+        for (const v1::Frame& frame : read_->frames().frames()) {
           if (s.finishing) break;
           const int64_t index = frame.index();
           StreamCounters& c = s.counters;
           if (!c.Count(index)) continue;
-          ReceivedFrame received;
-          received.arrival_ns = now;
-          if (realtime) {
-            received.lateness_ms =
-                LatenessMs(now, s.schedule_origin_ns, s.schedule_first, index, fps);
-          }
-          received.frame = std::move(frame);
+          ReceivedFrame* received;
           if (s.options.on_frame) {
-            deliver->push_back(std::move(received));
+            if (*delivered == deliver_.size()) deliver_.emplace_back();
+            received = &deliver_[(*delivered)++];
           } else {
-            s.queue.push_back(std::move(received));
+            received = &s.queue.emplace_back();
           }
+          received->arrival_ns = now;
+          received->lateness_ms =
+              realtime ? LatenessMs(now, s.schedule_origin_ns, s.schedule_first, index, fps) : 0;
+          OverwriteFrame(frame, &received->frame);
           if (s.options.max_frames > 0 && c.frames >= s.options.max_frames) {
             s.finishing = true;
             *limit_reached = true;
@@ -412,7 +424,12 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   // Guarded by state_->mu:
   std::deque<StreamRequest> to_write_;
   StreamRequest write_;
-  StreamResponse read_;
+  // Reads are parsed on an arena (client/read_arena.h) and on_frame's frames are reused read
+  // after read (OverwriteFrame): parsing into a reused heap message and moving its frames out was
+  // a third of a load client's CPU at 300k frames/s.
+  ReadArena<StreamResponse> read_arena_;  // touched only by the reading side, like read_
+  StreamResponse* read_;  // one read outstanding; renewed only under the state's mutex
+  std::vector<ReceivedFrame> deliver_;  // touched only by OnReadDone
   bool writing_ = false;
   bool closing_ = false;  // the read side has ended: start nothing more
   bool reads_paused_ = false;

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/frame_copy.h"
+#include "client/read_arena.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
 
@@ -26,9 +27,8 @@ class MultiStream::Call final
   Call(std::unique_ptr<grpc::ClientContext> context, int num_sessions, MultiStreamOptions options)
       : context_(std::move(context)),
         options_(std::move(options)),
-        arena_block_(new char[kArenaBlockBytes]),
-        arena_(ArenaOptionsFor(arena_block_.get())),
-        read_(NewRead()),
+        read_arena_(256 << 10),  // a 100-frame message fits the first block
+        read_(read_arena_.Next()),
         counters_(num_sessions),
         origin_ns_(num_sessions, 0) {}
 
@@ -53,9 +53,10 @@ class MultiStream::Call final
       // session (and starts their schedules) after this, so the figure can only err late.
       sent_ns_ = SteadyNowNs();
     }
+    v1::StreamMotionResponse* const read = read_;  // before the hand-off (OnReadDone renews it)
     TDBN_HAPPENS_BEFORE(this);
     StartWrite(&write_);
-    StartRead(read_);
+    StartRead(read);
     StartCall();
   }
 
@@ -165,15 +166,13 @@ class MultiStream::Call final
     if (options_.on_session_ended) {
       for (auto& [slot, status] : ended) options_.on_session_ended(slot, status);
     }
-    // The next message is parsed into a fresh arena: the last one's objects go all at once.
-    arena_.Reset();
-    read_ = NewRead();
+    v1::StreamMotionResponse* const read = read_ = read_arena_.Next();  // before the hand-off
     TDBN_HAPPENS_BEFORE(this);
     if (finish) {
       context_->TryCancel();  // every session has its frames: OnDone reports OK
       return;
     }
-    StartRead(read_);
+    StartRead(read);
   }
 
   // StartWrite outside mu_ (see OnWriteDone), then whatever a write that completed meanwhile left
@@ -275,22 +274,7 @@ class MultiStream::Call final
   bool starting_ ABSL_GUARDED_BY(mu_) = false;  // a thread is in (or about to call) StartWrite
   bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
   bool write_side_closed_ ABSL_GUARDED_BY(mu_) = false;
-  // Reads are parsed on an arena reset after each message: parsing into a reused heap message
-  // would free and reallocate every frame's sub-messages (Clear() deletes them), which was most
-  // of a load client's CPU at 80k frames/s. The first block is ours and is kept across resets.
-  static constexpr size_t kArenaBlockBytes = 256 << 10;  // a 100-frame message fits
-  static google::protobuf::ArenaOptions ArenaOptionsFor(char* block) {
-    google::protobuf::ArenaOptions o;
-    o.initial_block = block;
-    o.initial_block_size = kArenaBlockBytes;
-    o.max_block_size = 1 << 20;
-    return o;
-  }
-  v1::StreamMotionResponse* NewRead() {
-    return google::protobuf::Arena::CreateMessage<v1::StreamMotionResponse>(&arena_);
-  }
-  const std::unique_ptr<char[]> arena_block_;
-  google::protobuf::Arena arena_;   // touched only by the reading side, like read_
+  ReadArena<v1::StreamMotionResponse> read_arena_;  // touched only by the reading side
   v1::StreamMotionResponse* read_;  // one read outstanding; touched only by its callback
   // The frames of one read, handed to on_frame after mu_ is released; the entries (and their
   // frames' sub-messages) are reused read after read (OverwriteFrame).
