@@ -19,6 +19,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "absl/synchronization/notification.h"
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
 #include "core/io/model_file.h"
@@ -167,6 +168,56 @@ TEST(MotionClientTest, StreamsContiguousFramesAndSteers) {
   EXPECT_EQ(frames.back().control().named(), "run");
   EXPECT_EQ(frames.back().joint_angles_deg_size(), 59);
   EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
+// The frames a reader gets do not depend on how it reads: pulled through a queue so small that
+// reads pause and resume (the message each read parses into is renewed meanwhile), or pushed to
+// on_frame (whose frames are reused read after read). Two sessions with the same seed generate the
+// same motion; chunks of several frames make every read carry more than one.
+TEST(MotionClientTest, PulledAndPushedFramesAreTheSameMotion) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  constexpr int kFrames = 300;
+  StreamOptions base;
+  base.pacing = v1::PACING_AS_FAST_AS_READ;
+  base.max_frames_per_chunk = 16;
+  base.max_frames = kFrames;
+
+  std::vector<v1::Frame> pushed;
+  {
+    absl::Notification done;
+    StreamOptions options = base;
+    options.on_frame = [&pushed](const ReceivedFrame& f) { pushed.push_back(f.frame); };
+    options.on_done = [&done](const absl::Status&) { done.Notify(); };
+    auto stream = client->Stream(CreateSession(*client), options);
+    ASSERT_TRUE(stream.ok());
+    ASSERT_TRUE(done.WaitForNotificationWithTimeout(absl::Seconds(30)));
+    EXPECT_TRUE((*stream)->Finish().ok());
+  }
+
+  std::vector<v1::Frame> pulled;
+  StreamOptions options = base;
+  options.queue_capacity = 4;
+  auto stream = client->Stream(CreateSession(*client), options);
+  ASSERT_TRUE(stream.ok());
+  while (pulled.size() < static_cast<size_t>(kFrames)) {
+    if (pulled.size() % 50 == 0) absl::SleepFor(absl::Milliseconds(20));  // let the queue fill
+    auto f = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(f.has_value()) << "after " << pulled.size() << " frames";
+    pulled.push_back(std::move(f->frame));
+  }
+  EXPECT_TRUE((*stream)->Finish().ok());
+
+  ASSERT_EQ(pushed.size(), pulled.size());
+  for (size_t i = 0; i < pulled.size(); ++i) {
+    EXPECT_EQ(pulled[i].index(), static_cast<int64_t>(i));
+    // The server's wall clock differs between the two sessions; everything else must not.
+    pulled[i].clear_server_time_unix_ns();
+    pushed[i].clear_server_time_unix_ns();
+    ASSERT_EQ(pulled[i].SerializeAsString(), pushed[i].SerializeAsString()) << "frame " << i;
+  }
+  EXPECT_EQ(pulled.back().joint_angles_deg_size(), 59);
+  EXPECT_TRUE(pulled.back().has_root());
+  EXPECT_EQ(pulled.back().control().named(), "walk");
 }
 
 // REALTIME StreamMany options that append each slot's frames to (*frames)[slot] under *mu.
