@@ -31,7 +31,7 @@ class ReadArena {
     google::protobuf::ArenaOptions o;
     o.initial_block = first_block_.get();
     o.initial_block_size = first_block_bytes;
-    o.max_block_size = 256 << 10;
+    o.max_block_size = 1 << 20;
     return o;
   }
 
