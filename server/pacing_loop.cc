@@ -130,7 +130,7 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
     // A session rescheduled since (woken, rescanned) has a newer entry; this one is stale.
     if (s && s->ScheduledFor(due.due_ns)) candidates_.push_back(std::move(s));
   }
-  // A session must appear once: BeginStep holds its lock until EndStep.
+  // A session must appear once: BeginStep claims it until EndStep (a second claim is refused).
   std::sort(candidates_.begin(), candidates_.end());
   candidates_.erase(std::unique(candidates_.begin(), candidates_.end()), candidates_.end());
 

@@ -98,7 +98,7 @@ absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::st
   tdbn::MutexLock lock(&mu_);
   control_ = std::move(shared);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
-  return next_frame_;
+  return NextUnsteppedLocked();
 }
 
 absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::string_view field,
@@ -114,14 +114,14 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
   tdbn::MutexLock lock(&mu_);
   pending_perturbs_.push_back({*part, perturb.delay_frames(), perturb.duration_frames()});
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
-  return next_frame_;
+  return NextUnsteppedLocked();
 }
 
 int64_t Session::Pause(int64_t now_ns) {
   tdbn::MutexLock lock(&mu_);
   paused_ = true;
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
-  return next_frame_;
+  return NextUnsteppedLocked();
 }
 
 int64_t Session::Resume(int64_t now_ns) {
@@ -133,7 +133,7 @@ int64_t Session::Resume(int64_t now_ns) {
     WakeLoopLocked();
   }
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
-  return next_frame_;
+  return NextUnsteppedLocked();
 }
 
 int64_t Session::RetainedFromLocked() const {
@@ -258,12 +258,9 @@ int Session::FramesWanted(int64_t now_ns, int64_t* next_due_ns) const {
 
 bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
                         const model::VectorF** control) {
-  mu_.Lock();
+  tdbn::MutexLock lock(&mu_);
   int64_t next_due;
-  if (FramesWantedLocked(now_ns, &next_due) <= 0) {
-    mu_.Unlock();
-    return false;
-  }
+  if (stepping_ || FramesWantedLocked(now_ns, &next_due) <= 0) return false;
   for (const PendingPerturb& p : pending_perturbs_) {
     // Validated on arrival; a failure here means the model cannot replay that part: the request
     // was acknowledged already, so the perturbation is dropped rather than the stream broken.
@@ -272,13 +269,18 @@ bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
     }
   }
   pending_perturbs_.clear();
+  stepping_ = true;
+  stepping_control_ = control_;
   *generator = &generator_;
-  *control = &control_->pattern;
+  *control = &stepping_control_->pattern;
   return true;
 }
 
 std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t now_ns,
                                              int64_t wall_unix_ns) {
+  tdbn::MutexLock lock(&mu_);
+  stepping_ = false;
+  const std::shared_ptr<const ResolvedControl> control = std::move(stepping_control_);
   std::shared_ptr<EncodedFrame> encoded;
   if (static_cast<int>(retained_.size()) >= limits_.retained_frames &&
       retained_.front().use_count() == 1) {
@@ -290,7 +292,7 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
   } else {
     encoded = std::make_shared<EncodedFrame>();
   }
-  ToProtoFrame(frame, *control_, fps_, model_->layout.root_motion, wall_unix_ns, &scratch_);
+  ToProtoFrame(frame, *control, fps_, model_->layout.root_motion, wall_unix_ns, &scratch_);
   scratch_.set_index(next_frame_);
   scratch_.set_timestamp_ns(static_cast<int64_t>(std::llround(next_frame_ * 1e9 / fps_)));
   scratch_.set_perturbed(next_frame_ < perturbed_until_);
@@ -316,14 +318,16 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
       ++unreported_late_;
     }
   }
-  outbox_.push_back(encoded);
-  outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
+  // The stream may have detached (or the session closed) during the step: the frame is still
+  // retained for a resume, but there is nobody to send it to now.
+  if (sink_ != nullptr) {
+    outbox_.push_back(encoded);
+    outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
+  }
   retained_.push_back(std::move(encoded));
   while (static_cast<int>(retained_.size()) > limits_.retained_frames) retained_.pop_front();
   ++next_frame_;
-  std::shared_ptr<StreamSink> sink = sink_;
-  mu_.Unlock();
-  return sink;
+  return sink_;
 }
 
 int64_t Session::Reschedule(int64_t now_ns) {

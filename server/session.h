@@ -102,12 +102,16 @@ class Session : public std::enable_shared_from_this<Session> {
   // How many frames may be generated now (0 if detached, paused, closed or the outbox is full),
   // and when the next one is due (INT64_MAX if not time-driven, e.g. waiting for the reader).
   int FramesWanted(int64_t now_ns, int64_t* next_due_ns) const;
-  // Locks the session for a step: applies pending perturbations and hands out the generator and
-  // its control. Returns false (and stays unlocked) if no frame is wanted. Every true must be
-  // followed by EndStep (which unlocks).
+  // Claims the session for one step: applies pending perturbations and hands out the generator
+  // and the control in force, which stay the stepping thread's until EndStep. The session is not
+  // locked meanwhile, so a reader taking frames or a client steering never waits for a batch to
+  // be generated; a control change, perturbation or pause made during the step applies from the
+  // frame after the one being stepped (and says so). Returns false if no frame is wanted. Every
+  // true must be followed by EndStep.
   bool BeginStep(int64_t now_ns, model::Generator** generator, const model::VectorF** control);
-  // Appends the generated frame; returns the sink to notify (unlocked) or null. `now_ns` is the
-  // real time (for lag); the frame may have been generated ahead of it (PacingLoop lookahead).
+  // Appends the stepped frame (retained; in the outbox if a stream is attached); returns the sink
+  // to notify (unlocked) or null. `now_ns` is the real time (for lag); the frame may have been
+  // generated ahead of it (PacingLoop lookahead).
   std::shared_ptr<StreamSink> EndStep(const model::Frame& frame, int64_t now_ns,
                                       int64_t wall_unix_ns);
   // The pacing loop's schedule. Reschedule: when the next frame is wanted as seen at `now_ns`
@@ -137,6 +141,10 @@ class Session : public std::enable_shared_from_this<Session> {
       ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int64_t ScheduleNs(int64_t index) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int64_t RetainedFromLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_);
+  // The first frame that a change made now would reach: the one being stepped is past changing.
+  int64_t NextUnsteppedLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_) {
+    return next_frame_ + (stepping_ ? 1 : 0);
+  }
   // Pushes to the wakeups unless already pushed since the last Reschedule.
   void WakeLoopLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
@@ -149,8 +157,12 @@ class Session : public std::enable_shared_from_this<Session> {
   const std::shared_ptr<SessionWakeups> wakeups_;
 
   mutable tdbn::Mutex mu_;
-  model::Generator generator_ ABSL_GUARDED_BY(mu_);
+  // Touched by the stepping thread between BeginStep and EndStep, unlocked; by nobody else.
+  model::Generator generator_;
   std::shared_ptr<const ResolvedControl> control_ ABSL_GUARDED_BY(mu_);
+  // Between BeginStep and EndStep: the control the step uses (kept alive if control_ changes).
+  bool stepping_ ABSL_GUARDED_BY(mu_) = false;
+  std::shared_ptr<const ResolvedControl> stepping_control_ ABSL_GUARDED_BY(mu_);
   struct PendingPerturb {
     data::BodyPart part;
     int delay;

@@ -2,6 +2,7 @@
 // time driven by the test.
 #include "server/session.h"
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -200,6 +201,68 @@ TEST_F(SessionTest, ControlAppliesFromTheNextGeneratedFrame) {
             absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(s->SetControl(v1::Control(), "set_control", now_).status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+// The session is not locked while a frame is generated: a reader takes frames and a client steers
+// meanwhile, and what it changes applies from the frame after the one being stepped, as the
+// returned index says. A detach during the step keeps the frame for a resume.
+TEST_F(SessionTest, ChangesDuringAStepApplyFromTheNextFrame) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(s->Attach(sink, {}, now_).ok());
+  loop_->RunOnce(now_ + kSec / 10);  // frames 0..4
+  EXPECT_EQ(Drain(*s, sink.get()).size(), 5u);
+
+  auto step = [&](const std::function<void()>& meanwhile) {
+    model::Generator* generator;
+    const model::VectorF* control;
+    if (!s->BeginStep(now_ + kSec, &generator, &control)) return false;
+    model::Generator* again;
+    EXPECT_FALSE(s->BeginStep(now_ + kSec, &again, &control)) << "claimed twice";
+    const model::VectorF pattern = *control;
+    meanwhile();
+    model::Frame frame;
+    std::vector<model::Generator*> generators = {generator};
+    std::vector<model::VectorF> controls = {pattern};
+    model::BatchStepper stepper;
+    EXPECT_TRUE(stepper.Step(generators, controls, absl::MakeSpan(&frame, 1)).ok());
+    s->EndStep(frame, now_ + kSec, 0);
+    return true;
+  };
+
+  v1::Control run;
+  run.set_named("run");
+  ASSERT_TRUE(step([&] {
+    EXPECT_TRUE(s->TakeFrames(sink.get(), 10).empty());  // not blocked, nothing there yet
+    auto applies = s->SetControl(run, "set_control", now_);
+    ASSERT_TRUE(applies.ok());
+    EXPECT_EQ(*applies, 6);  // frame 5 is being stepped with walk
+    v1::Perturb perturb;
+    perturb.set_part(v1::BODY_PART_LEFT_LEG);
+    perturb.set_delay_frames(4);
+    perturb.set_duration_frames(3);
+    auto perturbed = s->Perturb(perturb, "perturb", now_);
+    ASSERT_TRUE(perturbed.ok());
+    EXPECT_EQ(*perturbed, 6);
+    EXPECT_EQ(s->Info(now_).next_frame(), 5);
+  }));
+  ASSERT_TRUE(step([] {}));  // frame 6
+  std::vector<SharedFrame> frames;
+  EXPECT_THAT(Drain(*s, sink.get(), &frames), ::testing::ElementsAre(5, 6));
+  EXPECT_EQ(DecodeFrame(*frames[0]).control().named(), "walk");
+  EXPECT_FALSE(DecodeFrame(*frames[0]).perturbed());
+  EXPECT_EQ(DecodeFrame(*frames[1]).control().named(), "run");
+  EXPECT_TRUE(DecodeFrame(*frames[1]).perturbed());
+
+  ASSERT_TRUE(step([&] { EXPECT_EQ(s->Pause(now_), 8); }));  // frame 7 is still made
+  EXPECT_FALSE(step([] {}));                                 // then nothing: paused
+  s->Resume(now_);
+  ASSERT_TRUE(step([&] { s->Detach(sink.get(), now_); }));  // frame 8: retained, not sent
+  EXPECT_TRUE(Drain(*s, sink.get()).empty());
+  Session::AttachOptions resume;
+  resume.from_frame = 7;
+  ASSERT_TRUE(s->Attach(sink, resume, now_).ok());
+  EXPECT_THAT(Drain(*s, sink.get()), ::testing::ElementsAre(7, 8));
 }
 
 TEST_F(SessionTest, PauseStopsGenerationAndResumeRestartsTheSchedule) {
