@@ -70,14 +70,15 @@ void PacingLoop::StepChunk(ThreadState& state, int64_t horizon, int64_t now_ns,
     for (auto& batch : state.batches) {
       if (batch->sessions.empty()) continue;
       state.generators.clear();
-      state.controls.clear();
       state.stepping.clear();
       for (Session* s : batch->sessions) {
         model::Generator* g;
         const model::VectorF* c;
         if (s->BeginStep(horizon, &g, &c)) {
+          // Assigned into a kept vector of the same size: no allocation per frame.
+          if (state.controls.size() == state.stepping.size()) state.controls.emplace_back();
+          state.controls[state.stepping.size()] = *c;
           state.generators.push_back(g);
-          state.controls.push_back(*c);
           state.stepping.push_back(s);
         }
       }
@@ -85,7 +86,8 @@ void PacingLoop::StepChunk(ThreadState& state, int64_t horizon, int64_t now_ns,
       std::vector<model::Frame>& frames = batch->frames;
       if (frames.size() < state.stepping.size()) frames.resize(state.stepping.size());
       absl::Status status = batch->stepper.Step(
-          state.generators, state.controls, absl::MakeSpan(frames.data(), state.stepping.size()));
+          state.generators, absl::MakeConstSpan(state.controls.data(), state.stepping.size()),
+          absl::MakeSpan(frames.data(), state.stepping.size()));
       for (size_t i = 0; i < state.stepping.size(); ++i) {
         if (!status.ok()) {
           frames[i].joint_angles_deg.assign(batch->model->layout.num_joint_channels(), 0);

@@ -83,7 +83,7 @@ class PacingLoop {
     std::vector<Session*> next_active;
     std::vector<std::unique_ptr<ModelBatch>> batches;  // one per model seen; few
     std::vector<model::Generator*> generators;
-    std::vector<model::VectorF> controls;
+    std::vector<model::VectorF> controls;  // [0, stepping.size()) in use; kept across steps
     std::vector<Session*> stepping;
     std::vector<std::shared_ptr<StreamSink>> to_notify;
     ModelBatch& BatchFor(const model::Model* model);
