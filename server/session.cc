@@ -133,7 +133,8 @@ int64_t Session::Resume(int64_t now_ns) {
     WakeLoopLocked();
   }
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
-  return NextUnsteppedLocked();
+  // The schedule's anchor, even mid-step: clients time the frames from it (Ack.applies_from_frame).
+  return next_frame_;
 }
 
 int64_t Session::RetainedFromLocked() const {

@@ -263,6 +263,11 @@ TEST_F(SessionTest, ChangesDuringAStepApplyFromTheNextFrame) {
   resume.from_frame = 7;
   ASSERT_TRUE(s->Attach(sink, resume, now_).ok());
   EXPECT_THAT(Drain(*s, sink.get()), ::testing::ElementsAre(7, 8));
+  // Paused and resumed within one step: the schedule restarts at the frame being stepped.
+  ASSERT_TRUE(step([&] {
+    EXPECT_EQ(s->Pause(now_), 10);
+    EXPECT_EQ(s->Resume(now_), 9);
+  }));
 }
 
 TEST_F(SessionTest, PauseStopsGenerationAndResumeRestartsTheSchedule) {
