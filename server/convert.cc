@@ -186,6 +186,7 @@ v1::ModelInfo ToModelInfo(const std::string& name, const model::Model& model) {
   g->set_feedback_sampling(generation.feedback_sampling);
   g->set_gibbs_steps(generation.gibbs_steps);
   g->set_control_prior(generation.control_prior);
+  g->set_transition_halflife_s(generation.transition_halflife_s);
   return info;
 }
 

@@ -51,6 +51,10 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
       !(request.feedback_sampling() >= 0 && request.feedback_sampling() <= 1)) {
     return Invalid("feedback_sampling", "must be in [0, 1]");
   }
+  if (request.has_transition_halflife_s() &&
+      !(request.transition_halflife_s() >= 0 && request.transition_halflife_s() <= 10)) {
+    return Invalid("transition_halflife_s", "must be in [0, 10] seconds");
+  }
   model::GeneratorOptions options = model::ModelGeneratorOptions(*model);
   options.seed = seed;
   options.fill_channels = false;  // frames go out as joint angles + root (convert.h)
@@ -59,6 +63,9 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
   options.init_noise = request.init_noise();
   if (request.has_feedback_noise()) options.feedback_noise = request.feedback_noise();
   if (request.has_feedback_sampling()) options.feedback_sampling = request.feedback_sampling();
+  if (request.has_transition_halflife_s()) {
+    options.transition_halflife_s = request.transition_halflife_s();
+  }
   absl::StatusOr<model::Generator> generator = model::Generator::Create(model, options);
   if (!generator.ok()) {
     return Invalid("start_clip/start_frame", generator.status().message());

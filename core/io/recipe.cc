@@ -257,6 +257,9 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
                             &r.feedback_sampling));
   TDBN_RETURN_IF_ERROR(Pick(g.has_control_prior(), g.control_prior(), r.control_prior, 0.f, 100.f,
                             gen, "control_prior", "generation.", &r.control_prior));
+  TDBN_RETURN_IF_ERROR(Pick(g.has_transition_halflife_s(), g.transition_halflife_s(),
+                            r.transition_halflife_s, 0.f, 10.f, gen, "transition_halflife_s",
+                            "generation.", &r.transition_halflife_s));
   return r;
 }
 
@@ -296,6 +299,7 @@ std::map<std::string, std::string> RecipeHyperParameters(const Recipe& recipe) {
   h["generation.gibbs_steps"] = absl::StrCat(recipe.gibbs_steps);
   h["generation.feedback_sampling"] = absl::StrCat(recipe.feedback_sampling);
   h["generation.control_prior"] = absl::StrCat(recipe.control_prior);
+  h["generation.transition_halflife_s"] = absl::StrCat(recipe.transition_halflife_s);
   return h;
 }
 

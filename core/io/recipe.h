@@ -34,6 +34,7 @@ struct Recipe {
   int gibbs_steps = 3;
   float feedback_sampling = 0;
   float control_prior = 0;
+  float transition_halflife_s = 0;
 };
 
 struct RecipeOptions {

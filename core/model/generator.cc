@@ -67,6 +67,7 @@ GeneratorOptions ModelGeneratorOptions(const Model& model) {
   get("generation.gibbs_steps", 1, 1000, &gibbs);
   options.gibbs_steps = static_cast<int>(gibbs);
   get("generation.control_prior", 0, 100, &options.control_prior);
+  get("generation.transition_halflife_s", 0, 10, &options.transition_halflife_s);
   return options;
 }
 
@@ -116,6 +117,11 @@ void internal::StepScratch::Resize(const Model& model, int n, int num_sampled_hi
   part_out.resize(max_part, n);
   features.resize(model.layout.num_features(), n);
   active_hidden.reserve(hidden.rows());
+  old_hidden.resize(hidden.rows(), n);
+  old_visible.resize(nv, n);
+  old_features.resize(features.rows(), n);
+  changed.reserve(n);
+  changed_column.assign(n, -1);
   columns = n;
   sampled_hidden = num_sampled_hidden;
 }
@@ -140,6 +146,9 @@ absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
   }
   if (!(options.control_prior >= 0 && options.control_prior <= 100)) {
     return absl::InvalidArgumentError("generator: control_prior must be in [0, 100]");
+  }
+  if (!(options.transition_halflife_s >= 0 && options.transition_halflife_s <= 10)) {
+    return absl::InvalidArgumentError("generator: transition_halflife_s must be in [0, 10]");
   }
   for (float sigma : {options.init_noise, options.feedback_noise}) {
     if (!(sigma >= 0 && sigma <= 10)) {
@@ -186,6 +195,15 @@ absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
   }
   g.head_ = 0;
   g.code_ = codes.col(start - 1);
+  if (options.transition_halflife_s > 0 && options.control_prior == 0) {
+    // A critically damped spring released at rest from x0 is at x0 (1 + y t) e^(-y t), which is
+    // x0 / 2 at y t = 1.67835: so this y makes the offset halve in the half-life.
+    g.blend_damping_ = static_cast<float>(1.6783469900166608 / options.transition_halflife_s);
+    g.blend_dt_ = static_cast<float>(1 / m.fps);
+    g.blend_decay_ = std::exp(-g.blend_damping_ * g.blend_dt_);
+    g.blend_offset_.assign(m.layout.num_features(), 0.0f);
+    g.blend_rate_.assign(m.layout.num_features(), 0.0f);
+  }
   g.scratch_.Resize(m, 1, SampledHiddenUnits(m, options));
   return g;
 }
@@ -195,6 +213,36 @@ absl::Status Generator::Step(const VectorF& control, Frame* out) {
   Generator* self = this;
   return BatchStepper::StepWith(absl::MakeConstSpan(&self, 1), absl::MakeConstSpan(&control, 1),
                                 absl::MakeSpan(out, 1), &scratch_);
+}
+
+void Generator::BlendTransition(const float* previous_control_features, float* features) {
+  const int size = static_cast<int>(blend_offset_.size());
+  float* offset = blend_offset_.data();
+  float* rate = blend_rate_.data();
+  if (blending_) {
+    const float y = blend_damping_, dt = blend_dt_, e = blend_decay_;
+    for (int i = 0; i < size; ++i) {
+      const float j = rate[i] + offset[i] * y;
+      offset[i] = e * (offset[i] + j * dt);
+      rate[i] = e * (rate[i] - j * y * dt);
+    }
+  }
+  if (previous_control_features) {
+    for (int i = 0; i < size; ++i) offset[i] += previous_control_features[i] - features[i];
+    blending_ = true;
+  }
+  if (!blending_) return;
+  float largest = 0;
+  for (int i = 0; i < size; ++i) {
+    features[i] += offset[i];
+    largest = std::max({largest, std::abs(offset[i]), std::abs(rate[i]) * blend_dt_});
+  }
+  // Far below a thousandth of a degree the offset is noise; dropping it ends the per-frame cost.
+  if (largest < 1e-5f) {
+    std::fill(blend_offset_.begin(), blend_offset_.end(), 0.0f);
+    std::fill(blend_rate_.begin(), blend_rate_.end(), 0.0f);
+    blending_ = false;
+  }
 }
 
 absl::Status Generator::Perturb(data::BodyPart part, int delay_frames, int duration_frames) {
@@ -361,6 +409,29 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
     }
   }
 
+  // Transition blending: for each stream whose clamped control changed, the code its previous
+  // control would have given from the same past (and the same sampled free units).
+  s->changed.clear();
+  for (int j = 0; j < n; ++j) {
+    const Generator& g = *generators[j];
+    s->changed_column[j] = -1;
+    if (g.blend_damping_ > 0 && g.last_control_.size() == nc && g.last_control_ != controls[j]) {
+      s->changed_column[j] = static_cast<int>(s->changed.size());
+      s->changed.push_back(j);
+    }
+  }
+  const int num_changed = static_cast<int>(s->changed.size());
+  if (num_changed > 0) {
+    for (int k = 0; k < num_changed; ++k) {
+      const int j = s->changed[k];
+      s->old_hidden.col(k) = s->hidden.col(j);
+      s->old_hidden.col(k).head(nc) = generators[j]->last_control_;
+      s->old_visible.col(k) = s->dynamic.col(j).head(nv);
+    }
+    AddProducts(View(crbm.w), s->old_hidden.data(), nh, num_changed, s->old_visible.data(), nv);
+    SigmoidsInPlace(s->old_visible.data(), nv * num_changed);
+  }
+
   // The new code: mean-field probabilities, one part possibly replayed; fed back with noise.
   for (int j = 0; j < n; ++j) {
     Generator& g = *generators[j];
@@ -372,6 +443,10 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
       code.segment(replay_offset, replay_size) = m.seed_clips[g.seed_clip_]
                                                      .codes.col(g.override_frame_)
                                                      .segment(replay_offset, replay_size);
+      if (s->changed_column[j] >= 0) {
+        s->old_visible.col(s->changed_column[j]).segment(replay_offset, replay_size) =
+            code.segment(replay_offset, replay_size);
+      }
       ++g.override_frame_;
       if (--g.override_remaining_ == 0) g.override_part_ = -1;
     }
@@ -405,21 +480,26 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
 
   // Decode each part's code (the RBM's expected value or the refit readout), then destandardise.
   const int ld_part = static_cast<int>(s->part_out.rows());
-  for (int p = 0, offset = 0; p < data::kNumBodyParts; ++p) {
-    const RbmParams& rbm = m.parts[p];
-    const auto& index = m.layout.part_features[p];
-    const int rows = static_cast<int>(index.size());
-    for (int j = 0; j < n; ++j) s->part_out.col(j).head(rows) = m.decoder_b(p);
-    AddProducts(View(m.decoder_w(p)), s->visible.data() + offset, nv, n, s->part_out.data(),
-                ld_part);
-    for (int j = 0; j < n; ++j) {
-      for (int i = 0; i < rows; ++i) {
-        const int f = index[i];
-        s->features(f, j) = s->part_out(i, j) * m.normalizer.stddev(f) + m.normalizer.mean(f);
+  const int ld_features = static_cast<int>(s->features.rows());
+  auto decode = [&](const float* visible, int columns, float* features) {
+    for (int p = 0, offset = 0; p < data::kNumBodyParts; ++p) {
+      const RbmParams& rbm = m.parts[p];
+      const auto& index = m.layout.part_features[p];
+      const int rows = static_cast<int>(index.size());
+      for (int j = 0; j < columns; ++j) s->part_out.col(j).head(rows) = m.decoder_b(p);
+      AddProducts(View(m.decoder_w(p)), visible + offset, nv, columns, s->part_out.data(), ld_part);
+      for (int j = 0; j < columns; ++j) {
+        for (int i = 0; i < rows; ++i) {
+          const int f = index[i];
+          features[f + static_cast<long>(j) * ld_features] =
+              s->part_out(i, j) * m.normalizer.stddev(f) + m.normalizer.mean(f);
+        }
       }
+      offset += static_cast<int>(rbm.c.size());
     }
-    offset += static_cast<int>(rbm.c.size());
-  }
+  };
+  decode(s->visible.data(), n, s->features.data());
+  if (num_changed > 0) decode(s->old_visible.data(), num_changed, s->old_features.data());
 
   const int num_joints = m.layout.num_joint_channels();
   int num_channels = 0;
@@ -428,6 +508,12 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
   for (int j = 0; j < n; ++j) {
     Generator& g = *generators[j];
     Frame& frame = out[j];
+    if (g.blend_damping_ > 0) {
+      const int k = s->changed_column[j];
+      g.BlendTransition(k >= 0 ? s->old_features.col(k).data() : nullptr,
+                        s->features.col(j).data());
+      g.last_control_ = controls[j];
+    }
     frame.index = g.frame_index_++;
     frame.joint_angles_deg.resize(num_joints);
     std::copy_n(s->features.col(j).data(), num_joints, frame.joint_angles_deg.data());

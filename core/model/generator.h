@@ -46,6 +46,15 @@ struct GeneratorOptions {
   // (so 0.5 is neutral). A change of control then acts through the model's own inference:
   // transitions come after a random delay and depend on the direction. In [0, 100].
   float control_prior = 0;
+  // Transition blending (inertialisation, as game engines blend between animations): half-life in
+  // seconds, 0 = off (the model's raw frames). On a frame whose clamped control differs from the
+  // previous frame's, the decoded features (joint angles, and root motion where the model has it)
+  // are offset by what the previous control would have given minus what the new one gives, so the
+  // pose continues where it was; the offset then decays like a critically damped spring released
+  // at rest, halving in the half-life. Only the output is blended: the model's codes, and so its
+  // dynamics, see the new control at once. No effect with an inferred control layer
+  // (control_prior > 0), where a change does not act at a known frame. In [0, 10].
+  float transition_halflife_s = 0;
   // Fill Frame::channels (the skeleton's full channel vector, for BVH). Off, frames carry the
   // joint angles and the root's position and heading only (the same values), and a step skips
   // the root's Euler composition and decomposition: what a server that sends no channels wants.
@@ -73,6 +82,10 @@ namespace internal {
 struct StepScratch {
   MatrixF past, dynamic, hidden, visible, part_out, features;
   std::vector<int> active_hidden;  // hidden units non-zero in some stream of the batch
+  // Transition blending: the streams whose control changed (their old_* columns, in order), each
+  // stream's column in old_* or -1, and the frame their previous control would have given.
+  std::vector<int> changed, changed_column;
+  MatrixF old_hidden, old_visible, old_features;
   int columns = -1;
   int sampled_hidden = -1;  // hidden units sampled in the Gibbs steps (rows of `dynamic` past nv)
   void Resize(const Model& model, int n, int num_sampled_hidden);
@@ -100,6 +113,9 @@ class Generator {
  private:
   friend class BatchStepper;
   Generator() = default;
+  // Advances the transition offset one frame, adds to it the jump from the previous control's
+  // decoded features to `features` (when the control changed; else null), and applies it.
+  void BlendTransition(const float* previous_control_features, float* features);
 
   std::shared_ptr<const Model> model_;
   GeneratorOptions options_;
@@ -114,6 +130,12 @@ class Generator {
   int override_part_ = -1;
   int override_frame_ = 0;
   int override_remaining_ = 0;
+  // Transition blending: the previous frame's control, and the offset added to the decoded
+  // features with its rate (per second), decaying by the spring's factors each frame.
+  VectorF last_control_;
+  std::vector<float> blend_offset_, blend_rate_;
+  bool blending_ = false;
+  float blend_damping_ = 0, blend_decay_ = 0, blend_dt_ = 0;
   internal::StepScratch scratch_;  // for stepping alone, sized once at Create
 };
 

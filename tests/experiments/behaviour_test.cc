@@ -25,8 +25,9 @@ struct Expectation {
 constexpr Expectation kChecks[] = {
     {"1_limit_cycle", nullptr},
     {"2_leg_sync", nullptr},
-    {"3_gait_transition",
-     "legs run within 20 frames, but the run control's bias snaps the elbows ~80 deg in one step"},
+    // Passes with the recipe's 0.2 s transition blend; the unblended model snaps the elbows ~97
+    // deg in the switch frame (summary.json: unblended_max_joint_jump_deg).
+    {"3_gait_transition", nullptr},
     {"4_hysteresis", nullptr},
     {"5_stochastic_paths",
      "with the default 5% sampled feedback (and no Gaussian noise) the four transitions nearly "

@@ -77,7 +77,13 @@ TEST(RecipeTest, EveryFieldIsRead) {
         }
         crbm { epochs: 11 cd_k: 5 }
         seed: 99
-        generation { feedback_noise: 0.5 gibbs_steps: 7 feedback_sampling: 0.25 control_prior: 6 }
+        generation {
+          feedback_noise: 0.5
+          gibbs_steps: 7
+          feedback_sampling: 0.25
+          control_prior: 6
+          transition_halflife_s: 0.375
+        }
       )pb",
       "r.recipe", {.data_root = "/data", .require_files = false});
   ASSERT_TRUE(r.ok()) << r.status();
@@ -112,12 +118,14 @@ TEST(RecipeTest, EveryFieldIsRead) {
   EXPECT_EQ(r->gibbs_steps, 7);
   EXPECT_EQ(r->feedback_sampling, 0.25f);
   EXPECT_EQ(r->control_prior, 6.f);
+  EXPECT_EQ(r->transition_halflife_s, 0.375f);
   const auto h = RecipeHyperParameters(*r);
   EXPECT_EQ(h.at("part_rbm.epochs"), "7");
   EXPECT_EQ(h.at("crbm.cd_k"), "5");
   EXPECT_EQ(h.at("generation.gibbs_steps"), "7");
   EXPECT_EQ(h.at("generation.feedback_sampling"), "0.25");
   EXPECT_EQ(h.at("generation.control_prior"), "6");
+  EXPECT_EQ(h.at("generation.transition_halflife_s"), "0.375");
   EXPECT_EQ(h.at("layers.part_decoder"), "least_squares");
   EXPECT_EQ(h.at("root_motion"), "false");
 }
@@ -174,6 +182,9 @@ INSTANTIATE_TEST_SUITE_P(
                 "models/bad.recipe:3:", "feedback_sampling is 1.5"},
         BadCase{"prior_above_100", "name: \"x\"\n" CLIP "generation { control_prior: 101 }\n",
                 "models/bad.recipe:3:", "control_prior is 101"},
+        BadCase{"negative_halflife",
+                "name: \"x\"\n" CLIP "generation { transition_halflife_s: -0.5 }\n",
+                "models/bad.recipe:3:", "transition_halflife_s is -0.5"},
         BadCase{"unknown_decoder", "name: \"x\"\n" CLIP "layers { part_decoder: 7 }\n",
                 "models/bad.recipe:3:", "part_decoder"},
         BadCase{"zero_fps", "name: \"x\"\nfps: 0\n" CLIP, "models/bad.recipe:2:", "fps is 0"},

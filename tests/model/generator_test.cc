@@ -135,22 +135,26 @@ TEST(GeneratorTest, ModelGeneratorOptionsReadTheRecipesGenerationSettings) {
   m.hyper_parameters["generation.feedback_sampling"] = "0.05";
   m.hyper_parameters["generation.gibbs_steps"] = "7";
   m.hyper_parameters["generation.control_prior"] = "6";
+  m.hyper_parameters["generation.transition_halflife_s"] = "0.25";
   GeneratorOptions o = ModelGeneratorOptions(m);
   EXPECT_EQ(o.feedback_noise, 0.125f);
   EXPECT_EQ(o.feedback_sampling, 0.05f);
   EXPECT_EQ(o.gibbs_steps, 7);
   EXPECT_EQ(o.control_prior, 6.f);
+  EXPECT_EQ(o.transition_halflife_s, 0.25f);
   // Unparsable or out-of-range values keep the defaults.
   m.hyper_parameters["generation.feedback_noise"] = "lots";
   m.hyper_parameters["generation.feedback_sampling"] = "1.5";
   m.hyper_parameters["generation.gibbs_steps"] = "0";
   m.hyper_parameters["generation.control_prior"] = "-1";
+  m.hyper_parameters["generation.transition_halflife_s"] = "11";
   o = ModelGeneratorOptions(m);
   const GeneratorOptions defaults;
   EXPECT_EQ(o.feedback_noise, defaults.feedback_noise);
   EXPECT_EQ(o.feedback_sampling, defaults.feedback_sampling);
   EXPECT_EQ(o.gibbs_steps, defaults.gibbs_steps);
   EXPECT_EQ(o.control_prior, defaults.control_prior);
+  EXPECT_EQ(o.transition_halflife_s, defaults.transition_halflife_s);
 }
 
 TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
@@ -167,6 +171,7 @@ TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
           options.init_noise = 0.05f * (i % 3);
           options.feedback_sampling = i % 3 == 2 ? 0.5f : 0.0f;
           options.control_prior = control_prior;
+          options.transition_halflife_s = i % 2 ? 0.1f : 0.0f;
           alone.push_back(*Generator::Create(*model, options));
           controls.push_back(*ControlPattern(**model, Gait(static_cast<float>(i % 5) / 4)));
           if (i % 4 == 1) {
@@ -180,7 +185,10 @@ TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
         BatchStepper stepper;
         Frame frame;
         for (int t = 0; t < 25; ++t) {
-          if (t == 12) controls[0] = *ControlPattern(**model, Gait(1 - controls[0](0)));
+          // Some streams switch, at different frames, some blending the switch and some not.
+          for (int i = 0; i < n; i += 3) {
+            if (t == 8 + i % 7) controls[i] = *ControlPattern(**model, Gait(1 - controls[i](0)));
+          }
           ASSERT_TRUE(stepper.Step(pointers, controls, absl::MakeSpan(batch_frames)).ok());
           for (int i = 0; i < n; ++i) {
             ASSERT_TRUE(alone[i].Step(controls[i], &frame).ok());
@@ -277,6 +285,77 @@ TEST(GeneratorTest, ControlMixesAndSwitchingChangeTheOutput) {
   EXPECT_GT(difference / (40 * 20), 0.05);
 }
 
+// Transition blending against twins stepped without it: the switch frame is the old control's
+// frame, the offset then decays like a critically damped spring released at rest (halved at the
+// half-life, never overshooting), the codes are never touched, and the blend ends exactly.
+TEST(GeneratorTest, TransitionBlendContinuesTheOldPoseAndDecaysToTheRawMotion) {
+  auto model = ControlOnly();
+  const VectorF walk = *ControlPattern(*model, Named("walk"));
+  const VectorF run = *ControlPattern(*model, Named("run"));
+  GeneratorOptions options;
+  options.feedback_noise = 0;
+  Generator raw = *Generator::Create(model, options);
+  Generator stays = raw;  // keeps walking: what the old control gives
+  options.transition_halflife_s = 0.2f;
+  Generator blended = *Generator::Create(model, options);
+  Frame r, s, b;
+  for (int t = 0; t < 10; ++t) {
+    ASSERT_TRUE(raw.Step(walk, &r).ok());
+    ASSERT_TRUE(stays.Step(walk, &s).ok());
+    ASSERT_TRUE(blended.Step(walk, &b).ok());
+    ASSERT_TRUE(BitEqual(b.joint_angles_deg, r.joint_angles_deg)) << "no change, no blend: " << t;
+  }
+  ASSERT_TRUE(raw.Step(run, &r).ok());
+  ASSERT_TRUE(stays.Step(walk, &s).ok());
+  ASSERT_TRUE(blended.Step(run, &b).ok());
+  const int channels = static_cast<int>(r.joint_angles_deg.size());
+  std::vector<float> jump(channels);
+  double largest = 0;
+  for (int i = 0; i < channels; ++i) {
+    EXPECT_NEAR(b.joint_angles_deg[i], s.joint_angles_deg[i], 2e-5) << "switch frame, joint " << i;
+    jump[i] = s.joint_angles_deg[i] - r.joint_angles_deg[i];
+    largest = std::max(largest, std::abs(double{jump[i]}));
+  }
+  ASSERT_GT(largest, 0.1) << "the switch must move some joint for this test to mean anything";
+  const double y = 1.6783469900166608 / 0.2, dt = 1 / model->fps;
+  std::vector<float> previous = jump;
+  bool ended = false;
+  for (int k = 1; k <= 200; ++k) {
+    ASSERT_TRUE(raw.Step(run, &r).ok());
+    ASSERT_TRUE(blended.Step(run, &b).ok());
+    ASSERT_EQ(raw.code(), blended.code()) << "the blend must not reach the model's codes";
+    const double envelope = (1 + y * k * dt) * std::exp(-y * k * dt);
+    for (int i = 0; i < channels; ++i) {
+      const float offset = b.joint_angles_deg[i] - r.joint_angles_deg[i];
+      EXPECT_NEAR(offset, jump[i] * envelope, 2e-5 + 1e-4 * std::abs(jump[i])) << k << " " << i;
+      if (std::abs(jump[i]) > 1e-3f) {
+        EXPECT_GE(offset * jump[i], 0) << "overshoot at frame " << k << ", joint " << i;
+        EXPECT_LE(std::abs(offset), std::abs(previous[i]) + 2e-5f) << k << " " << i;
+      }
+      previous[i] = offset;
+    }
+    if (k == std::lround(0.2 * model->fps)) {  // at the half-life
+      for (int i = 0; i < channels; ++i) {
+        EXPECT_NEAR(previous[i], jump[i] / 2, 2e-5 + 1e-4 * std::abs(jump[i])) << i;
+      }
+    }
+    ended = BitEqual(b.joint_angles_deg, r.joint_angles_deg);
+  }
+  EXPECT_TRUE(ended) << "after 5 s the blend has ended and the frames are the raw model's";
+
+  // An inferred control layer has no known switch frame: the option changes nothing there.
+  options.control_prior = 4;
+  options.transition_halflife_s = 0;
+  Generator inferred_raw = *Generator::Create(model, options);
+  options.transition_halflife_s = 0.2f;
+  Generator inferred = *Generator::Create(model, options);
+  for (int t = 0; t < 30; ++t) {
+    ASSERT_TRUE(inferred_raw.Step(t < 10 ? walk : run, &r).ok());
+    ASSERT_TRUE(inferred.Step(t < 10 ? walk : run, &b).ok());
+    ASSERT_TRUE(BitEqual(b.joint_angles_deg, r.joint_angles_deg)) << t;
+  }
+}
+
 TEST(GeneratorTest, PerturbReplaysThePartsRecordedCodes) {
   auto model = ControlOnly();
   GeneratorOptions options;
@@ -326,6 +405,12 @@ TEST(GeneratorTest, RejectsBadArguments) {
   for (float bad : {-0.1f, 1.5f, std::nanf("")}) {
     options = {};
     options.feedback_sampling = bad;
+    EXPECT_EQ(Generator::Create(model, options).status().code(),
+              absl::StatusCode::kInvalidArgument);
+  }
+  for (float bad : {-0.5f, 10.5f, std::nanf("")}) {
+    options = {};
+    options.transition_halflife_s = bad;
     EXPECT_EQ(Generator::Create(model, options).status().code(),
               absl::StatusCode::kInvalidArgument);
   }

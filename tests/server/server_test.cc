@@ -127,6 +127,7 @@ TEST_F(ServerTest, DescribesTheModel) {
   EXPECT_EQ(m.generation().feedback_sampling(), defaults.feedback_sampling);
   EXPECT_EQ(m.generation().gibbs_steps(), defaults.gibbs_steps);
   EXPECT_EQ(m.generation().control_prior(), 0);  // clamped, as the paper
+  EXPECT_EQ(m.generation().transition_halflife_s(), defaults.transition_halflife_s);
   int total = 0;
   for (const auto& p : m.body_parts()) total += p.channel_indices_size();
   EXPECT_EQ(total, 59);

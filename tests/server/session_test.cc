@@ -203,6 +203,46 @@ TEST_F(SessionTest, ControlAppliesFromTheNextGeneratedFrame) {
             absl::StatusCode::kInvalidArgument);
 }
 
+// CreateSessionRequest.transition_halflife_s reaches the session's generator: two sessions with
+// one seed give the same frames until the switch, where the blended one continues the walking
+// pose (its largest joint change is smaller) and the other jumps.
+TEST_F(SessionTest, TransitionHalfLifeBlendsTheSwitchFrame) {
+  std::vector<std::vector<v1::Frame>> frames(2);
+  for (int blended = 0; blended < 2; ++blended) {
+    v1::CreateSessionRequest req;
+    req.set_model("walkrun");
+    req.set_seed(11);
+    req.set_transition_halflife_s(blended ? 0.3f : 0.0f);
+    auto s = registry_->Create(req, now_);
+    ASSERT_TRUE(s.ok()) << s.status();
+    auto sink = std::make_shared<FakeSink>();
+    ASSERT_TRUE((*s)->Attach(sink, {}, now_).ok());
+    loop_->RunOnce(now_ + kSec / 10);  // frames 0..4
+    v1::Control run;
+    run.set_named("run");
+    ASSERT_EQ(*(*s)->SetControl(run, "set_control", now_), 5);
+    loop_->RunOnce(now_ + kSec / 5);  // frames 5..8
+    for (const auto& encoded : (*s)->TakeFrames(sink.get(), 100)) {
+      frames[blended].push_back(DecodeFrame(*encoded));
+    }
+    (*s)->Detach(sink.get(), now_);
+  }
+  ASSERT_GE(frames[0].size(), 7u);
+  ASSERT_EQ(frames[0].size(), frames[1].size());
+  auto largest_change = [](const v1::Frame& a, const v1::Frame& b) {
+    float largest = 0;
+    for (int i = 0; i < a.joint_angles_deg_size(); ++i) {
+      largest = std::max(largest, std::abs(a.joint_angles_deg(i) - b.joint_angles_deg(i)));
+    }
+    return largest;
+  };
+  for (int t = 0; t < 5; ++t) EXPECT_EQ(largest_change(frames[0][t], frames[1][t]), 0) << t;
+  const float raw_jump = largest_change(frames[0][5], frames[0][4]);
+  const float blended_jump = largest_change(frames[1][5], frames[1][4]);
+  EXPECT_LT(blended_jump, raw_jump / 2) << "raw " << raw_jump << " blended " << blended_jump;
+  EXPECT_GT(largest_change(frames[0][6], frames[1][6]), 0) << "the blend still acts after it";
+}
+
 // The session is not locked while a frame is generated: a reader takes frames and a client steers
 // meanwhile, and what it changes applies from the frame after the one being stepped, as the
 // returned index says. A detach during the step keeps the frame for a resume.
@@ -339,6 +379,13 @@ TEST_F(SessionTest, CreateValidatesFields) {
     EXPECT_THAT(r.status().message(), ::testing::HasSubstr("feedback_sampling")) << bad;
   }
   req.clear_feedback_sampling();
+  for (float bad : {-0.1f, 10.5f, std::nanf("")}) {
+    req.set_transition_halflife_s(bad);
+    absl::StatusOr<std::shared_ptr<Session>> r = registry_->Create(req, now_);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_THAT(r.status().message(), ::testing::HasSubstr("transition_halflife_s")) << bad;
+  }
+  req.clear_transition_halflife_s();
   req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
   req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
   EXPECT_THAT(registry_->Create(req, now_).status().message(),

@@ -626,6 +626,26 @@ CheckResult GaitTransition(const Lab& lab, const Eigen::VectorXd& training_jump)
                 "%.1f deg before the window, walking)\n",
                 lab.BodyBone(static_cast<int>(worst)), jump, worst_frame, training_jump(worst),
                 steady_jump);
+  // The model's own frames, without the transition blend: the same codes (the blend never
+  // reaches them), so this is what the blend hides. Reported, not judged.
+  double raw_ratio = ratio, raw_jump = jump;
+  Eigen::Index raw_worst = worst;
+  std::optional<Trace> raw;
+  if (o.transition_halflife_s > 0 && o.control_prior == 0) {
+    GeneratorOptions unblended = o;
+    unblended.transition_halflife_s = 0;
+    auto r = lab.Run(unblended, frames, [&](int t) { return lab.GaitMix(t < switch_at ? 0 : 1); });
+    if (!r.ok()) return Failed(c, r.status());
+    const VectorXd raw_jumps =
+        analysis::MaxFrameJumpPerChannel(lab.Body(r->angles).middleRows(switch_at - 20, 100));
+    raw_ratio = (raw_jumps.array() / training_jump.array()).maxCoeff(&raw_worst);
+    raw_jump = raw_jumps(raw_worst);
+    absl::FPrintF(stderr,
+                  "3_gait_transition: without the %.2f s transition blend: worst jump on %s "
+                  "(%.1f deg)\n",
+                  o.transition_halflife_s, lab.BodyBone(static_cast<int>(raw_worst)), raw_jump);
+    raw = *std::move(r);
+  }
   auto run_period = analysis::DominantPeriod(
       trace->angles.col(lab.left_hip()).tail(frames - switch_at - 40), 10, 60);
   c.details = {{"switch_frame", double(switch_at)},
@@ -638,7 +658,11 @@ CheckResult GaitTransition(const Lab& lab, const Eigen::VectorXd& training_jump)
                {"jump_ratio_without_hands", ratio_without_hands},
                {"worst_jump_frame", double(worst_frame)},
                {"worst_channel_jump_while_walking_deg", steady_jump},
-               {"running_period_frames", run_period.ok() ? run_period->period : NAN}};
+               {"running_period_frames", run_period.ok() ? run_period->period : NAN},
+               {"transition_halflife_s", o.control_prior == 0 ? o.transition_halflife_s : 0},
+               {"unblended_max_joint_jump_deg", raw_jump},
+               {"unblended_worst_channel", double(raw_worst)},
+               {"unblended_jump_ratio", raw_ratio}};
   c.conditions.push_back({"walking before the switch", walking_before});
   c.conditions.push_back(
       {"every joint's largest jump <= 1.5x its real 99.9th-percentile jump", ratio <= 1.5});
@@ -653,6 +677,15 @@ CheckResult GaitTransition(const Lab& lab, const Eigen::VectorXd& training_jump)
       Lines("left hip femur.rx", {TimeSeries(trace->angles.col(lab.left_hip()))}, "#2ca02c", 2));
   plot.series.push_back(
       Lines("right hip femur.rx", {TimeSeries(trace->angles.col(lab.right_hip()))}, "#1f77b4", 2));
+  // The joint that jumps most without the blend, with and without it.
+  const std::string raw_name = lab.BodyBone(static_cast<int>(raw_worst));
+  plot.series.push_back(Lines(absl::StrCat(raw_name, " (worst joint)"),
+                              {TimeSeries(body.col(raw_worst))}, "#9467bd", 1.5));
+  if (raw) {
+    plot.series.push_back(Lines(absl::StrCat(raw_name, " without the transition blend"),
+                                {TimeSeries(lab.Body(raw->angles).col(raw_worst))}, "#c5b0d5",
+                                1.2));
+  }
   VectorXd cls(frames);
   for (int t = 0; t < frames; ++t) cls(t) = labels[t] == lab.run_label() ? 1 : 0;
   Series s = Lines("classified as running", {TimeSeries(cls)}, "#d62728", 1.5);
@@ -1039,6 +1072,7 @@ model::GeneratorOptions SuiteGeneratorOptions(const model::Model& model, const O
   if (options.feedback_sampling >= 0) o.feedback_sampling = options.feedback_sampling;
   if (options.control_prior >= 0) o.control_prior = options.control_prior;
   if (options.gibbs_steps >= 1) o.gibbs_steps = options.gibbs_steps;
+  if (options.transition_halflife_s >= 0) o.transition_halflife_s = options.transition_halflife_s;
   return o;
 }
 

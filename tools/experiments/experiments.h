@@ -20,11 +20,12 @@ struct Options {
   std::string data_dir = "data/cmu";  // real clips: subject 35 (training), 02 and 16 (held out)
   bool quick = false;                 // fewer and shorter runs, for CI
   uint64_t seed = 1;
-  float feedback_noise = -1;     // >= 0: overrides the model's generation.feedback_noise
-  float feedback_sampling = -1;  // >= 0: overrides the model's generation.feedback_sampling
-  float control_prior = -1;      // >= 0: overrides the model's generation.control_prior
-  int gibbs_steps = -1;          // >= 1: overrides the model's generation.gibbs_steps
-  std::string terminal;          // gnuplot terminal; "" = write scripts only
+  float feedback_noise = -1;         // >= 0: overrides the model's generation.feedback_noise
+  float feedback_sampling = -1;      // >= 0: overrides the model's generation.feedback_sampling
+  float control_prior = -1;          // >= 0: overrides the model's generation.control_prior
+  int gibbs_steps = -1;              // >= 1: overrides the model's generation.gibbs_steps
+  float transition_halflife_s = -1;  // >= 0: overrides generation.transition_halflife_s
+  std::string terminal;              // gnuplot terminal; "" = write scripts only
 };
 
 // Runs every experiment; never fails as a whole (a check that cannot run carries an error).

@@ -30,6 +30,9 @@ ABSL_FLAG(double, control_prior, -1,
           "strength of the request as a prior on an inferred control layer (0 = clamped); "
           "negative = the model's recipe value");
 ABSL_FLAG(int32_t, gibbs_steps, -1, "Gibbs steps per frame; below 1 = the model's recipe value");
+ABSL_FLAG(double, transition_halflife, -1,
+          "half-life (s) of the blend over a control change's jump (0 = the raw model); "
+          "negative = the model's recipe value");
 ABSL_FLAG(bool, plots, true, "render PNGs with gnuplot (scripts and data are always written)");
 
 int main(int argc, char** argv) {
@@ -62,10 +65,12 @@ int main(int argc, char** argv) {
   options.feedback_sampling = static_cast<float>(absl::GetFlag(FLAGS_feedback_sampling));
   options.control_prior = static_cast<float>(absl::GetFlag(FLAGS_control_prior));
   options.gibbs_steps = absl::GetFlag(FLAGS_gibbs_steps);
-  if (!(options.control_prior <= 100) || options.gibbs_steps > 1000) {
+  options.transition_halflife_s = static_cast<float>(absl::GetFlag(FLAGS_transition_halflife));
+  if (!(options.control_prior <= 100) || options.gibbs_steps > 1000 ||
+      !(options.transition_halflife_s <= 10)) {
     absl::FPrintF(stderr,
-                  "tdbn-experiments: --control_prior must be at most 100 and "
-                  "--gibbs_steps at most 1000\n");
+                  "tdbn-experiments: --control_prior must be at most 100, "
+                  "--gibbs_steps at most 1000 and --transition_halflife at most 10\n");
     return 2;
   }
   if (absl::GetFlag(FLAGS_plots)) {
@@ -83,12 +88,13 @@ int main(int argc, char** argv) {
   absl::PrintF("%s", tdbn::experiments::FormatTable(results));
   const std::string summary = (std::filesystem::path(out_dir) / "summary.json").string();
   if (auto s = tdbn::util::WriteFileAtomically(
-          summary,
-          tdbn::experiments::SummaryJson(results, model_path, options.quick, options.seed,
-                                         {{"feedback_noise", generation.feedback_noise},
-                                          {"feedback_sampling", generation.feedback_sampling},
-                                          {"gibbs_steps", generation.gibbs_steps},
-                                          {"control_prior", generation.control_prior}}));
+          summary, tdbn::experiments::SummaryJson(
+                       results, model_path, options.quick, options.seed,
+                       {{"feedback_noise", generation.feedback_noise},
+                        {"feedback_sampling", generation.feedback_sampling},
+                        {"gibbs_steps", generation.gibbs_steps},
+                        {"control_prior", generation.control_prior},
+                        {"transition_halflife_s", generation.transition_halflife_s}}));
       !s.ok()) {
     absl::FPrintF(stderr, "tdbn-experiments: %s\n", s.ToString());
     return 2;
