@@ -112,7 +112,8 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
     registry_->EvictIdle(now_ns);
     last_eviction_ns_ = now_ns;
   }
-  const int64_t horizon = now_ns + std::max<int64_t>(options_.lookahead_ns, 0);
+  const int64_t lead = std::max<int64_t>(options_.lead_ns, 0);
+  const int64_t horizon = now_ns + lead + std::max<int64_t>(options_.lookahead_ns, 0);
 
   // Who might want a frame: every session on a rescan; else the woken ones and the heap's due ones.
   candidates_.clear();
@@ -173,7 +174,7 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
     std::push_heap(heap_.begin(), heap_.end(), std::greater<>());
   }
   candidates_.clear();  // drop the references: a closed session must not linger here
-  if (!heap_.empty()) next = std::min(next, heap_.front().due_ns);
+  if (!heap_.empty()) next = std::min(next, heap_.front().due_ns - lead);
   if (!registry_->wakeups()->empty()) next = now_ns;
   return std::max(next, now_ns);
 }

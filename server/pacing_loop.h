@@ -6,9 +6,13 @@
 // registry's SessionWakeups (attach, resume, a blocked reader made room), so a wake touches only
 // the sessions that are due, not all of them. With a lookahead L, a wake at `now` also steps the
 // sessions due in (now, now + L]: frames are stamped with their scheduled index/time, so such a
-// frame is at most L early, never late, and one wake batches many sessions. L is kept far below a
-// frame period (default 0; the server uses 1 ms of 25 ms), so "a change applies from the next
-// generated frame" still means the next frame due after the change, give or take L.
+// frame is at most L early, never late, and one wake batches many sessions. With a lead D the
+// loop wakes D before the earliest due frame and steps what is due by now + D + L: thousands of
+// sessions due at one instant take milliseconds to generate and write, and without a lead the
+// last of them would be that late. Frames are then D to D + L early (their timestamps are their
+// schedule), and "a change applies from the next generated frame" means the first frame due more
+// than about D after the change. Both are kept far below a frame period (default 0; the server
+// uses D = 3 ms and L = 1 ms of 25 ms).
 //
 // Threads: with step_threads > 1 a wake's due sessions are cut into chunks that the loop thread
 // and its helpers claim as each is free (each chunk is one batch and does its own catch-up
@@ -38,6 +42,7 @@ int64_t WallNowUnixNs();
 struct PacingOptions {
   int max_rounds_per_tick = 64;  // frames one session may get per RunOnce (catch-up, chunks)
   int64_t lookahead_ns = 0;      // see the file comment
+  int64_t lead_ns = 0;           // see the file comment
   // Every so often the loop looks at every session anyway, so that a missed wakeup (a bug) costs
   // a late frame rather than a stalled stream.
   int64_t rescan_period_ns = 1000000000;

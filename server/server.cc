@@ -39,6 +39,10 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.step_threads < 0 || options.step_threads > 256) {
     return absl::InvalidArgumentError("step_threads must be in [0, 256]");
   }
+  if (options.realtime_lead < absl::ZeroDuration() ||
+      options.realtime_lead > absl::Milliseconds(20)) {
+    return absl::InvalidArgumentError("realtime_lead must be in [0, 20ms]");
+  }
   if (options.tls_cert_pem.empty() != options.tls_key_pem.empty()) {
     return absl::InvalidArgumentError("tls_cert and tls_key must be given together");
   }
@@ -56,8 +60,10 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   ro.limits.max_frames_per_chunk = options.max_frames_per_chunk;
   ro.limits.retained_frames = std::max(options.retained_frames, 1);
   s->registry_ = std::make_unique<SessionRegistry>(s->models_.get(), ro, options.log);
-  // Frames due within 1 ms are generated together (at most 1 ms early; see PacingLoop).
-  PacingOptions pacing{.lookahead_ns = 1000000};
+  // Frames due within 1 ms are generated together, `realtime_lead` before they are due (see
+  // PacingLoop).
+  PacingOptions pacing{.lookahead_ns = 1000000,
+                       .lead_ns = absl::ToInt64Nanoseconds(options.realtime_lead)};
   pacing.step_threads = options.step_threads > 0 ? options.step_threads : DefaultStepThreads();
   s->loop_ = std::make_unique<PacingLoop>(s->registry_.get(), pacing);
   s->service_ = std::make_unique<MotionServiceImpl>(s->models_.get(), s->registry_.get(),

@@ -28,6 +28,10 @@ struct ServerOptions {
   // Threads that generate frames (and build the streams' messages), in [0, 256]; 0 = one per CPU
   // the process may run on, at most 8. Each wake of the pacing loop is shared by them (PacingLoop).
   int step_threads = 0;
+  // REALTIME frames are generated this long before they are due, so that generating and writing
+  // a tick's frames for thousands of sessions does not make the last of them late; a change of
+  // control then applies from the first frame due more than this after it. In [0, 20 ms].
+  absl::Duration realtime_lead = absl::Milliseconds(3);
   std::string tls_cert_pem;  // both empty = plaintext
   std::string tls_key_pem;
   std::string auth_token;  // empty = no authentication

@@ -23,6 +23,10 @@ ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ mess
 ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
 ABSL_FLAG(int, step_threads, 0,
           "Threads generating frames and building messages (0 = one per CPU available, at most 8)");
+ABSL_FLAG(absl::Duration, realtime_lead, absl::Milliseconds(3),
+          "REALTIME frames are generated this long before they are due, so that writing a tick's "
+          "frames for many sessions does not make them late (a control change applies from the "
+          "first frame due after it); in [0, 20ms]");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain file (with --tls_key: TLS)");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key file");
 ABSL_FLAG(std::string, auth_token, "",
@@ -63,6 +67,7 @@ int main(int argc, char** argv) {
   options.max_frames_per_chunk = absl::GetFlag(FLAGS_max_frames_per_chunk);
   options.retained_frames = absl::GetFlag(FLAGS_retained_frames);
   options.step_threads = absl::GetFlag(FLAGS_step_threads);
+  options.realtime_lead = absl::GetFlag(FLAGS_realtime_lead);
   options.auth_token = absl::GetFlag(FLAGS_auth_token);
   options.stall_timeout = absl::GetFlag(FLAGS_stall_timeout);
   options.max_receive_message_bytes = absl::GetFlag(FLAGS_max_receive_message_bytes);

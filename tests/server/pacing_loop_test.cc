@@ -90,6 +90,34 @@ TEST_F(PacingLoopTest, LookaheadStepsFramesDueWithinItAndNoEarlier) {
   EXPECT_EQ(s->stream_counters(&pacing)->late_frames, 0);
 }
 
+// With a lead D (and lookahead L) the loop asks to be woken D before a frame is due and makes it
+// then: D to D + L early, stamped with its schedule, never counted late.
+TEST_F(PacingLoopTest, LeadMakesFramesThatLongBeforeTheyAreDue) {
+  PacingOptions options = NoRescan(1 * kMs);
+  options.lead_ns = 3 * kMs;
+  PacingLoop loop(registry_.get(), options);
+  auto sink = std::make_shared<CountingSink>();
+  auto s = Attached(sink, t0_);
+  EXPECT_EQ(loop.RunOnce(t0_), t0_ + kFrame - 3 * kMs);  // frame 1 is due at t0 + 25 ms
+  EXPECT_EQ(Take(*s, sink.get()), std::vector<int64_t>({0}));
+  loop.RunOnce(t0_ + kFrame - 4 * kMs - 100000);  // 4.1 ms early: beyond D + L
+  EXPECT_TRUE(Take(*s, sink.get()).empty());
+  EXPECT_EQ(loop.RunOnce(t0_ + kFrame - 4 * kMs), t0_ + 2 * kFrame - 3 * kMs);
+  auto frames = s->TakeFrames(sink.get(), 10);
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_EQ(frames[0]->index, 1);
+  EXPECT_EQ(DecodeFrame(*frames[0]).timestamp_ns(), kFrame);
+  // A control set now, 21 ms before frame 2 is due, applies from frame 2; one set after the loop
+  // has made frame 2 (3 ms early) applies from frame 3.
+  v1::Control run;
+  run.set_named("run");
+  EXPECT_EQ(*s->SetControl(run, "set_control", t0_ + kFrame - 4 * kMs), 2);
+  loop.RunOnce(t0_ + 2 * kFrame - 3 * kMs);
+  EXPECT_EQ(*s->SetControl(run, "set_control", t0_ + 2 * kFrame - 2 * kMs), 3);
+  v1::Pacing pacing;
+  EXPECT_EQ(s->stream_counters(&pacing)->late_frames, 0);
+}
+
 TEST_F(PacingLoopTest, RunOnceAnswersTheEarliestDueTimeAndBatchesWhatFallsInTheLookahead) {
   PacingLoop loop(registry_.get(), NoRescan(1 * kMs));
   auto sink_a = std::make_shared<CountingSink>();

@@ -857,6 +857,8 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
       {"max_frames_per_chunk", [](ServerOptions* o) { o->max_frames_per_chunk = 4097; }},
       {"step_threads", [](ServerOptions* o) { o->step_threads = -1; }},
       {"step_threads", [](ServerOptions* o) { o->step_threads = 257; }},
+      {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(-1); }},
+      {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(21); }},
       {"tls_cert", [](ServerOptions* o) { o->tls_cert_pem = "x"; }},
   };
   for (const Case& c : cases) {
