@@ -12,7 +12,7 @@
 // last of them would be that late. Frames are then D to D + L early (their timestamps are their
 // schedule), and "a change applies from the next generated frame" means the first frame due more
 // than about D after the change. Both are kept far below a frame period (default 0; the server
-// uses D = 3 ms and L = 1 ms of 25 ms).
+// uses D = 5 ms and L = 1 ms of 25 ms).
 //
 // Threads: with step_threads > 1 a wake's due sessions are cut into chunks that the loop thread
 // and its helpers claim as each is free (each chunk is one batch and does its own catch-up

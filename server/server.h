@@ -31,7 +31,7 @@ struct ServerOptions {
   // REALTIME frames are generated this long before they are due, so that generating and writing
   // a tick's frames for thousands of sessions does not make the last of them late; a change of
   // control then applies from the first frame due more than this after it. In [0, 20 ms].
-  absl::Duration realtime_lead = absl::Milliseconds(3);
+  absl::Duration realtime_lead = absl::Milliseconds(5);
   std::string tls_cert_pem;  // both empty = plaintext
   std::string tls_key_pem;
   std::string auth_token;  // empty = no authentication

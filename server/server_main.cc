@@ -23,7 +23,7 @@ ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ mess
 ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
 ABSL_FLAG(int, step_threads, 0,
           "Threads generating frames and building messages (0 = one per CPU available, at most 8)");
-ABSL_FLAG(absl::Duration, realtime_lead, absl::Milliseconds(3),
+ABSL_FLAG(absl::Duration, realtime_lead, absl::Milliseconds(5),
           "REALTIME frames are generated this long before they are due, so that writing a tick's "
           "frames for many sessions does not make them late (a control change applies from the "
           "first frame due after it); in [0, 20ms]");
