@@ -42,6 +42,9 @@ ABSL_FLAG(std::string, csv, "", "Write the frames as CSV to this file");
 ABSL_FLAG(std::string, pacing, "realtime", "realtime | fast");
 ABSL_FLAG(uint64_t, seed, 0, "Session RNG seed (0 = server's choice)");
 ABSL_FLAG(std::string, start_clip, "", "Seed clip name or label to start from");
+ABSL_FLAG(double, transition_halflife, -1,
+          "Half-life (s) of the blend over control changes, in [0, 10] (0 = the model's raw "
+          "frames); negative = the model's default");
 ABSL_FLAG(bool, interactive, false, "Read steering commands from stdin while streaming");
 
 namespace {
@@ -210,6 +213,9 @@ int RunStream() {
   create.set_model(model->name());
   create.set_seed(absl::GetFlag(FLAGS_seed));
   create.set_start_clip(absl::GetFlag(FLAGS_start_clip));
+  if (const double h = absl::GetFlag(FLAGS_transition_halflife); h >= 0) {
+    create.set_transition_halflife_s(static_cast<float>(h));  // the server checks the range
+  }
   size_t next_entry = 0;
   if (!schedule->empty() && (*schedule)[0].at_seconds == 0) {
     *create.mutable_initial_control() = tdbn::ToProto((*schedule)[0].control);
