@@ -192,6 +192,47 @@ BENCHMARK(BM_StepBatchSkeleton)
     ->Args({0, 6})
     ->ArgNames({"channels", "prior"});
 
+// The transition blend's cost (GeneratorOptions::transition_halflife_s, 0.2 s in the default
+// recipe): the server's chunk of 32 sessions on the real skeleton, each under a gait mix that
+// either stays (changing:0; the blend then costs a comparison of the control per frame) or
+// changes every frame, as during a ramp (changing:1; every frame also decodes what the previous
+// control would have given). blend:0 is the raw model under the same controls.
+void BM_StepBatchBlend(benchmark::State& state) {
+  const bool blend = state.range(0) != 0, changing = state.range(1) != 0;
+  const std::shared_ptr<const Model> model = RandomModel(0, true, 3);
+  const int n = 32;
+  std::vector<Generator> generators;
+  std::vector<Generator*> pointers;
+  std::vector<VectorF> controls, alternate;
+  for (int i = 0; i < n; ++i) {
+    GeneratorOptions options;
+    options.seed = i + 1;
+    options.feedback_noise = 0;
+    options.feedback_sampling = 0.05f;
+    options.fill_channels = false;
+    options.transition_halflife_s = blend ? 0.2f : 0.0f;
+    generators.push_back(*Generator::Create(model, options));
+    const float g = static_cast<float>(i % 11) / 10;
+    controls.push_back(*ControlPattern(*model, Gait(g)));
+    alternate.push_back(*ControlPattern(*model, Gait(std::min(g + 0.005f, 1.0f))));
+  }
+  for (Generator& g : generators) pointers.push_back(&g);
+  std::vector<Frame> frames(n);
+  BatchStepper stepper;
+  for (auto _ : state) {
+    if (changing) std::swap(controls, alternate);
+    benchmark::DoNotOptimize(stepper.Step(pointers, controls, absl::MakeSpan(frames)));
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n);  // frames
+}
+BENCHMARK(BM_StepBatchBlend)
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({0, 1})
+    ->Args({1, 1})
+    ->ArgNames({"blend", "changing"});
+
 // A default-sized dataset: 5,000 frames in 20 clips of 3 labels, 63 correlated features.
 data::Dataset DefaultDataset() {
   data::Dataset d;

@@ -428,7 +428,19 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
       s->old_hidden.col(k).head(nc) = generators[j]->last_control_;
       s->old_visible.col(k) = s->dynamic.col(j).head(nv);
     }
-    AddProducts(View(crbm.w), s->old_hidden.data(), nh, num_changed, s->old_visible.data(), nv);
+    // As for the new code: the columns of W whose unit is zero in every old pattern add nothing.
+    s->active_hidden.clear();
+    for (int i = 0; i < nh; ++i) {
+      for (int k = 0; k < num_changed; ++k) {
+        if (s->old_hidden(i, k) != 0) {
+          s->active_hidden.push_back(i);
+          break;
+        }
+      }
+    }
+    AddProductsOfColumns(View(crbm.w), s->active_hidden.data(),
+                         static_cast<int>(s->active_hidden.size()), s->old_hidden.data(), nh,
+                         num_changed, s->old_visible.data(), nv);
     SigmoidsInPlace(s->old_visible.data(), nv * num_changed);
   }
 
