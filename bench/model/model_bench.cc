@@ -132,11 +132,13 @@ BENCHMARK(BM_Step)
 // Arg 1 (`named`): 0 = the two-gait model, each session at its own gait; 1 = the default recipe's
 // three-motion control layer, every session of the batch under one named motion (the server steps
 // chunks of 32 sessions, and a game steers its characters by named motion).
+// `changing`: every step alternates each session's gait mix by 0.005, as during a ramp.
 void RunStepBatch(benchmark::State& state, const std::shared_ptr<const Model>& model, int n,
-                  bool named, bool fill_channels, float control_prior = 0) {
+                  bool named, bool fill_channels, float control_prior = 0,
+                  float transition_halflife_s = 0, bool changing = false) {
   std::vector<Generator> generators;
   std::vector<Generator*> pointers;
-  std::vector<VectorF> controls;
+  std::vector<VectorF> controls, alternate;
   for (int i = 0; i < n; ++i) {
     // The default recipe's generation settings (models/default.recipe), as the server runs them.
     GeneratorOptions options;
@@ -146,14 +148,18 @@ void RunStepBatch(benchmark::State& state, const std::shared_ptr<const Model>& m
     options.fill_channels = fill_channels;
     options.control_prior = control_prior;
     options.gibbs_steps = control_prior > 0 ? 1 : options.gibbs_steps;
+    options.transition_halflife_s = transition_halflife_s;
     generators.push_back(*Generator::Create(model, options));
+    const float gait = static_cast<float>(i % 11) / 10;
     controls.push_back(named ? *ControlPattern(*model, Named(model->controls[1].name))
-                             : *ControlPattern(*model, Gait(static_cast<float>(i % 11) / 10)));
+                             : *ControlPattern(*model, Gait(gait)));
+    alternate.push_back(*ControlPattern(*model, Gait(std::min(gait + 0.005f, 1.0f))));
   }
   for (Generator& g : generators) pointers.push_back(&g);
   std::vector<Frame> frames(n);
   BatchStepper stepper;
   for (auto _ : state) {
+    if (changing) std::swap(controls, alternate);
     benchmark::DoNotOptimize(stepper.Step(pointers, controls, absl::MakeSpan(frames)));
     benchmark::ClobberMemory();
   }
@@ -198,33 +204,8 @@ BENCHMARK(BM_StepBatchSkeleton)
 // changes every frame, as during a ramp (changing:1; every frame also decodes what the previous
 // control would have given). blend:0 is the raw model under the same controls.
 void BM_StepBatchBlend(benchmark::State& state) {
-  const bool blend = state.range(0) != 0, changing = state.range(1) != 0;
-  const std::shared_ptr<const Model> model = RandomModel(0, true, 3);
-  const int n = 32;
-  std::vector<Generator> generators;
-  std::vector<Generator*> pointers;
-  std::vector<VectorF> controls, alternate;
-  for (int i = 0; i < n; ++i) {
-    GeneratorOptions options;
-    options.seed = i + 1;
-    options.feedback_noise = 0;
-    options.feedback_sampling = 0.05f;
-    options.fill_channels = false;
-    options.transition_halflife_s = blend ? 0.2f : 0.0f;
-    generators.push_back(*Generator::Create(model, options));
-    const float g = static_cast<float>(i % 11) / 10;
-    controls.push_back(*ControlPattern(*model, Gait(g)));
-    alternate.push_back(*ControlPattern(*model, Gait(std::min(g + 0.005f, 1.0f))));
-  }
-  for (Generator& g : generators) pointers.push_back(&g);
-  std::vector<Frame> frames(n);
-  BatchStepper stepper;
-  for (auto _ : state) {
-    if (changing) std::swap(controls, alternate);
-    benchmark::DoNotOptimize(stepper.Step(pointers, controls, absl::MakeSpan(frames)));
-    benchmark::ClobberMemory();
-  }
-  state.SetItemsProcessed(state.iterations() * n);  // frames
+  RunStepBatch(state, RandomModel(0, true, 3), 32, false, false, 0,
+               state.range(0) != 0 ? 0.2f : 0.0f, state.range(1) != 0);
 }
 BENCHMARK(BM_StepBatchBlend)
     ->Args({0, 0})

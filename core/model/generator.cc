@@ -39,6 +39,25 @@ void AddNoise(float sigma, int n, float* values, Rng* rng) {
   }
 }
 
+// visible[:, j] += W hidden[:, j] for the first `columns` columns, skipping W's columns whose unit
+// is zero in all of them (AddProductsOfColumns: the same bits as the full product). `active` is
+// scratch for the list.
+void AddWeightedHidden(const MatrixF& w, const MatrixF& hidden, int columns,
+                       std::vector<int>* active, float* visible) {
+  const int nh = static_cast<int>(hidden.rows());
+  active->clear();
+  for (int i = 0; i < nh; ++i) {
+    for (int j = 0; j < columns; ++j) {
+      if (hidden(i, j) != 0) {
+        active->push_back(i);
+        break;
+      }
+    }
+  }
+  AddProductsOfColumns(View(w), active->data(), static_cast<int>(active->size()), hidden.data(), nh,
+                       columns, visible, static_cast<int>(w.rows()));
+}
+
 // Hidden units sampled in the Gibbs steps: the free ones, and the control units too when the
 // control layer is inferred rather than clamped. They are the last ones of the hidden layer.
 int SampledHiddenUnits(const Model& m, const GeneratorOptions& options) {
@@ -371,18 +390,7 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
   // group of the control units: two thirds of W's products in the default model.
   auto visible_from_hidden = [&] {
     for (int j = 0; j < n; ++j) s->visible.col(j) = s->dynamic.col(j).head(nv);
-    s->active_hidden.clear();
-    for (int i = 0; i < nh; ++i) {
-      for (int j = 0; j < n; ++j) {
-        if (s->hidden(i, j) != 0) {
-          s->active_hidden.push_back(i);
-          break;
-        }
-      }
-    }
-    AddProductsOfColumns(View(crbm.w), s->active_hidden.data(),
-                         static_cast<int>(s->active_hidden.size()), s->hidden.data(), nh, n,
-                         s->visible.data(), nv);
+    AddWeightedHidden(crbm.w, s->hidden, n, &s->active_hidden, s->visible.data());
     SigmoidsInPlace(s->visible.data(), static_cast<int>(s->visible.size()));
   };
   if (num_sampled == 0) {
@@ -428,19 +436,7 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
       s->old_hidden.col(k).head(nc) = generators[j]->last_control_;
       s->old_visible.col(k) = s->dynamic.col(j).head(nv);
     }
-    // As for the new code: the columns of W whose unit is zero in every old pattern add nothing.
-    s->active_hidden.clear();
-    for (int i = 0; i < nh; ++i) {
-      for (int k = 0; k < num_changed; ++k) {
-        if (s->old_hidden(i, k) != 0) {
-          s->active_hidden.push_back(i);
-          break;
-        }
-      }
-    }
-    AddProductsOfColumns(View(crbm.w), s->active_hidden.data(),
-                         static_cast<int>(s->active_hidden.size()), s->old_hidden.data(), nh,
-                         num_changed, s->old_visible.data(), nv);
+    AddWeightedHidden(crbm.w, s->old_hidden, num_changed, &s->active_hidden, s->old_visible.data());
     SigmoidsInPlace(s->old_visible.data(), nv * num_changed);
   }
 
