@@ -584,7 +584,8 @@ CheckResult GaitTransition(const Lab& lab, const Eigen::VectorXd& training_jump)
   const int switch_at = 120, frames = 300;
   GeneratorOptions o = lab.BaseOptions(11);
   o.start_clip = "walk";
-  auto trace = lab.Run(o, frames, [&](int t) { return lab.GaitMix(t < switch_at ? 0 : 1); });
+  const auto abrupt_switch = [&](int t) { return lab.GaitMix(t < switch_at ? 0 : 1); };
+  auto trace = lab.Run(o, frames, abrupt_switch);
   if (!trace.ok()) return Failed(c, trace.status());
   const std::vector<int> labels = lab.Classify(trace->angles);
   const int detected = FirstSettled(labels, lab.run_label(), switch_at, frames - kStayFrames);
@@ -634,7 +635,7 @@ CheckResult GaitTransition(const Lab& lab, const Eigen::VectorXd& training_jump)
   if (o.transition_halflife_s > 0 && o.control_prior == 0) {
     GeneratorOptions unblended = o;
     unblended.transition_halflife_s = 0;
-    auto r = lab.Run(unblended, frames, [&](int t) { return lab.GaitMix(t < switch_at ? 0 : 1); });
+    auto r = lab.Run(unblended, frames, abrupt_switch);
     if (!r.ok()) return Failed(c, r.status());
     const VectorXd raw_jumps =
         analysis::MaxFrameJumpPerChannel(lab.Body(r->angles).middleRows(switch_at - 20, 100));
