@@ -36,7 +36,7 @@ using MotionServiceBase = v1::MotionService::WithRawCallbackMethod_ListModels<
 class MotionServiceImpl final : public MotionServiceBase {
  public:
   // `auth_token` empty = no authentication.
-  MotionServiceImpl(const ModelRepository* models, SessionRegistry* registry, PacingLoop* loop,
+  MotionServiceImpl(const ModelRepository* models, SessionRegistry* registry,
                     std::string auth_token);
 
   // Refuses new calls with UNAVAILABLE and ends every open stream with UNAVAILABLE
@@ -76,7 +76,6 @@ class MotionServiceImpl final : public MotionServiceBase {
   // For reactors.
   grpc::Status CheckCall(grpc::CallbackServerContext* ctx) const;
   SessionRegistry* registry() { return registry_; }
-  PacingLoop* loop() { return loop_; }
   bool Register(const std::shared_ptr<StreamHandle>& handle);
   void Unregister(const std::shared_ptr<StreamHandle>& handle);
 
@@ -111,7 +110,6 @@ class MotionServiceImpl final : public MotionServiceBase {
 
   const ModelRepository* const models_;
   SessionRegistry* const registry_;
-  PacingLoop* const loop_;
   const std::string auth_token_;
   const int64_t start_ns_;
   mutable tdbn::Mutex mu_;

@@ -108,7 +108,8 @@ void PacingLoop::StepChunk(ThreadState& state, int64_t horizon, int64_t now_ns,
 int64_t PacingLoop::RunOnce(int64_t now_ns) {
   const int64_t ttl = registry_->options().idle_ttl_ns;
   const int64_t eviction_period = std::clamp<int64_t>(ttl / 4, 1000000, 1000000000);
-  if (now_ns - last_eviction_ns_ >= eviction_period) {
+  const bool evicts = options_.shard == 0;
+  if (evicts && now_ns - last_eviction_ns_ >= eviction_period) {
     registry_->EvictIdle(now_ns);
     last_eviction_ns_ = now_ns;
   }
@@ -116,14 +117,16 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
   const int64_t horizon = now_ns + lead + std::max<int64_t>(options_.lookahead_ns, 0);
 
   // Who might want a frame: every session on a rescan; else the woken ones and the heap's due ones.
+  // A session that moved to another loop since it was pushed or scheduled here is that loop's.
+  const int shard = options_.shard;
   candidates_.clear();
   if (rescan_.exchange(false) || now_ns - last_rescan_ns_ >= options_.rescan_period_ns) {
     last_rescan_ns_ = now_ns;
-    for (auto& s : registry_->Snapshot()) candidates_.push_back(std::move(s));
+    for (auto& s : registry_->Snapshot(shard)) candidates_.push_back(std::move(s));
   }
-  registry_->wakeups()->TakeAll(&woken_sessions_);
+  registry_->wakeups()->TakeAll(shard, &woken_sessions_);
   for (const auto& w : woken_sessions_) {
-    if (auto s = w.lock()) candidates_.push_back(std::move(s));
+    if (auto s = w.lock(); s && s->shard() == shard) candidates_.push_back(std::move(s));
   }
   while (!heap_.empty() && heap_.front().due_ns <= horizon) {
     std::pop_heap(heap_.begin(), heap_.end(), std::greater<>());
@@ -131,7 +134,9 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
     heap_.pop_back();
     std::shared_ptr<Session> s = due.session.lock();
     // A session rescheduled since (woken, rescanned) has a newer entry; this one is stale.
-    if (s && s->ScheduledFor(due.due_ns)) candidates_.push_back(std::move(s));
+    if (s && s->shard() == shard && s->ScheduledFor(due.due_ns)) {
+      candidates_.push_back(std::move(s));
+    }
   }
   // A session must appear once: BeginStep claims it until EndStep (a second claim is refused).
   std::sort(candidates_.begin(), candidates_.end());
@@ -163,10 +168,10 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
   });
   to_notify_.clear();
 
-  int64_t next = last_eviction_ns_ + eviction_period;
+  int64_t next = evicts ? last_eviction_ns_ + eviction_period : kNever;
   for (const auto& s : candidates_) {
-    const int64_t due = s->Reschedule(horizon);
-    if (due == kNever) continue;  // parked: an event (attach, resume, room) will wake it
+    const int64_t due = s->Reschedule(horizon, shard);
+    if (due == kNever) continue;  // parked (an event will wake it), or moved to another loop
     if (due <= horizon) {
       next = now_ns;  // still more to do (rounds exhausted): run again right away
     }
@@ -175,7 +180,7 @@ int64_t PacingLoop::RunOnce(int64_t now_ns) {
   }
   candidates_.clear();  // drop the references: a closed session must not linger here
   if (!heap_.empty()) next = std::min(next, heap_.front().due_ns - lead);
-  if (!registry_->wakeups()->empty()) next = now_ns;
+  if (!registry_->wakeups()->empty(shard)) next = now_ns;
   return std::max(next, now_ns);
 }
 
@@ -184,7 +189,7 @@ void PacingLoop::Start() {
     tdbn::MutexLock lock(&mu_);
     stop_ = false;
   }
-  registry_->wakeups()->SetListener([this] { Signal(); });
+  registry_->wakeups()->SetListener(options_.shard, [this] { Signal(); });
   thread_ = std::thread([this] { Run(); });
 }
 
@@ -195,7 +200,7 @@ void PacingLoop::Stop() {
   }
   wake_.SignalAll();
   if (thread_.joinable()) thread_.join();
-  registry_->wakeups()->SetListener(nullptr);
+  registry_->wakeups()->SetListener(options_.shard, nullptr);
 }
 
 void PacingLoop::Signal() {

@@ -14,6 +14,12 @@
 // than about D after the change. Both are kept far below a frame period (default 0; the server
 // uses D = 5 ms and L = 1 ms of 25 ms).
 //
+// Shards: a server may run several loops, each pacing its own share of the sessions (its shard
+// of the registry, see Session::shard), with its own thread, schedule and wakeups. They never
+// wait for each other: a loop whose thread is blocked in gRPC's write path or preempted holds up
+// only its own sessions, where one loop's wake is held up by its slowest step or write. Only
+// shard 0 evicts idle sessions.
+//
 // Threads: with step_threads > 1 a wake's due sessions are cut into chunks that the loop thread
 // and its helpers claim as each is free (each chunk is one batch and does its own catch-up
 // rounds), then the streams to tell are cut and claimed the same way, so building and writing
@@ -51,6 +57,8 @@ struct PacingOptions {
   // Sessions per chunk (one batched model step) and streams per chunk when telling them.
   int sessions_per_chunk = 32;
   int streams_per_chunk = 4;
+  // The registry shard this loop paces, in [0, registry wakeups' shards()).
+  int shard = 0;
 };
 
 class PacingLoop {

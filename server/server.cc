@@ -17,12 +17,17 @@ namespace {
 
 // The CPUs this process may run on (a container's cpuset, taskset), at most 8: chunks of 32
 // sessions rarely find more threads work, and every thread is one more to wake.
-int DefaultStepThreads() {
+// Two threads per AS_FAST_AS_READ loop: one call streaming many sessions is one loop's, and its
+// wakes are shared by both (64 sessions on one call: 360-370k frames/s with one, 380-400k with
+// two, on this project's 2-core VMs: README, Benchmarks).
+constexpr int kFastLoopThreads = 2;
+
+int AvailableCpus() {
   cpu_set_t cpus;
   int n = 0;
   if (sched_getaffinity(0, sizeof cpus, &cpus) == 0) n = CPU_COUNT(&cpus);
   if (n <= 0) n = static_cast<int>(std::thread::hardware_concurrency());
-  return std::clamp(n, 1, 8);
+  return std::max(n, 1);
 }
 
 }  // namespace
@@ -35,6 +40,9 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   }
   if (options.max_frames_per_chunk < 1 || options.max_frames_per_chunk > 4096) {
     return absl::InvalidArgumentError("max_frames_per_chunk must be in [1, 4096]");
+  }
+  if (options.fast_loops < 0 || options.fast_loops > 64) {
+    return absl::InvalidArgumentError("fast_loops must be in [0, 64]");
   }
   if (options.step_threads < 0 || options.step_threads > 256) {
     return absl::InvalidArgumentError("step_threads must be in [0, 256]");
@@ -59,15 +67,24 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   ro.idle_ttl_ns = absl::ToInt64Nanoseconds(options.idle_ttl);
   ro.limits.max_frames_per_chunk = options.max_frames_per_chunk;
   ro.limits.retained_frames = std::max(options.retained_frames, 1);
+  const int fast_loops =
+      options.fast_loops > 0 ? options.fast_loops : std::min(2 * AvailableCpus(), 16);
+  ro.pacing_shards = 1 + fast_loops;
   s->registry_ = std::make_unique<SessionRegistry>(s->models_.get(), ro, options.log);
   // Frames due within 1 ms are generated together, `realtime_lead` before they are due (see
   // PacingLoop).
   PacingOptions pacing{.lookahead_ns = 1000000,
                        .lead_ns = absl::ToInt64Nanoseconds(options.realtime_lead)};
-  pacing.step_threads = options.step_threads > 0 ? options.step_threads : DefaultStepThreads();
-  s->loop_ = std::make_unique<PacingLoop>(s->registry_.get(), pacing);
-  s->service_ = std::make_unique<MotionServiceImpl>(s->models_.get(), s->registry_.get(),
-                                                    s->loop_.get(), options.auth_token);
+  // Loop 0: REALTIME (and unstreamed sessions); then the AS_FAST_AS_READ loops.
+  for (int shard = 0; shard < ro.pacing_shards; ++shard) {
+    pacing.shard = shard;
+    pacing.step_threads = shard > 0 ? kFastLoopThreads
+                                    : (options.step_threads > 0 ? options.step_threads
+                                                                : std::min(AvailableCpus(), 8));
+    s->loops_.push_back(std::make_unique<PacingLoop>(s->registry_.get(), pacing));
+  }
+  s->service_ =
+      std::make_unique<MotionServiceImpl>(s->models_.get(), s->registry_.get(), options.auth_token);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -89,7 +106,7 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   }
   s->server_->GetHealthCheckService()->SetServingStatus(true);
   s->server_->GetHealthCheckService()->SetServingStatus("tdbn.v1.MotionService", true);
-  s->loop_->Start();
+  for (auto& loop : s->loops_) loop->Start();
   s->service_->StartStallWatchdog(options.stall_timeout);
   return s;
 }
@@ -107,7 +124,7 @@ void TdbnServer::Shutdown(absl::Duration deadline) {
     server_->Shutdown(std::chrono::system_clock::now() +
                       std::chrono::milliseconds(absl::ToInt64Milliseconds(deadline)));
   }
-  loop_->Stop();
+  for (auto& loop : loops_) loop->Stop();
 }
 
 void TdbnServer::Wait() {

@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
@@ -25,9 +26,15 @@ struct ServerOptions {
   absl::Duration idle_ttl = absl::Minutes(5);
   int max_frames_per_chunk = 64;
   int retained_frames = 256;
-  // Threads that generate frames (and build the streams' messages), in [0, 256]; 0 = one per CPU
-  // the process may run on, at most 8. Each wake of the pacing loop is shared by them (PacingLoop).
+  // Threads that generate REALTIME frames (and build their messages), in [0, 256]; 0 = one per
+  // CPU the process may run on, at most 8. Each wake of the REALTIME pacing loop is shared by them
+  // (PacingLoop).
   int step_threads = 0;
+  // Pacing loops (of two threads each) for AS_FAST_AS_READ streams, dealt to them in turn, in
+  // [0, 64]; 0 = two per CPU, at most 16. They never wait for each other: a loop's threads spend
+  // part of their time blocked in gRPC's write path or preempted by the clients' I/O, and other
+  // runnable loops keep the cores generating meanwhile.
+  int fast_loops = 0;
   // REALTIME frames are generated this long before they are due, so that generating and writing
   // a tick's frames for thousands of sessions does not make the last of them late; a change of
   // control then applies from the first frame due more than this after it. In [0, 20 ms].
@@ -61,7 +68,7 @@ class TdbnServer {
   TdbnServer() = default;
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<SessionRegistry> registry_;
-  std::unique_ptr<PacingLoop> loop_;
+  std::vector<std::unique_ptr<PacingLoop>> loops_;
   std::unique_ptr<MotionServiceImpl> service_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;

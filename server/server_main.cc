@@ -22,7 +22,11 @@ ABSL_FLAG(absl::Duration, idle_ttl, absl::Minutes(5), "Detached sessions are evi
 ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ message");
 ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
 ABSL_FLAG(int, step_threads, 0,
-          "Threads generating frames and building messages (0 = one per CPU available, at most 8)");
+          "Threads generating REALTIME frames and building their messages (0 = one per CPU "
+          "available, at most 8)");
+ABSL_FLAG(int, fast_loops, 0,
+          "Pacing loops (two threads each) for AS_FAST_AS_READ streams (0 = two per CPU available, "
+          "at most 16)");
 ABSL_FLAG(absl::Duration, realtime_lead, absl::Milliseconds(5),
           "REALTIME frames are generated this long before they are due, so that writing a tick's "
           "frames for many sessions does not make them late (a control change applies from the "
@@ -66,6 +70,7 @@ int main(int argc, char** argv) {
   options.idle_ttl = absl::GetFlag(FLAGS_idle_ttl);
   options.max_frames_per_chunk = absl::GetFlag(FLAGS_max_frames_per_chunk);
   options.retained_frames = absl::GetFlag(FLAGS_retained_frames);
+  options.fast_loops = absl::GetFlag(FLAGS_fast_loops);
   options.step_threads = absl::GetFlag(FLAGS_step_threads);
   options.realtime_lead = absl::GetFlag(FLAGS_realtime_lead);
   options.auth_token = absl::GetFlag(FLAGS_auth_token);

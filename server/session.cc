@@ -18,12 +18,10 @@ absl::Status Invalid(absl::string_view field, absl::string_view what) {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::string model_name,
-                                                         std::shared_ptr<const model::Model> model,
-                                                         const v1::CreateSessionRequest& request,
-                                                         uint64_t seed, const SessionLimits& limits,
-                                                         int64_t now_ns,
-                                                         std::shared_ptr<SessionWakeups> wakeups) {
+absl::StatusOr<std::unique_ptr<Session>> Session::Create(
+    std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
+    const v1::CreateSessionRequest& request, uint64_t seed, const SessionLimits& limits,
+    int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups, int shard) {
   absl::StatusOr<ResolvedControl> control =
       request.has_initial_control()
           ? ResolveControl(request.initial_control(), *model, "initial_control")
@@ -72,13 +70,13 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
   }
   return std::unique_ptr<Session>(
       new Session(std::move(id), std::move(model_name), std::move(model), *std::move(generator),
-                  *std::move(control), seed, limits, now_ns, std::move(wakeups)));
+                  *std::move(control), seed, limits, now_ns, std::move(wakeups), shard));
 }
 
 Session::Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
                  model::Generator generator, ResolvedControl control, uint64_t seed,
                  const SessionLimits& limits, int64_t now_ns,
-                 std::shared_ptr<SessionWakeups> wakeups)
+                 std::shared_ptr<SessionWakeups> wakeups, int shard)
     : id_(std::move(id)),
       model_name_(std::move(model_name)),
       model_(std::move(model)),
@@ -86,6 +84,7 @@ Session::Session(std::string id, std::string model_name, std::shared_ptr<const m
       limits_(limits),
       fps_(model_->fps > 0 ? model_->fps : 40.0),
       wakeups_(std::move(wakeups)),
+      shard_(wakeups_ != nullptr ? std::clamp(shard, 0, wakeups_->shards() - 1) : 0),
       generator_(std::move(generator)),
       control_(std::make_shared<const ResolvedControl>(std::move(control))),
       last_touched_ns_(now_ns),
@@ -94,7 +93,7 @@ Session::Session(std::string id, std::string model_name, std::shared_ptr<const m
 void Session::WakeLoopLocked() {
   if (wakeups_ == nullptr || wake_pushed_) return;
   wake_pushed_ = true;
-  wakeups_->Push(weak_from_this());
+  wakeups_->Push(shard_.load(std::memory_order_relaxed), weak_from_this());
 }
 
 absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::string_view field,
@@ -182,6 +181,14 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   counters_ = StreamCounters{};
   last_lag_ms_.store(0, std::memory_order_relaxed);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  if (wakeups_ != nullptr && options.shard >= 0 && options.shard < wakeups_->shards() &&
+      options.shard != shard_.load(std::memory_order_relaxed)) {
+    // The old loop's schedule entries go stale (ScheduledFor) and it drops the session when it
+    // next sees it; the new loop learns of it from the push below.
+    shard_.store(options.shard, std::memory_order_release);
+    scheduled_due_ns_ = kNever;
+    wake_pushed_ = false;
+  }
   WakeLoopLocked();
   Attachment a;
   a.first_frame = first;
@@ -338,8 +345,9 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
   return sink_;
 }
 
-int64_t Session::Reschedule(int64_t now_ns) {
+int64_t Session::Reschedule(int64_t now_ns, int shard) {
   tdbn::MutexLock lock(&mu_);
+  if (shard != shard_.load(std::memory_order_relaxed)) return kNever;
   wake_pushed_ = false;
   int64_t next_due;
   scheduled_due_ns_ = FramesWantedLocked(now_ns, &next_due) > 0 ? now_ns : next_due;

@@ -49,12 +49,13 @@ struct StreamCounters {
 class Session : public std::enable_shared_from_this<Session> {
  public:
   // Validates the request against the model (INVALID_ARGUMENT naming the field). With `wakeups`,
-  // the session pushes itself there whenever a frame may have become wanted sooner than the
-  // pacing loop scheduled it (attach, resume, a blocked reader made room).
+  // the session pushes itself to the list of the loop pacing it (`shard`, until an attach moves
+  // it) whenever a frame may have become wanted sooner than that loop scheduled it (attach,
+  // resume, a blocked reader made room).
   static absl::StatusOr<std::unique_ptr<Session>> Create(
       std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
       const v1::CreateSessionRequest& request, uint64_t seed, const SessionLimits& limits,
-      int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups = nullptr);
+      int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups = nullptr, int shard = 0);
 
   const std::string& id() const { return id_; }
   const std::string& model_name() const { return model_name_; }
@@ -74,6 +75,9 @@ class Session : public std::enable_shared_from_this<Session> {
     std::optional<int64_t> from_frame;
     v1::Pacing pacing = v1::PACING_REALTIME;
     int max_frames_per_chunk = 0;  // 0 = limits.max_frames_per_chunk
+    // >= 0: be paced by that loop from now on (sessions streamed together share one, so that
+    // they are stepped in one batch and sent in one message per tick); -1: stay where it is.
+    int shard = -1;
   };
   struct Attachment {
     int64_t first_frame = 0;
@@ -99,6 +103,8 @@ class Session : public std::enable_shared_from_this<Session> {
   double last_lag_ms() const { return last_lag_ms_.load(std::memory_order_relaxed); }
 
   // --- Pacing loop side. ---
+  // The pacing loop that paces the session (lock-free; changed only by Attach).
+  int shard() const { return shard_.load(std::memory_order_acquire); }
   // How many frames may be generated now (0 if detached, paused, closed or the outbox is full),
   // and when the next one is due (INT64_MAX if not time-driven, e.g. waiting for the reader).
   int FramesWanted(int64_t now_ns, int64_t* next_due_ns) const;
@@ -118,7 +124,9 @@ class Session : public std::enable_shared_from_this<Session> {
   // (`now_ns` if already, INT64_MAX if not time-driven: detached, paused, waiting for the
   // reader); records it as the time the loop will look again. From then until the next
   // Reschedule, an event that makes a frame wanted earlier pushes the session to the wakeups.
-  int64_t Reschedule(int64_t now_ns);
+  // A loop other than the session's `shard` (it moved meanwhile) changes nothing and gets
+  // INT64_MAX: the session's own loop has it.
+  int64_t Reschedule(int64_t now_ns, int shard);
   // True if `due_ns` is still the time recorded by the last Reschedule (a heap entry is current).
   bool ScheduledFor(int64_t due_ns) const;
 
@@ -134,7 +142,8 @@ class Session : public std::enable_shared_from_this<Session> {
  private:
   Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
           model::Generator generator, ResolvedControl control, uint64_t seed,
-          const SessionLimits& limits, int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups);
+          const SessionLimits& limits, int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups,
+          int shard);
 
   v1::SessionInfo InfoLocked(int64_t now_ns) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int FramesWantedLocked(int64_t now_ns, int64_t* next_due_ns) const
@@ -155,6 +164,7 @@ class Session : public std::enable_shared_from_this<Session> {
   const SessionLimits limits_;
   const double fps_;
   const std::shared_ptr<SessionWakeups> wakeups_;
+  std::atomic<int> shard_;  // written under mu_
 
   mutable tdbn::Mutex mu_;
   // Touched by the stepping thread between BeginStep and EndStep, unlocked; by nobody else.

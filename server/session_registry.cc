@@ -10,7 +10,10 @@ namespace tdbn::server {
 
 SessionRegistry::SessionRegistry(const ModelRepository* models, RegistryOptions options,
                                  EventLog log)
-    : models_(models), options_(std::move(options)), log_(std::move(log)) {}
+    : models_(models),
+      options_(std::move(options)),
+      log_(std::move(log)),
+      wakeups_(std::make_shared<SessionWakeups>(options_.pacing_shards)) {}
 
 void SessionRegistry::LogEvent(const Session& session, absl::string_view event,
                                absl::string_view detail) {
@@ -37,8 +40,9 @@ absl::StatusOr<std::shared_ptr<Session>> SessionRegistry::Create(
                                          absl::Uniform<uint64_t>(bitgen));
   uint64_t seed = request.seed();
   while (seed == 0) seed = absl::Uniform<uint64_t>(bitgen);
-  absl::StatusOr<std::unique_ptr<Session>> session = Session::Create(
-      id, request.model(), *model, request, seed, options_.limits, now_ns, wakeups_);
+  absl::StatusOr<std::unique_ptr<Session>> session =
+      Session::Create(id, request.model(), *model, request, seed, options_.limits, now_ns, wakeups_,
+                      /*shard=*/0);
   if (!session.ok()) return session.status();
   std::shared_ptr<Session> shared = *std::move(session);
   {
@@ -122,6 +126,22 @@ void SessionRegistry::Shutdown(const absl::Status& status) {
     // The session stays registered (counters, GetSession) but its stream ends.
     if (std::shared_ptr<StreamSink> sink = s->Close()) sink->OnSessionEnded(status);
   }
+}
+
+int SessionRegistry::ShardFor(v1::Pacing pacing) {
+  const int fast_loops = wakeups_->shards() - 1;
+  if (pacing != v1::PACING_AS_FAST_AS_READ || fast_loops < 1) return 0;
+  return 1 + static_cast<int>(next_shard_.fetch_add(1, std::memory_order_relaxed) %
+                              static_cast<uint32_t>(fast_loops));
+}
+
+std::vector<std::shared_ptr<Session>> SessionRegistry::Snapshot(int shard) const {
+  std::vector<std::shared_ptr<Session>> out;
+  tdbn::MutexLock lock(&mu_);
+  for (const auto& [id, s] : sessions_) {
+    if (s->shard() == shard) out.push_back(s);
+  }
+  return out;
 }
 
 std::vector<std::shared_ptr<Session>> SessionRegistry::Snapshot() const {

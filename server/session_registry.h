@@ -22,6 +22,9 @@ struct RegistryOptions {
   int max_sessions = 1000;
   int64_t idle_ttl_ns = int64_t{300} * 1000000000;
   SessionLimits limits;
+  // Pacing loops (PacingLoop shards): loop 0 paces REALTIME streams and sessions not streamed;
+  // AS_FAST_AS_READ streams are dealt in turn to loops 1 .. pacing_shards - 1 (see ShardFor).
+  int pacing_shards = 1;
 };
 
 // One line per session event, e.g. "session 3f.. create model=walkrun seed=7".
@@ -44,6 +47,14 @@ class SessionRegistry {
   void Shutdown(const absl::Status& status);
 
   std::vector<std::shared_ptr<Session>> Snapshot() const;
+  // The loop to pace a stream attached now with `pacing` (all its sessions, if several). REALTIME
+  // frames are due together and loop 0 shares each due tick among its threads as they are free,
+  // so that the last frame of the tick is written soon; AS_FAST_AS_READ streams want as many
+  // frames as they can read, and loops of their own step them without ever waiting for each
+  // other (one loop's wake would wait for its slowest thread) or holding up a REALTIME tick.
+  int ShardFor(v1::Pacing pacing);
+  // The sessions paced by loop `shard`.
+  std::vector<std::shared_ptr<Session>> Snapshot(int shard) const;
   void LogEvent(const Session& session, absl::string_view event, absl::string_view detail = "");
 
   struct Totals {
@@ -56,14 +67,15 @@ class SessionRegistry {
   };
   Totals totals();
   const RegistryOptions& options() const { return options_; }
-  // Where the sessions push themselves for the pacing loop (see Session::Create).
+  // Where the sessions push themselves for their pacing loop (see Session::Create).
   const std::shared_ptr<SessionWakeups>& wakeups() const { return wakeups_; }
 
  private:
   const ModelRepository* const models_;
   const RegistryOptions options_;
   const EventLog log_;
-  const std::shared_ptr<SessionWakeups> wakeups_ = std::make_shared<SessionWakeups>();
+  const std::shared_ptr<SessionWakeups> wakeups_;
+  std::atomic<uint32_t> next_shard_{0};
 
   mutable tdbn::Mutex mu_;
   std::map<std::string, std::shared_ptr<Session>, std::less<>> sessions_ ABSL_GUARDED_BY(mu_);

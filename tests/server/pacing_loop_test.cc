@@ -3,6 +3,7 @@
 // by a scan.
 #include "server/pacing_loop.h"
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -31,16 +32,23 @@ class PacingLoopTest : public ::testing::Test {
  protected:
   void SetUp() override {
     ASSERT_TRUE(models_.Add("walkrun", testing::WalkRunModel()).ok());
+    UseShards(1);
+  }
+
+  // A fresh registry whose sessions are paced by `shards` loops.
+  void UseShards(int shards) {
     RegistryOptions ro;
     ro.max_sessions = 8;
     ro.idle_ttl_ns = 1000 * kSec;  // eviction out of the way
     ro.limits.max_frames_per_chunk = 4;
+    ro.pacing_shards = shards;
     registry_ = std::make_unique<SessionRegistry>(&models_, ro, nullptr);
   }
 
   // Loop options for these tests: the scan fallback off, so only the heap and wakeups count.
-  static PacingOptions NoRescan(int64_t lookahead_ns) {
+  static PacingOptions NoRescan(int64_t lookahead_ns, int shard = 0) {
     PacingOptions o;
+    o.shard = shard;
     o.lookahead_ns = lookahead_ns;
     o.rescan_period_ns = 1000 * kSec;
     return o;
@@ -235,6 +243,62 @@ TEST_F(PacingLoopTest, StepThreadsShareAWakeAndChangeNothingButWhoSteps) {
     got[k].clear_server_time_unix_ns();
     ASSERT_EQ(got[k].SerializeAsString(), want.SerializeAsString()) << "frame " << k;
   }
+}
+
+TEST_F(PacingLoopTest, RealtimeStaysOnLoopZeroAndAsFastStreamsAreDealtToTheOthers) {
+  UseShards(3);
+  EXPECT_EQ(registry_->ShardFor(v1::PACING_REALTIME), 0);
+  EXPECT_EQ(registry_->ShardFor(v1::PACING_UNSPECIFIED), 0);
+  EXPECT_EQ(registry_->ShardFor(v1::PACING_AS_FAST_AS_READ), 1);
+  EXPECT_EQ(registry_->ShardFor(v1::PACING_AS_FAST_AS_READ), 2);
+  EXPECT_EQ(registry_->ShardFor(v1::PACING_REALTIME), 0);
+  EXPECT_EQ(registry_->ShardFor(v1::PACING_AS_FAST_AS_READ), 1);
+  UseShards(1);  // no loop of their own: loop 0 paces everything
+  EXPECT_EQ(registry_->ShardFor(v1::PACING_AS_FAST_AS_READ), 0);
+}
+
+// A session re-attached to another loop is stepped by that loop only, from the frame after the
+// last one the first loop made: no gap, no repeat, no frame made twice; the first loop's schedule
+// entry for it is dropped, and its Reschedule changes nothing.
+TEST_F(PacingLoopTest, AStreamMovedToAnotherLoopIsSteppedThereOnly) {
+  UseShards(2);
+  PacingLoop realtime(registry_.get(), NoRescan(0, /*shard=*/0));
+  PacingLoop fast(registry_.get(), NoRescan(0, /*shard=*/1));
+  auto sink = std::make_shared<CountingSink>();
+  auto s = Attached(sink, t0_);
+  ASSERT_EQ(s->shard(), 0);
+  realtime.RunOnce(t0_);  // frame 0; frame 1 scheduled on loop 0 for t0 + 25 ms
+  EXPECT_EQ(fast.RunOnce(t0_), std::numeric_limits<int64_t>::max());
+  EXPECT_EQ(Take(*s, sink.get()), std::vector<int64_t>({0}));
+  s->Detach(sink.get(), t0_ + 10 * kMs);
+
+  auto sink2 = std::make_shared<CountingSink>();
+  Session::AttachOptions opts;
+  opts.pacing = v1::PACING_AS_FAST_AS_READ;
+  opts.shard = 1;
+  ASSERT_TRUE(s->Attach(sink2, opts, t0_ + 10 * kMs).ok());
+  EXPECT_EQ(s->shard(), 1);
+  // Loop 0's entry comes due and is dropped; only loop 1's wakeup brings the session to it.
+  EXPECT_GT(realtime.RunOnce(t0_ + kFrame), t0_ + kFrame);
+  EXPECT_TRUE(Take(*s, sink2.get()).empty());
+  EXPECT_EQ(s->Reschedule(t0_ + kFrame, /*shard=*/0), std::numeric_limits<int64_t>::max());
+  fast.RunOnce(t0_ + kFrame);
+  std::vector<int64_t> got = Take(*s, sink2.get());  // two chunks of 4, then parked
+  fast.RunOnce(t0_ + kFrame);                        // the take made room: two more
+  realtime.RunOnce(t0_ + 2 * kFrame);
+  for (int64_t i : Take(*s, sink2.get())) got.push_back(i);
+  ASSERT_EQ(got.size(), 16u);
+  for (size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], static_cast<int64_t>(i + 1));
+}
+
+// A loop that does not evict (all but loop 0) and has nothing to pace sleeps until woken: its
+// answer must not be "now", or its thread would spin.
+TEST_F(PacingLoopTest, AnIdleLoopThatDoesNotEvictSleepsUntilWoken) {
+  UseShards(2);
+  PacingLoop fast(registry_.get(), NoRescan(0, /*shard=*/1));
+  EXPECT_EQ(fast.RunOnce(t0_), std::numeric_limits<int64_t>::max());
+  PacingLoop realtime(registry_.get(), NoRescan(0, /*shard=*/0));
+  EXPECT_LE(realtime.RunOnce(t0_), t0_ + kSec);  // loop 0 comes back to evict
 }
 
 }  // namespace

@@ -857,6 +857,8 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
       {"max_frames_per_chunk", [](ServerOptions* o) { o->max_frames_per_chunk = 4097; }},
       {"step_threads", [](ServerOptions* o) { o->step_threads = -1; }},
       {"step_threads", [](ServerOptions* o) { o->step_threads = 257; }},
+      {"fast_loops", [](ServerOptions* o) { o->fast_loops = -1; }},
+      {"fast_loops", [](ServerOptions* o) { o->fast_loops = 65; }},
       {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(-1); }},
       {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(21); }},
       {"tls_cert", [](ServerOptions* o) { o->tls_cert_pem = "x"; }},
@@ -873,10 +875,12 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
   }
 }
 
-// A server with an explicit number of step threads streams like the default one.
-TEST(ServerOptionsTest, OneStepThreadStillStreams) {
+// A server with explicit thread and loop counts streams like the default one, and a session moves
+// between its loops (AS_FAST_AS_READ's, then REALTIME's on a resume) without a gap or a repeat.
+TEST(ServerOptionsTest, OneStepThreadAndOneFastLoopStillStream) {
   ServerOptions options;
   options.step_threads = 1;
+  options.fast_loops = 1;
   auto server = StartServer(options);
   ASSERT_NE(server, nullptr);
   auto stub = Connect(server->port());
@@ -901,6 +905,22 @@ TEST(ServerOptionsTest, OneStepThreadStillStreams) {
   EXPECT_GE(next, 100);  // whole chunks
   sctx.TryCancel();
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
+
+  // Resumed REALTIME from the frame after the last one read: the server may have made more (they
+  // are retained and come first, in chunks), and the stream goes on from exactly there.
+  grpc::ClientContext rctx;
+  SetDeadline(&rctx);
+  auto resumed = stub->StreamMotion(&rctx);
+  attach.mutable_attach()->set_pacing(v1::PACING_REALTIME);
+  attach.mutable_attach()->set_from_frame(next);
+  ASSERT_TRUE(resumed->Write(attach));
+  const int64_t until = next + 5;
+  while (next < until && resumed->Read(&resp)) {
+    for (const v1::Frame& f : resp.frames().frames()) ASSERT_EQ(f.index(), next++);
+  }
+  EXPECT_GE(next, until);
+  rctx.TryCancel();
+  resumed->Finish();
   server->Shutdown(absl::Seconds(2));
 }
 
