@@ -906,8 +906,10 @@ TEST(ServerOptionsTest, OneStepThreadAndOneFastLoopStillStream) {
   sctx.TryCancel();
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
 
-  // Resumed REALTIME from the frame after the last one read: the server may have made more (they
-  // are retained and come first, in chunks), and the stream goes on from exactly there.
+  // Resumed REALTIME from the frame after the last one read, once the server has seen the cancel:
+  // it may have made more (they are retained and come first, in chunks), and the stream goes on
+  // from exactly there.
+  ASSERT_TRUE(WaitDetached(stub.get(), created.session_id()));
   grpc::ClientContext rctx;
   SetDeadline(&rctx);
   auto resumed = stub->StreamMotion(&rctx);
