@@ -57,6 +57,8 @@ class TdbnServer {
   ~TdbnServer();
 
   int port() const { return port_; }
+  // E.g. "REALTIME: 1 loop x 2 threads; AS_FAST_AS_READ: 4 loops x 2 threads" (for the log).
+  std::string PacingDescription() const;
   // Stops accepting, ends open streams with UNAVAILABLE "server shutting down", waits for calls
   // to finish up to `deadline`, then cancels what is left. Idempotent.
   void Shutdown(absl::Duration deadline);
@@ -69,6 +71,7 @@ class TdbnServer {
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<SessionRegistry> registry_;
   std::vector<std::unique_ptr<PacingLoop>> loops_;
+  int realtime_threads_ = 0;
   std::unique_ptr<MotionServiceImpl> service_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;

@@ -111,6 +111,7 @@ int main(int argc, char** argv) {
   Log(absl::StrCat("listening on port ", (*server)->port(),
                    options.tls_cert_pem.empty() ? "" : " (TLS)",
                    options.auth_token.empty() ? "" : " (token auth)"));
+  Log(absl::StrCat("pacing ", (*server)->PacingDescription()));
 
   int sig = 0;
   sigwait(&signals, &sig);

@@ -883,6 +883,8 @@ TEST(ServerOptionsTest, OneStepThreadAndOneFastLoopStillStream) {
   options.fast_loops = 1;
   auto server = StartServer(options);
   ASSERT_NE(server, nullptr);
+  EXPECT_EQ(server->PacingDescription(),
+            "REALTIME: 1 loop x 1 threads; AS_FAST_AS_READ: 1 loops x 2 threads");
   auto stub = Connect(server->port());
   grpc::ClientContext cctx;
   SetDeadline(&cctx);
