@@ -1,6 +1,7 @@
-// The pacing/batching loop: one thread that steps every session whose next frame is due (REALTIME)
-// or whose reader has room (AS_FAST_AS_READ), all due sessions of a model in one model::StepBatch,
-// then tells the streams. Also evicts idle sessions. RunOnce is the testable, thread-free core.
+// A pacing/batching loop: a thread that steps every session of its shard whose next frame is due
+// (REALTIME) or whose reader has room (AS_FAST_AS_READ), all due sessions of a model in one
+// model::StepBatch, then tells the streams. Loop 0 also evicts idle sessions. RunOnce is the
+// testable, thread-free core.
 //
 // Scheduling: a min-heap of (due time, session) plus the sessions that pushed themselves to the
 // registry's SessionWakeups (attach, resume, a blocked reader made room), so a wake touches only
@@ -15,10 +16,10 @@
 // uses D = 5 ms and L = 1 ms of 25 ms).
 //
 // Shards: a server may run several loops, each pacing its own share of the sessions (its shard
-// of the registry, see Session::shard), with its own thread, schedule and wakeups. They never
-// wait for each other: a loop whose thread is blocked in gRPC's write path or preempted holds up
-// only its own sessions, where one loop's wake is held up by its slowest step or write. Only
-// shard 0 evicts idle sessions.
+// of the registry, see Session::shard and SessionRegistry::ShardFor), with its own thread(s),
+// schedule and wakeups. They never wait for each other: a loop whose thread is blocked in gRPC's
+// write path or preempted holds up only its own sessions, where one loop's wake is held up by its
+// slowest step or write. A session moves between loops only when a stream attaches.
 //
 // Threads: with step_threads > 1 a wake's due sessions are cut into chunks that the loop thread
 // and its helpers claim as each is free (each chunk is one batch and does its own catch-up
