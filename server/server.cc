@@ -15,13 +15,12 @@ namespace tdbn::server {
 
 namespace {
 
-// The CPUs this process may run on (a container's cpuset, taskset), at most 8: chunks of 32
-// sessions rarely find more threads work, and every thread is one more to wake.
 // Two threads per AS_FAST_AS_READ loop: one call streaming many sessions is one loop's, and its
 // wakes are shared by both (64 sessions on one call: 360-370k frames/s with one, 380-400k with
 // two, on this project's 2-core VMs: README, Benchmarks).
 constexpr int kFastLoopThreads = 2;
 
+// The CPUs this process may run on (a container's cpuset, taskset).
 int AvailableCpus() {
   cpu_set_t cpus;
   int n = 0;
@@ -75,7 +74,9 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   // PacingLoop).
   PacingOptions pacing{.lookahead_ns = 1000000,
                        .lead_ns = absl::ToInt64Nanoseconds(options.realtime_lead)};
-  // Loop 0: REALTIME (and unstreamed sessions); then the AS_FAST_AS_READ loops.
+  // Loop 0: REALTIME (and unstreamed sessions), by default one thread per CPU but at most 8 (chunks
+  // of 32 sessions rarely find more threads work, and every thread is one more to wake); then the
+  // AS_FAST_AS_READ loops.
   for (int shard = 0; shard < ro.pacing_shards; ++shard) {
     pacing.shard = shard;
     pacing.step_threads = shard > 0 ? kFastLoopThreads
