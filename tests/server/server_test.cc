@@ -670,12 +670,13 @@ TEST_F(ServerTest, AttachManySteersOneSlotAndAcksIt) {
   steer.set_sequence(7);
   steer.mutable_set_control()->set_named("run");
   ASSERT_TRUE(stream->Write(steer));
-  // Read until the ack, then until slot 1 shows the change; slot 0 keeps walking.
+  // Read until both the ack and slot 1's first changed frame have come (in either order: the
+  // frame may be generated and sent before the ack is); slot 0 keeps walking.
   std::optional<v1::Ack> ack;
   int64_t slot1_run_from = -1;
   bool slot0_ran = false;
   v1::StreamMotionResponse resp;
-  while (slot1_run_from < 0 && stream->Read(&resp)) {
+  while ((slot1_run_from < 0 || !ack) && stream->Read(&resp)) {
     if (resp.has_ack()) ack = resp.ack();
     for (const v1::SlotChunk& chunk : resp.session_frames().chunks()) {
       for (const v1::Frame& f : chunk.chunk().frames()) {
