@@ -262,7 +262,7 @@ class StreamReactor final : public StreamReactorBase {
     if (absl::Status s = ValidateAttachMessage(request_); !s.ok()) return ToGrpcStatus(s);
     if (request_.kind_case() == v1::StreamMotionRequest::kAttachMany) return HandleAttachMany();
     absl::StatusOr<AttachedSession> attached =
-        AttachOne(request_.attach(), "attach", handle_, MonotonicNowNs(), /*shard=*/-1);
+        AttachOne(request_.attach(), "attach", handle_, MonotonicNowNs());
     if (!attached.ok()) return ToGrpcStatus(attached.status());
     v1::StreamMotionResponse response;
     *response.mutable_attached() = attached->wire;
@@ -281,13 +281,10 @@ class StreamReactor final : public StreamReactorBase {
     std::vector<AttachedSession> attached;
     std::vector<std::shared_ptr<StreamSink>> sinks;
     attached.reserve(n);
-    // One pacing loop for all of them (the first one's pacing decides): stepped in one batch,
-    // sent in one message.
-    const int shard = service_->registry()->ShardFor(many.sessions(0).pacing());
     for (int i = 0; i < n; ++i) {
       auto sink = std::make_shared<SlotSink>(handle_, static_cast<uint32_t>(i));
-      absl::StatusOr<AttachedSession> one = AttachOne(
-          many.sessions(i), absl::StrCat("attach_many.sessions[", i, "]"), sink, now, shard);
+      absl::StatusOr<AttachedSession> one =
+          AttachOne(many.sessions(i), absl::StrCat("attach_many.sessions[", i, "]"), sink, now);
       if (!one.ok()) {
         for (size_t j = 0; j < attached.size(); ++j)
           attached[j].session->Detach(sinks[j].get(), now);
@@ -323,10 +320,11 @@ class StreamReactor final : public StreamReactorBase {
   }
 
   // Attaches `sink` to the session of one (validated) Attach; `field` names it in errors. The
-  // session moves to pacing loop `shard` (-1: the loop for its pacing, SessionRegistry::ShardFor).
+  // session moves to the pacing loop for its pacing (SessionRegistry::ShardFor): REALTIME ones all
+  // to loop 0, so that sessions attached together are stepped in one batch and sent in one
+  // message per tick; AS_FAST_AS_READ ones, even of one call, to the fast loops in turn.
   absl::StatusOr<AttachedSession> AttachOne(const v1::Attach& attach, const std::string& field,
-                                            std::shared_ptr<StreamSink> sink, int64_t now,
-                                            int shard) {
+                                            std::shared_ptr<StreamSink> sink, int64_t now) {
     absl::StatusOr<std::shared_ptr<Session>> session =
         service_->registry()->Get(attach.session_id());
     if (!session.ok()) {
@@ -336,7 +334,7 @@ class StreamReactor final : public StreamReactorBase {
     Session::AttachOptions options;
     if (attach.has_from_frame()) options.from_frame = attach.from_frame();
     options.pacing = attach.pacing();
-    options.shard = shard >= 0 ? shard : service_->registry()->ShardFor(attach.pacing());
+    options.shard = service_->registry()->ShardFor(attach.pacing());
     options.max_frames_per_chunk =
         static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
     absl::StatusOr<Session::Attachment> attachment =

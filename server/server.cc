@@ -15,9 +15,9 @@ namespace tdbn::server {
 
 namespace {
 
-// Two threads per AS_FAST_AS_READ loop: one call streaming many sessions is one loop's, and its
-// wakes are shared by both (64 sessions on one call: 360-370k frames/s with one, 380-400k with
-// two, on this project's 2-core VMs: README, Benchmarks).
+// Two threads per AS_FAST_AS_READ loop, sharing each of its wakes: 64 sessions made 465-469k
+// frames/s with one, 495-524k with two (one call each; 441-466k and 481-487k all on one call) on
+// this project's 2-core VMs (README, Performance).
 constexpr int kFastLoopThreads = 2;
 
 // The CPUs this process may run on (a container's cpuset, taskset).

@@ -47,11 +47,12 @@ class SessionRegistry {
   void Shutdown(const absl::Status& status);
 
   std::vector<std::shared_ptr<Session>> Snapshot() const;
-  // The loop to pace a stream attached now with `pacing` (all its sessions, if several). REALTIME
-  // frames are due together and loop 0 shares each due tick among its threads as they are free,
-  // so that the last frame of the tick is written soon; AS_FAST_AS_READ streams want as many
-  // frames as they can read, and loops of their own step them without ever waiting for each
-  // other (one loop's wake would wait for its slowest thread) or holding up a REALTIME tick.
+  // The loop to pace a session attached now with `pacing`. REALTIME frames are due together and
+  // loop 0 shares each due tick among its threads as they are free, so that the last frame of the
+  // tick is written soon (and sessions attached together go out in one message per tick);
+  // AS_FAST_AS_READ sessions want as many frames as they can read, and loops of their own step
+  // them without ever waiting for each other (one loop's wake would wait for its slowest thread)
+  // or holding up a REALTIME tick: dealt in turn, also those of one attach_many call.
   int ShardFor(v1::Pacing pacing);
   // The sessions paced by loop `shard`.
   std::vector<std::shared_ptr<Session>> Snapshot(int shard) const;

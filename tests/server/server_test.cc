@@ -656,6 +656,29 @@ TEST_F(ServerTest, AttachManyStreamsEverySessionAndOneMessageCarriesATickOfAll) 
   ctx.TryCancel();
 }
 
+// AS_FAST_AS_READ sessions of one call are dealt to different pacing loops (ShardFor): each slot
+// still gets every frame once, in order, and the stream carries them all.
+TEST_F(ServerTest, AttachManyAsFastFromSeveralLoopsKeepsEverySlotContiguous) {
+  const std::vector<std::string> ids = {
+      CreateSession(stub_.get(), 1), CreateSession(stub_.get(), 2), CreateSession(stub_.get(), 3)};
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ));
+  std::vector<int64_t> next(3, 0);
+  v1::StreamMotionResponse resp;
+  while (*std::min_element(next.begin(), next.end()) < 500 && stream->Read(&resp)) {
+    for (const v1::SlotChunk& chunk : resp.session_frames().chunks()) {
+      ASSERT_LT(chunk.slot(), 3u);
+      for (const v1::Frame& f : chunk.chunk().frames()) {
+        ASSERT_EQ(f.index(), next[chunk.slot()]++) << "slot " << chunk.slot();
+      }
+    }
+  }
+  EXPECT_GE(*std::min_element(next.begin(), next.end()), 500);
+  ctx.TryCancel();
+}
+
 TEST_F(ServerTest, AttachManySteersOneSlotAndAcksIt) {
   const std::vector<std::string> ids = {CreateSession(stub_.get(), 1),
                                         CreateSession(stub_.get(), 2)};
