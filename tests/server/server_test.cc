@@ -611,6 +611,19 @@ bool AttachMany(Stream* stream, const std::vector<std::string>& ids, v1::Pacing 
   return true;
 }
 
+// Three new sessions (seeds 1, 2, 3, ids to `session_ids`) attached AS_FAST_AS_READ on one new
+// call of `ctx`; null if the attach failed.
+std::unique_ptr<Stream> AttachThreeAsFast(v1::MotionService::Stub* stub, grpc::ClientContext* ctx,
+                                          std::vector<std::string>* session_ids = nullptr) {
+  const std::vector<std::string> ids = {CreateSession(stub, 1), CreateSession(stub, 2),
+                                        CreateSession(stub, 3)};
+  if (session_ids) *session_ids = ids;
+  SetDeadline(ctx);
+  auto stream = stub->StreamMotion(ctx);
+  if (!AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ)) return nullptr;
+  return stream;
+}
+
 TEST_F(ServerTest, AttachManyStreamsEverySessionAndOneMessageCarriesATickOfAll) {
   const std::vector<std::string> ids = {
       CreateSession(stub_.get(), 1), CreateSession(stub_.get(), 2), CreateSession(stub_.get(), 3)};
@@ -659,12 +672,9 @@ TEST_F(ServerTest, AttachManyStreamsEverySessionAndOneMessageCarriesATickOfAll) 
 // AS_FAST_AS_READ sessions of one call are dealt to different pacing loops (ShardFor): each slot
 // still gets every frame once, in order, and the stream carries them all.
 TEST_F(ServerTest, AttachManyAsFastFromSeveralLoopsKeepsEverySlotContiguous) {
-  const std::vector<std::string> ids = {
-      CreateSession(stub_.get(), 1), CreateSession(stub_.get(), 2), CreateSession(stub_.get(), 3)};
   grpc::ClientContext ctx;
-  SetDeadline(&ctx);
-  auto stream = stub_->StreamMotion(&ctx);
-  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ));
+  auto stream = AttachThreeAsFast(stub_.get(), &ctx);
+  ASSERT_NE(stream, nullptr);
   std::vector<int64_t> next(3, 0);
   v1::StreamMotionResponse resp;
   while (*std::min_element(next.begin(), next.end()) < 500 && stream->Read(&resp)) {
@@ -727,12 +737,10 @@ TEST_F(ServerTest, AttachManySteersOneSlotAndAcksIt) {
 // steer_many: each request applies as if sent alone (its slot, its ack); the first that fails
 // ends the stream naming it, and those before it stay applied.
 TEST_F(ServerTest, SteerManyAppliesEachRequestAndNamesTheOneThatFails) {
-  const std::vector<std::string> ids = {
-      CreateSession(stub_.get(), 1), CreateSession(stub_.get(), 2), CreateSession(stub_.get(), 3)};
   grpc::ClientContext ctx;
-  SetDeadline(&ctx);
-  auto stream = stub_->StreamMotion(&ctx);
-  ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_AS_FAST_AS_READ));
+  std::vector<std::string> ids;
+  auto stream = AttachThreeAsFast(stub_.get(), &ctx, &ids);
+  ASSERT_NE(stream, nullptr);
   v1::StreamMotionRequest steer;
   for (uint32_t slot : {0u, 2u}) {
     v1::StreamMotionRequest* r = steer.mutable_steer_many()->add_requests();
