@@ -71,6 +71,8 @@ class PacingLoop {
   // more work is pending right away).
   int64_t RunOnce(int64_t now_ns);
 
+  const PacingOptions& options() const { return options_; }
+
   void Start();  // runs RunOnce on a thread, sleeping until the next due time or a wakeup
   void Stop();
   // Makes the loop look at every session on its next run (and wakes it). Not needed for sessions

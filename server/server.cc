@@ -82,7 +82,6 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
     pacing.step_threads = shard > 0 ? kFastLoopThreads
                                     : (options.step_threads > 0 ? options.step_threads
                                                                 : std::min(AvailableCpus(), 8));
-    if (shard == 0) s->realtime_threads_ = pacing.step_threads;
     s->loops_.push_back(std::make_unique<PacingLoop>(s->registry_.get(), pacing));
   }
   s->service_ =
@@ -130,9 +129,10 @@ void TdbnServer::Shutdown(absl::Duration deadline) {
 }
 
 std::string TdbnServer::PacingDescription() const {
-  return absl::StrCat("REALTIME: 1 loop x ", realtime_threads_,
-                      " threads; AS_FAST_AS_READ: ", loops_.size() - 1, " loops x ",
-                      kFastLoopThreads, " threads");
+  const int fast_threads = loops_.size() > 1 ? loops_[1]->options().step_threads : 0;
+  return absl::StrCat("REALTIME: 1 loop x ", loops_[0]->options().step_threads,
+                      " threads; AS_FAST_AS_READ: ", loops_.size() - 1, " loops x ", fast_threads,
+                      " threads");
 }
 
 void TdbnServer::Wait() {

@@ -71,7 +71,6 @@ class TdbnServer {
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<SessionRegistry> registry_;
   std::vector<std::unique_ptr<PacingLoop>> loops_;
-  int realtime_threads_ = 0;
   std::unique_ptr<MotionServiceImpl> service_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;

@@ -18,10 +18,12 @@ absl::Status Invalid(absl::string_view field, absl::string_view what) {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<Session>> Session::Create(
-    std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
-    const v1::CreateSessionRequest& request, uint64_t seed, const SessionLimits& limits,
-    int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups, int shard) {
+absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::string model_name,
+                                                         std::shared_ptr<const model::Model> model,
+                                                         const v1::CreateSessionRequest& request,
+                                                         uint64_t seed, const SessionLimits& limits,
+                                                         int64_t now_ns,
+                                                         std::shared_ptr<SessionWakeups> wakeups) {
   absl::StatusOr<ResolvedControl> control =
       request.has_initial_control()
           ? ResolveControl(request.initial_control(), *model, "initial_control")
@@ -70,13 +72,13 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(
   }
   return std::unique_ptr<Session>(
       new Session(std::move(id), std::move(model_name), std::move(model), *std::move(generator),
-                  *std::move(control), seed, limits, now_ns, std::move(wakeups), shard));
+                  *std::move(control), seed, limits, now_ns, std::move(wakeups)));
 }
 
 Session::Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
                  model::Generator generator, ResolvedControl control, uint64_t seed,
                  const SessionLimits& limits, int64_t now_ns,
-                 std::shared_ptr<SessionWakeups> wakeups, int shard)
+                 std::shared_ptr<SessionWakeups> wakeups)
     : id_(std::move(id)),
       model_name_(std::move(model_name)),
       model_(std::move(model)),
@@ -84,7 +86,6 @@ Session::Session(std::string id, std::string model_name, std::shared_ptr<const m
       limits_(limits),
       fps_(model_->fps > 0 ? model_->fps : 40.0),
       wakeups_(std::move(wakeups)),
-      shard_(wakeups_ != nullptr ? std::clamp(shard, 0, wakeups_->shards() - 1) : 0),
       generator_(std::move(generator)),
       control_(std::make_shared<const ResolvedControl>(std::move(control))),
       last_touched_ns_(now_ns),

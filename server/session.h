@@ -49,13 +49,13 @@ struct StreamCounters {
 class Session : public std::enable_shared_from_this<Session> {
  public:
   // Validates the request against the model (INVALID_ARGUMENT naming the field). With `wakeups`,
-  // the session pushes itself to the list of the loop pacing it (`shard`, until an attach moves
-  // it) whenever a frame may have become wanted sooner than that loop scheduled it (attach,
-  // resume, a blocked reader made room).
+  // the session pushes itself to the list of the loop pacing it (loop 0 until an attach moves it)
+  // whenever a frame may have become wanted sooner than that loop scheduled it (attach, resume, a
+  // blocked reader made room).
   static absl::StatusOr<std::unique_ptr<Session>> Create(
       std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
       const v1::CreateSessionRequest& request, uint64_t seed, const SessionLimits& limits,
-      int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups = nullptr, int shard = 0);
+      int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups = nullptr);
 
   const std::string& id() const { return id_; }
   const std::string& model_name() const { return model_name_; }
@@ -75,8 +75,8 @@ class Session : public std::enable_shared_from_this<Session> {
     std::optional<int64_t> from_frame;
     v1::Pacing pacing = v1::PACING_REALTIME;
     int max_frames_per_chunk = 0;  // 0 = limits.max_frames_per_chunk
-    // >= 0: be paced by that loop from now on (sessions streamed together share one, so that
-    // they are stepped in one batch and sent in one message per tick); -1: stay where it is.
+    // >= 0: be paced by that loop from now on (the service asks SessionRegistry::ShardFor);
+    // -1: stay where it is.
     int shard = -1;
   };
   struct Attachment {
@@ -142,8 +142,7 @@ class Session : public std::enable_shared_from_this<Session> {
  private:
   Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
           model::Generator generator, ResolvedControl control, uint64_t seed,
-          const SessionLimits& limits, int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups,
-          int shard);
+          const SessionLimits& limits, int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups);
 
   v1::SessionInfo InfoLocked(int64_t now_ns) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int FramesWantedLocked(int64_t now_ns, int64_t* next_due_ns) const
@@ -164,7 +163,7 @@ class Session : public std::enable_shared_from_this<Session> {
   const SessionLimits limits_;
   const double fps_;
   const std::shared_ptr<SessionWakeups> wakeups_;
-  std::atomic<int> shard_;  // written under mu_
+  std::atomic<int> shard_{0};  // written under mu_
 
   mutable tdbn::Mutex mu_;
   // Touched by the stepping thread between BeginStep and EndStep, unlocked; by nobody else.

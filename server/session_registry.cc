@@ -40,9 +40,8 @@ absl::StatusOr<std::shared_ptr<Session>> SessionRegistry::Create(
                                          absl::Uniform<uint64_t>(bitgen));
   uint64_t seed = request.seed();
   while (seed == 0) seed = absl::Uniform<uint64_t>(bitgen);
-  absl::StatusOr<std::unique_ptr<Session>> session =
-      Session::Create(id, request.model(), *model, request, seed, options_.limits, now_ns, wakeups_,
-                      /*shard=*/0);
+  absl::StatusOr<std::unique_ptr<Session>> session = Session::Create(
+      id, request.model(), *model, request, seed, options_.limits, now_ns, wakeups_);
   if (!session.ok()) return session.status();
   std::shared_ptr<Session> shared = *std::move(session);
   {

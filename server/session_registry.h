@@ -22,8 +22,8 @@ struct RegistryOptions {
   int max_sessions = 1000;
   int64_t idle_ttl_ns = int64_t{300} * 1000000000;
   SessionLimits limits;
-  // Pacing loops (PacingLoop shards): loop 0 paces REALTIME streams and sessions not streamed;
-  // AS_FAST_AS_READ streams are dealt in turn to loops 1 .. pacing_shards - 1 (see ShardFor).
+  // Pacing loops (PacingLoop shards): loop 0 paces REALTIME sessions and those not streamed;
+  // AS_FAST_AS_READ sessions are dealt in turn to loops 1 .. pacing_shards - 1 (see ShardFor).
   int pacing_shards = 1;
 };
 
