@@ -33,8 +33,8 @@ constexpr Expectation kChecks[] = {
      "with the default 5% sampled feedback (and no Gaussian noise) the four transitions nearly "
      "coincide; with noise 0.05 instead they spread, but the walk leaves its loop"},
     {"6_bend_interruption",
-     "the bend control holds a swaying stand (never half way to the deep bend) that the run "
-     "control often cannot leave"},
+     "from walking, the bend control stops the body in an upright stand (trunk pitch 0.12-0.14 of "
+     "the training bend's) instead of bending; the run control does not always leave it"},
 };
 
 // The JSON object of check `name` in summary.json (up to the next check), or "".

@@ -62,6 +62,7 @@ class Lab {
   int bend_label() const { return bend_; }
   int left_hip() const { return left_hip_; }
   int right_hip() const { return right_hip_; }
+  int root_pitch() const { return root_pitch_; }  // the root's rx channel
   const std::vector<std::string>& labels() const { return labels_; }
 
   absl::StatusOr<model::VectorF> Control(const ControlMix& mix) const {
@@ -127,7 +128,7 @@ class Lab {
   Options options_;
   std::vector<std::string> labels_;
   int walk_ = -1, run_ = -1, bend_ = -1;
-  int left_hip_ = -1, right_hip_ = -1;
+  int left_hip_ = -1, right_hip_ = -1, root_pitch_ = -1;
   std::vector<int> body_channels_;
   std::vector<int> leg_channels_;
   std::vector<DecodedClip> clips_;
@@ -176,6 +177,7 @@ absl::StatusOr<Lab> Lab::Create(std::shared_ptr<const Model> model, const Option
   for (int j = 0; j < model->layout.num_joint_channels(); ++j) {
     const mocap::Channel& ch = model->layout.joint_channels[j];
     if (ch.bone != 0) lab.body_channels_.push_back(j);
+    if (ch.bone == 0 && ch.dof == mocap::Dof::kRx) lab.root_pitch_ = j;
     const std::string& bone = sk.bones[ch.bone].name;
     if (ch.dof == mocap::Dof::kRx && bone == "lfemur") lab.left_hip_ = j;
     if (ch.dof == mocap::Dof::kRx && bone == "rfemur") lab.right_hip_ = j;
@@ -184,8 +186,10 @@ absl::StatusOr<Lab> Lab::Create(std::shared_ptr<const Model> model, const Option
       lab.leg_channels_.push_back(j);
     }
   }
-  if (lab.left_hip_ < 0 || lab.right_hip_ < 0 || lab.leg_channels_.size() != 4) {
-    return absl::FailedPreconditionError("model lacks the lfemur/rfemur/ltibia/rtibia rx channels");
+  if (lab.left_hip_ < 0 || lab.right_hip_ < 0 || lab.leg_channels_.size() != 4 ||
+      lab.root_pitch_ < 0) {
+    return absl::FailedPreconditionError(
+        "model lacks the root/lfemur/rfemur/ltibia/rtibia rx channels");
   }
   // Classifier: window features of the decoded training clips, labelled by their control.
   std::vector<VectorXd> rows;
@@ -870,34 +874,57 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
     return Failed(c, absl::FailedPreconditionError("model has no 'bend' control"));
   }
   std::vector<MatrixXd> all, walk, run, bend;
+  std::vector<MatrixXd> walk_angles, run_angles, bend_angles;
   for (const auto& clip : lab.clips()) {
     all.push_back(clip.codes);
-    if (clip.label == lab.walk_label()) walk.push_back(clip.codes);
-    if (clip.label == lab.run_label()) run.push_back(clip.codes);
-    if (clip.label == lab.bend_label()) bend.push_back(clip.codes);
+    if (clip.label == lab.walk_label()) {
+      walk.push_back(clip.codes);
+      walk_angles.push_back(clip.angles);
+    }
+    if (clip.label == lab.run_label()) {
+      run.push_back(clip.codes);
+      run_angles.push_back(clip.angles);
+    }
+    if (clip.label == lab.bend_label()) {
+      bend.push_back(clip.codes);
+      bend_angles.push_back(clip.angles);
+    }
   }
   auto pca = analysis::FitPca(Stack(all), 2);
   if (!pca.ok()) return Failed(c, pca.status());
   const MatrixXd walk_p = pca->Project(Stack(walk)), run_p = pca->Project(Stack(run)),
                  bend_p = pca->Project(Stack(bend));
-  const VectorXd walk_centre = walk_p.colwise().mean().transpose();
-  // Depth of a bend: how close the path comes to the bend training point farthest from the
-  // walking centre, 1 - (closest distance) / (walking centre's distance); 1 = as deep as the
-  // deepest training bend, 0 = no closer than walking. A distance, not a projection on the
-  // walk -> bend axis: the running region lies beyond the bend on that axis, so a projection
-  // scored every run as a full bend (all three variants came out at 1.08).
+  // Depth of a bend: how far the trunk pitches (the root's rx, heading-relative in root-motion
+  // models) from its mean in the decoded walking clips toward the decoded training bend's extreme,
+  // as a fraction of that extreme: 1 = as deep as the training bend, 0 = upright as in walking.
+  // Read off the body, not the codes: in code space (closest approach to the deepest training
+  // bend's PCA point) an upright stand lies half way from walking to the deep bend, so a model
+  // that only stopped and stood scored 0.56.
+  const int pitch = lab.root_pitch();
+  const double walk_pitch = Stack(walk_angles).col(pitch).mean();
+  const VectorXd bend_pitch = Stack(bend_angles).col(pitch);
   Eigen::Index far = 0;
-  (bend_p.rowwise() - walk_centre.transpose()).rowwise().norm().maxCoeff(&far);
-  const VectorXd deepest = bend_p.row(far).transpose();
-  const double walk_to_deepest = (deepest - walk_centre).norm();
-  auto depth = [&](const MatrixXd& path, int from, int to) {
-    double closest = std::numeric_limits<double>::infinity();
-    for (int t = from; t < to; ++t) {
-      closest = std::min(closest, (path.row(t).transpose() - deepest).norm());
-    }
-    return 1 - closest / walk_to_deepest;
+  (bend_pitch.array() - walk_pitch).abs().maxCoeff(&far);
+  const double full_bend = bend_pitch(far) - walk_pitch;  // signed: the bend's direction
+  auto depth_at = [&](const MatrixXd& angles, int t) {
+    return (angles(t, pitch) - walk_pitch) / full_bend;
   };
+  auto depth = [&](const MatrixXd& angles, int from, int to) {
+    double deepest = -std::numeric_limits<double>::infinity();
+    for (int t = from; t < std::min<int>(to, angles.rows()); ++t) {
+      deepest = std::max(deepest, depth_at(angles, t));
+    }
+    return deepest;
+  };
+  // The training bend's own depth after 0.4 s and 1 s (from its standing start): what a model
+  // bending like the data reaches before each interruption.
+  const MatrixXd& bend_clip = bend_angles.front();
+  const double real_at_earlier = depth(bend_clip, 0, 17),
+               real_at_interrupted = depth(bend_clip, 0, 41);
+  const double run_depth = depth(Stack(run_angles), 0, Stack(run_angles).rows());
   const int walk_frames = 80, run_frames = 160;
+  // A body keeps moving for a moment after the switch: the depth counts until 0.5 s after it.
+  const int carry_frames = 20;
   const std::vector<std::pair<std::string, int>> variants = {
       {"completed (bend 4 s)", 160}, {"interrupted (bend 1 s)", 40}, {"earlier (bend 0.4 s)", 16}};
   std::vector<double> depths;
@@ -914,13 +941,12 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
       return model::Named(lab.labels()[lab.run_label()]);
     });
     if (!trace.ok()) return Failed(c, trace.status());
-    const MatrixXd path = pca->Project(trace->codes);
-    depths.push_back(depth(path, walk_frames, frames));
+    depths.push_back(depth(trace->angles, walk_frames, walk_frames + bend_frames + carry_frames));
     const std::vector<int> labels = lab.Classify(trace->angles);
     int run_count = 0;
     for (int t = frames - 40; t < frames; ++t) run_count += labels[t] == lab.run_label();
     all_running += run_count >= 30;
-    paths.push_back(path);
+    paths.push_back(pca->Project(trace->codes));
   }
   // Fixed point: hold the bend for 8 s; how much the body still moves in the last second.
   const int hold = lab.options().quick ? 240 : 320;
@@ -936,11 +962,22 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   c.details = {{"depth_completed", depths[0]},
                {"depth_interrupted", depths[1]},
                {"depth_earlier", depths[2]},
+               {"depth_held_end", depth_at(held->angles, held->angles.rows() - 1)},
+               {"training_bend_depth_by_0.4s", real_at_earlier},
+               {"training_bend_depth_by_1s", real_at_interrupted},
+               {"training_run_depth_max", run_depth},
+               {"training_bend_pitch_deg", full_bend},
                {"variants_ending_running", double(all_running)},
                {"held_bend_rms_motion_deg", held_motion},
                {"walking_rms_motion_deg", walk_motion}};
-  c.conditions.push_back(
-      {"depth completed > interrupted > earlier", depths[0] > depths[1] && depths[1] > depths[2]});
+  // The paper's Fig. 8: the completed bend and the one interrupted after 1 s both reach the
+  // bending region (the training bend is at its bottom by then); switched after 0.4 s the path
+  // turns before reaching it (the training bend is a quarter of the way down at 0.4 s).
+  constexpr double kBendingRegion = 0.5;
+  c.conditions.push_back({"completed and interrupted reach half the training bend's depth",
+                          depths[0] >= kBendingRegion && depths[1] >= kBendingRegion});
+  c.conditions.push_back({"earlier turns before it (shallower than half, and than interrupted)",
+                          depths[2] < kBendingRegion && depths[2] < depths[1]});
   c.conditions.push_back({"all three end running", all_running == 3});
   Judge(&c);
   Plot plot;
