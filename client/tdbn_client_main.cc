@@ -28,6 +28,7 @@
 #include "client/stats.h"
 #include "core/mocap/bvh.h"
 #include "core/util/file.h"
+#include "tools/cli/mutex_settings.h"
 #include "tools/cli/usage.h"
 
 ABSL_FLAG(absl::Duration, timeout, absl::Seconds(5), "Deadline of each unary call");
@@ -375,6 +376,7 @@ int RunStream() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage(
       "tdbn-client models | health | stream [--model M --seconds S --control SCHEDULE --bvh F "
       "--csv F --pacing realtime|fast --seed N --interactive] [--server host:port --token T "

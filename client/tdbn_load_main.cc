@@ -27,6 +27,7 @@
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
 #include "client/stats.h"
+#include "tools/cli/mutex_settings.h"
 #include "tools/cli/usage.h"
 
 ABSL_FLAG(absl::Duration, timeout, absl::Seconds(10), "Deadline of each unary call");
@@ -78,6 +79,7 @@ std::vector<std::string> NormalizeFlagNames(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage(
       "tdbn-load --sessions N --seconds S [--pacing realtime|fast] [--switch-every 2s] "
       "[--model default] [--connections 4] [--sessions-per-stream K] [--json] [--server "

@@ -12,6 +12,7 @@
 #include "core/io/model_file.h"
 #include "core/util/file.h"
 #include "server/server.h"
+#include "tools/cli/mutex_settings.h"
 #include "tools/cli/usage.h"
 
 ABSL_FLAG(std::string, models, "models", "Directory of .tdbn model files (name = file stem)");
@@ -54,6 +55,7 @@ void Log(const std::string& line) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage("tdbn-server --models DIR [--listen 0.0.0.0:50051] ...");
   absl::ParseCommandLine(argc, argv);
 
