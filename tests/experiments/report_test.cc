@@ -12,6 +12,7 @@ namespace tdbn::experiments {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 CheckResult Check(double value, const char* cmp, double threshold) {
   CheckResult c;
@@ -69,6 +70,17 @@ TEST(ReportTest, JsonEscapesAndWritesNullForNonFinite) {
   EXPECT_THAT(json, HasSubstr("\"quick\": true"));
   EXPECT_THAT(json, HasSubstr("\"generation\": {\"control_prior\": 6, \"x\": null}"));
   EXPECT_EQ(JsonEscape(std::string("\x01", 1)), "\\u0001");
+}
+
+TEST(ReportTest, JsonListsFurtherPicturesOnlyWhereThereAreSome) {
+  CheckResult one = Check(1, ">=", 0.5), two = Check(1, ">=", 0.5);
+  one.picture = "6_bend_interruption.png";
+  two.picture = "6_bend_interruption.png";
+  two.more_pictures = {"6_bend_pitch.png", "x\"y.png"};
+  EXPECT_THAT(SummaryJson({one}, "m.tdbn", false, 1), Not(HasSubstr("more_pictures")));
+  EXPECT_THAT(SummaryJson({two}, "m.tdbn", false, 1),
+              HasSubstr("\"picture\": \"6_bend_interruption.png\", \"more_pictures\": "
+                        "[\"6_bend_pitch.png\", \"x\\\"y.png\"]"));
 }
 
 }  // namespace

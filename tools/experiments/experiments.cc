@@ -339,14 +339,21 @@ MatrixXd TimeSeries(const VectorXd& y, int first_frame = 0) {
   return out;
 }
 
-void Render(const Lab& lab, const Plot& plot, const std::string& stem, CheckResult* check) {
+// Renders the check's picture (`more` = false) or one more picture of the same experiment.
+void Render(const Lab& lab, const Plot& plot, const std::string& stem, CheckResult* check,
+            bool more = false) {
   auto s = RenderPlot(plot, lab.options().out_dir, stem, lab.options().terminal);
   if (!s.ok()) {
     check->details.push_back({"picture_failed", 1});
     absl::FPrintF(stderr, "warning: %s\n", s.ToString());
     return;
   }
-  check->picture = lab.options().terminal.empty() ? stem + ".gp" : stem + ".png";
+  std::string file = lab.options().terminal.empty() ? stem + ".gp" : stem + ".png";
+  if (more) {
+    check->more_pictures.push_back(std::move(file));
+  } else {
+    check->picture = std::move(file);
+  }
 }
 
 CheckResult Failed(CheckResult c, const absl::Status& status) {
@@ -927,8 +934,15 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   const int carry_frames = 20;
   const std::vector<std::pair<std::string, int>> variants = {
       {"completed (bend 4 s)", 160}, {"interrupted (bend 1 s)", 40}, {"earlier (bend 0.4 s)", 16}};
+  // Depth against seconds since the bend control's first frame, for the second picture.
+  auto DepthCurve = [&](const MatrixXd& angles, int from, int to) {
+    MatrixXd curve(to - from, 2);
+    for (int t = from; t < to; ++t)
+      curve.row(t - from) << (t - from) / lab.model().fps, depth_at(angles, t);
+    return curve;
+  };
   std::vector<double> depths;
-  std::vector<MatrixXd> paths;
+  std::vector<MatrixXd> paths, depth_curves;
   int all_running = 0;
   for (size_t v = 0; v < variants.size(); ++v) {
     const int bend_frames = variants[v].second;
@@ -942,6 +956,7 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
     });
     if (!trace.ok()) return Failed(c, trace.status());
     depths.push_back(depth(trace->angles, walk_frames, walk_frames + bend_frames + carry_frames));
+    depth_curves.push_back(DepthCurve(trace->angles, walk_frames, frames));
     const std::vector<int> labels = lab.Classify(trace->angles);
     int run_count = 0;
     for (int t = frames - 40; t < frames; ++t) run_count += labels[t] == lab.run_label();
@@ -993,6 +1008,31 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   }
   plot.series.push_back(Lines("bend held 8 s", {pca->Project(held->codes)}, "#636363", 1));
   Render(lab, plot, "6_bend_interruption", &c);
+
+  Plot depth_plot;
+  depth_plot.title = "Bend depth: trunk pitch toward the training bend's, from the bend control on";
+  depth_plot.xlabel = "seconds since the bend control";
+  depth_plot.ylabel = "depth (0 = walking's pitch, 1 = the training bend's deepest)";
+  const double seconds = (hold - 1) / lab.model().fps;
+  depth_plot.series.push_back({"training bend (from its standing start)",
+                               {DepthCurve(bend_clip, 0, static_cast<int>(bend_clip.rows()))},
+                               "lines",
+                               "#9ecae1",
+                               3});
+  MatrixXd region(2, 2);
+  region << 0, kBendingRegion, seconds, kBendingRegion;
+  depth_plot.series.push_back({"half the training bend's depth", {region}, "lines", "#bdbdbd", 1});
+  for (size_t v = 0; v < variants.size(); ++v) {
+    depth_plot.series.push_back({variants[v].first, {depth_curves[v]}, "lines", colors[v], 2});
+  }
+  depth_plot.series.push_back(Lines(
+      "bend held 8 s", {DepthCurve(held->angles, walk_frames, walk_frames + hold)}, "#636363", 1));
+  for (size_t v = 0; v < variants.size(); ++v) {
+    depth_plot.vertical_marks.push_back(variants[v].second / lab.model().fps);
+    depth_plot.mark_labels.push_back(
+        absl::StrCat("run (", variants[v].second / lab.model().fps, " s)"));
+  }
+  Render(lab, depth_plot, "6_bend_pitch", &c, /*more=*/true);
   return c;
 }
 

@@ -108,6 +108,13 @@ std::string SummaryJson(const std::vector<CheckResult>& checks, const std::strin
                     "\", \"threshold\": ", c.gated() ? JsonNumber(c.threshold) : "null",
                     ", \"result\": \"", Status(c), "\", \"passed\": ", c.passed ? "true" : "false",
                     ", \"picture\": \"", JsonEscape(c.picture), "\"");
+    if (!c.more_pictures.empty()) {
+      absl::StrAppend(&out, ", \"more_pictures\": [");
+      for (size_t j = 0; j < c.more_pictures.size(); ++j) {
+        absl::StrAppend(&out, j ? ", " : "", "\"", JsonEscape(c.more_pictures[j]), "\"");
+      }
+      absl::StrAppend(&out, "]");
+    }
     if (!c.error.empty()) absl::StrAppend(&out, ", \"error\": \"", JsonEscape(c.error), "\"");
     absl::StrAppend(&out, ", \"conditions\": {");
     for (size_t j = 0; j < c.conditions.size(); ++j) {

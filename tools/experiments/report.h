@@ -16,8 +16,9 @@ struct CheckResult {
   std::string comparison;  // ">=", "<=", ">" or "" (reported only, no pass/fail)
   double threshold = 0;
   bool passed = false;
-  std::string picture;  // file name of the PNG in the output dir, if any
-  std::string error;    // set when the check could not run (counts as a failure)
+  std::string picture;                     // file name of the PNG in the output dir, if any
+  std::vector<std::string> more_pictures;  // further PNGs of the same experiment
+  std::string error;                       // set when the check could not run (counts as a failure)
   std::vector<std::pair<std::string, double>> details;  // further figures, in order
   // Further conditions the check needs besides value vs threshold (e.g. "all four reach running").
   std::vector<std::pair<std::string, bool>> conditions;
