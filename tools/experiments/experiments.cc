@@ -923,19 +923,20 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
     }
     return deepest;
   };
-  // The training bend's own depth after 0.4 s and 1 s (from its standing start): what a model
-  // bending like the data reaches before each interruption.
+  // The first training bend's own depth 0.4 s and 1 s after its first frame: what a model bending
+  // like the data reaches before each interruption.
   const MatrixXd& bend_clip = bend_angles.front();
   const double real_at_earlier = depth(bend_clip, 0, 17),
                real_at_interrupted = depth(bend_clip, 0, 41);
-  const double run_depth = depth(Stack(run_angles), 0, Stack(run_angles).rows());
+  const MatrixXd all_run_angles = Stack(run_angles);
+  const double run_depth = depth(all_run_angles, 0, static_cast<int>(all_run_angles.rows()));
   const int walk_frames = 80, run_frames = 160;
   // A body keeps moving for a moment after the switch: the depth counts until 0.5 s after it.
   const int carry_frames = 20;
   const std::vector<std::pair<std::string, int>> variants = {
       {"completed (bend 4 s)", 160}, {"interrupted (bend 1 s)", 40}, {"earlier (bend 0.4 s)", 16}};
   // Depth against seconds since the bend control's first frame, for the second picture.
-  auto DepthCurve = [&](const MatrixXd& angles, int from, int to) {
+  auto depth_curve = [&](const MatrixXd& angles, int from, int to) {
     MatrixXd curve(to - from, 2);
     for (int t = from; t < to; ++t)
       curve.row(t - from) << (t - from) / lab.model().fps, depth_at(angles, t);
@@ -956,14 +957,15 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
     });
     if (!trace.ok()) return Failed(c, trace.status());
     depths.push_back(depth(trace->angles, walk_frames, walk_frames + bend_frames + carry_frames));
-    depth_curves.push_back(DepthCurve(trace->angles, walk_frames, frames));
+    depth_curves.push_back(depth_curve(trace->angles, walk_frames, frames));
     const std::vector<int> labels = lab.Classify(trace->angles);
     int run_count = 0;
     for (int t = frames - 40; t < frames; ++t) run_count += labels[t] == lab.run_label();
     all_running += run_count >= 30;
     paths.push_back(pca->Project(trace->codes));
   }
-  // Fixed point: hold the bend for 8 s; how much the body still moves in the last second.
+  // Fixed point: hold the bend for 8 s (6 s quick); how much the body still moves in the last
+  // second.
   const int hold = lab.options().quick ? 240 : 320;
   GeneratorOptions o = lab.BaseOptions(401);
   o.start_clip = "walk";
@@ -987,7 +989,7 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
                {"walking_rms_motion_deg", walk_motion}};
   // The paper's Fig. 8: the completed bend and the one interrupted after 1 s both reach the
   // bending region (the training bend is at its bottom by then); switched after 0.4 s the path
-  // turns before reaching it (the training bend is a quarter of the way down at 0.4 s).
+  // turns before reaching it (the training bend is a fifth of the way down at 0.4 s).
   constexpr double kBendingRegion = 0.5;
   c.conditions.push_back({"completed and interrupted reach half the training bend's depth",
                           depths[0] >= kBendingRegion && depths[1] >= kBendingRegion});
@@ -1006,7 +1008,8 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   for (size_t v = 0; v < variants.size(); ++v) {
     plot.series.push_back({variants[v].first, {paths[v]}, "lines", colors[v], 2.2});
   }
-  plot.series.push_back(Lines("bend held 8 s", {pca->Project(held->codes)}, "#636363", 1));
+  const std::string held_title = absl::StrCat("bend held ", hold / lab.model().fps, " s");
+  plot.series.push_back(Lines(held_title, {pca->Project(held->codes)}, "#636363", 1));
   Render(lab, plot, "6_bend_interruption", &c);
 
   Plot depth_plot;
@@ -1014,8 +1017,8 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   depth_plot.xlabel = "seconds since the bend control";
   depth_plot.ylabel = "depth (0 = walking's pitch, 1 = the training bend's deepest)";
   const double seconds = (hold - 1) / lab.model().fps;
-  depth_plot.series.push_back({"training bend (from its standing start)",
-                               {DepthCurve(bend_clip, 0, static_cast<int>(bend_clip.rows()))},
+  depth_plot.series.push_back({"training bend (from its first frame)",
+                               {depth_curve(bend_clip, 0, static_cast<int>(bend_clip.rows()))},
                                "lines",
                                "#9ecae1",
                                3});
@@ -1026,7 +1029,7 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
     depth_plot.series.push_back({variants[v].first, {depth_curves[v]}, "lines", colors[v], 2});
   }
   depth_plot.series.push_back(Lines(
-      "bend held 8 s", {DepthCurve(held->angles, walk_frames, walk_frames + hold)}, "#636363", 1));
+      held_title, {depth_curve(held->angles, walk_frames, walk_frames + hold)}, "#636363", 1));
   for (size_t v = 0; v < variants.size(); ++v) {
     depth_plot.vertical_marks.push_back(variants[v].second / lab.model().fps);
     depth_plot.mark_labels.push_back(
