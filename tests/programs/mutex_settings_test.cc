@@ -20,14 +20,14 @@ void InvertLockOrder() {
   }
 }
 
-TEST(MutexSettingsTest, ReleaseBuildsSkipAbseilsDeadlockChecks) {
-#ifndef NDEBUG
-  GTEST_SKIP() << "builds without NDEBUG keep abseil's deadlock detection";
-#else
+TEST(MutexSettingsTest, ReleaseBuildsSkipAbseilsDeadlockChecksOthersKeepThem) {
   // The premise: this abseil (Debian's, built without NDEBUG) checks every lock by default.
   EXPECT_DEATH(InvertLockOrder(), "deadlock");
   UseReleaseMutexSettings();
+#ifdef NDEBUG
   InvertLockOrder();  // would abort if the checks still ran
+#else
+  EXPECT_DEATH(InvertLockOrder(), "deadlock");  // debug and sanitizer builds keep them
 #endif
 }
 
