@@ -137,17 +137,10 @@ int SessionRegistry::ShardFor(v1::Pacing pacing) {
 std::vector<std::shared_ptr<Session>> SessionRegistry::Snapshot(int shard) const {
   std::vector<std::shared_ptr<Session>> out;
   tdbn::MutexLock lock(&mu_);
+  if (shard == kAllShards) out.reserve(sessions_.size());
   for (const auto& [id, s] : sessions_) {
-    if (s->shard() == shard) out.push_back(s);
+    if (shard == kAllShards || s->shard() == shard) out.push_back(s);
   }
-  return out;
-}
-
-std::vector<std::shared_ptr<Session>> SessionRegistry::Snapshot() const {
-  std::vector<std::shared_ptr<Session>> out;
-  tdbn::MutexLock lock(&mu_);
-  out.reserve(sessions_.size());
-  for (const auto& [id, s] : sessions_) out.push_back(s);
   return out;
 }
 

@@ -46,7 +46,6 @@ class SessionRegistry {
   // Refuses new sessions and ends every session's stream with `status`.
   void Shutdown(const absl::Status& status);
 
-  std::vector<std::shared_ptr<Session>> Snapshot() const;
   // The loop to pace a session attached now with `pacing`. REALTIME frames are due together and
   // loop 0 shares each due tick among its threads as they are free, so that the last frame of the
   // tick is written soon (and sessions attached together go out in one message per tick);
@@ -54,8 +53,9 @@ class SessionRegistry {
   // them without ever waiting for each other (one loop's wake would wait for its slowest thread)
   // or holding up a REALTIME tick: dealt in turn, also those of one attach_many call.
   int ShardFor(v1::Pacing pacing);
-  // The sessions paced by loop `shard`.
-  std::vector<std::shared_ptr<Session>> Snapshot(int shard) const;
+  static constexpr int kAllShards = -1;
+  // The sessions paced by loop `shard`, or all of them.
+  std::vector<std::shared_ptr<Session>> Snapshot(int shard = kAllShards) const;
   void LogEvent(const Session& session, absl::string_view event, absl::string_view detail = "");
 
   struct Totals {
