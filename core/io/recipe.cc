@@ -114,6 +114,12 @@ absl::Status ReadSchedule(const tdbn::file::v1::Schedule& s, const Locator& at,
   TDBN_RETURN_IF_ERROR(Pick(s.has_init_weight_stddev(), s.init_weight_stddev(),
                             out->init_weight_stddev, 1e-9f, 10.f, at, "init_weight_stddev", ctx,
                             &out->init_weight_stddev));
+  if (s.has_past_noise() && what != "crbm") {
+    return Error(at.At("past_noise"),
+                 absl::StrCat(ctx, "past_noise: only the CRBM is conditioned on a past"));
+  }
+  TDBN_RETURN_IF_ERROR(Pick(s.has_past_noise(), s.past_noise(), out->past_noise, 0.f, 1.f, at,
+                            "past_noise", ctx, &out->past_noise));
   return absl::OkStatus();
 }
 
@@ -294,6 +300,7 @@ std::map<std::string, std::string> RecipeHyperParameters(const Recipe& recipe) {
     h[p + "batch_size"] = absl::StrCat(cd->batch_size);
     h[p + "cd_k"] = absl::StrCat(cd->cd_k);
     h[p + "init_weight_stddev"] = absl::StrCat(cd->init_weight_stddev);
+    if (cd == &t.crbm) h[p + "past_noise"] = absl::StrCat(cd->past_noise);
   }
   h["generation.feedback_noise"] = absl::StrCat(recipe.feedback_noise);
   h["generation.gibbs_steps"] = absl::StrCat(recipe.gibbs_steps);

@@ -154,6 +154,7 @@ absl::StatusOr<CrbmParams> TrainCrbm(absl::Span<const CrbmSequence> sequences,
   CrbmGradient g;
   const int num_windows = static_cast<int>(windows.size());
   const float lr = options.learning_rate, decay = options.weight_decay;
+  const float past_noise = options.past_noise;
   for (int epoch = 0; epoch < options.epochs; ++epoch) {
     Shuffle(&order, &rng);
     const float momentum =
@@ -168,6 +169,12 @@ absl::StatusOr<CrbmParams> TrainCrbm(absl::Span<const CrbmSequence> sequences,
         const auto& [s, t] = windows[order[start + j]];
         v0.col(j) = sequences[s].codes->col(t);
         StackPast(*sequences[s].codes, t, shape.order, past.col(j).data());
+        if (past_noise > 0) {  // no draws at 0: models trained without it keep their bits
+          for (int i = 0; i < np; ++i) {
+            float& x = past(i, j);
+            x = std::clamp(x + past_noise * rng.Normal(), 0.0f, 1.0f);
+          }
+        }
         control.col(j) = sequences[s].control;
       }
       CrbmCdGradient(crbm, v0, past, control, options.cd_k, &rng, &g);

@@ -49,7 +49,9 @@ struct CrbmShape {
   int num_control = 0;
   int num_free_hidden = 0;
 };
-// Trains on every window (t - order .. t) that lies inside one sequence, in random order.
+// Trains on every window (t - order .. t) that lies inside one sequence, in random order; with
+// options.past_noise > 0 each window's past is disturbed by fresh Gaussian noise (clamped to
+// [0, 1]) while its present frame stays as recorded.
 absl::StatusOr<CrbmParams> TrainCrbm(absl::Span<const CrbmSequence> sequences,
                                      const CrbmShape& shape, const CdOptions& options,
                                      const EpochCallback& on_epoch = nullptr);

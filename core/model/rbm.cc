@@ -29,6 +29,7 @@ absl::Status ValidateCdOptions(const CdOptions& o) {
   if (!(o.init_weight_stddev >= 0) || !std::isfinite(o.init_weight_stddev)) {
     return bad("init_weight_stddev must be >= 0 and finite");
   }
+  if (!(o.past_noise >= 0 && o.past_noise <= 1)) return bad("past_noise must be in [0, 1]");
   return absl::OkStatus();
 }
 

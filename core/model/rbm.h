@@ -24,6 +24,8 @@ struct CdOptions {
   int momentum_switch_epoch = 5;  // epochs [0, switch) use initial_momentum
   float weight_decay = 2e-4f;
   float init_weight_stddev = 0.01f;
+  // CRBM only: sigma of Gaussian noise on the conditioning past (see recipe.proto, past_noise).
+  float past_noise = 0;
   uint64_t seed = 1;
 };
 absl::Status ValidateCdOptions(const CdOptions& options);

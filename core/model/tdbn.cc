@@ -24,6 +24,7 @@ void RecordCd(const std::string& prefix, const CdOptions& o,
   (*out)[prefix + ".momentum_switch_epoch"] = absl::StrCat(o.momentum_switch_epoch);
   (*out)[prefix + ".weight_decay"] = absl::StrFormat("%g", o.weight_decay);
   (*out)[prefix + ".init_weight_stddev"] = absl::StrFormat("%g", o.init_weight_stddev);
+  if (prefix == "crbm") (*out)[prefix + ".past_noise"] = absl::StrFormat("%g", o.past_noise);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -152,6 +153,27 @@ MatrixF Cycle(int frames, int step) {
   return codes;
 }
 
+// Free-running mean-field generation for 30 frames from two seed frames of `forward` that step in
+// the direction `step`: how many frames the argmax moves one unit that way.
+int StepsAlongTheCycle(const CrbmParams& crbm, const MatrixF& forward, float control, int step) {
+  MatrixF codes = MatrixF::Zero(6, 32);
+  codes.col(0) = forward.col(6);
+  codes.col(1) = step > 0 ? forward.col(7) : forward.col(5);
+  int correct = 0;
+  for (int t = 2; t < 32; ++t) {
+    MatrixF past(12, 1), vb, hb, v;
+    StackPast(codes, t, 2, past.data());
+    CrbmDynamicBiases(crbm, past, &vb, &hb);
+    CrbmVisibleProbabilities(crbm, MatrixF::Constant(4, 1, control), vb, &v);
+    codes.col(t) = v;
+    Eigen::Index prev, next;
+    codes.col(t - 1).maxCoeff(&prev);
+    codes.col(t).maxCoeff(&next);
+    correct += (next == ((prev + step) % 6 + 6) % 6);
+  }
+  return correct;
+}
+
 TEST(CrbmTest, LearnsAndRegeneratesPeriodicSequencesPerControl) {
   const MatrixF forward = Cycle(120, 1), backward = Cycle(120, -1);
   std::vector<CrbmSequence> sequences = {{&forward, VectorF::Zero(4)},
@@ -166,26 +188,37 @@ TEST(CrbmTest, LearnsAndRegeneratesPeriodicSequencesPerControl) {
                 [&](const EpochReport& r) { errors.push_back(r.reconstruction_error); });
   ASSERT_TRUE(crbm.ok()) << crbm.status();
   EXPECT_LT(errors.back(), 0.25f * errors.front());
-  // Free-running mean-field generation from the same seed frames, under each control: the argmax
-  // walks the cycle in the control's direction for 30 frames.
+  // Under each control the argmax walks the cycle in the control's direction.
   for (const auto& [control, step] : {std::pair{0.0f, 1}, std::pair{1.0f, -1}}) {
-    MatrixF codes = MatrixF::Zero(6, 32);
-    codes.col(0) = forward.col(6);
-    codes.col(1) = step > 0 ? forward.col(7) : forward.col(5);
-    int correct = 0;
-    for (int t = 2; t < 32; ++t) {
-      MatrixF past(12, 1), vb, hb, v;
-      StackPast(codes, t, 2, past.data());
-      CrbmDynamicBiases(*crbm, past, &vb, &hb);
-      CrbmVisibleProbabilities(*crbm, MatrixF::Constant(4, 1, control), vb, &v);
-      codes.col(t) = v;
-      Eigen::Index prev, next;
-      codes.col(t - 1).maxCoeff(&prev);
-      codes.col(t).maxCoeff(&next);
-      correct += (next == ((prev + step) % 6 + 6) % 6);
-    }
-    EXPECT_EQ(correct, 30) << "control " << control;
+    EXPECT_EQ(StepsAlongTheCycle(*crbm, forward, control, step), 30) << "control " << control;
   }
+}
+
+// What past noise buys (a walk that keeps its loop from disturbed starts) shows on the real
+// model: tests/model/behaviour_test.cc and the experiments' check 1. Here: it stays a training
+// option that learns, is reproducible, and only acts when set.
+TEST(CrbmTest, PastNoiseStillLearnsTheCyclesAndIsReproducible) {
+  const MatrixF forward = Cycle(120, 1), backward = Cycle(120, -1);
+  std::vector<CrbmSequence> sequences = {{&forward, VectorF::Zero(4)},
+                                         {&backward, VectorF::Ones(4)}};
+  CdOptions options;
+  options.epochs = 300;
+  options.batch_size = 20;
+  options.learning_rate = 0.05f;
+  absl::StatusOr<CrbmParams> clean = TrainCrbm(sequences, {2, 4, 0}, options);
+  options.past_noise = 0.2f;
+  absl::StatusOr<CrbmParams> noisy = TrainCrbm(sequences, {2, 4, 0}, options);
+  absl::StatusOr<CrbmParams> again = TrainCrbm(sequences, {2, 4, 0}, options);
+  ASSERT_TRUE(clean.ok() && noisy.ok() && again.ok());
+  EXPECT_EQ(noisy->a, again->a);
+  EXPECT_EQ(noisy->w, again->w);
+  EXPECT_GT((noisy->a - clean->a).norm(), 1e-3f);
+  for (const auto& [control, step] : {std::pair{0.0f, 1}, std::pair{1.0f, -1}}) {
+    EXPECT_EQ(StepsAlongTheCycle(*noisy, forward, control, step), 30) << "control " << control;
+  }
+  options.past_noise = 1.5f;
+  EXPECT_EQ(TrainCrbm(sequences, {2, 4, 0}, options).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 TEST(CrbmTest, WindowsNeverCrossSequences) {
