@@ -29,12 +29,10 @@ constexpr Expectation kChecks[] = {
     // deg in the switch frame (summary.json: unblended_max_joint_jump_deg).
     {"3_gait_transition", nullptr},
     {"4_hysteresis", nullptr},
-    {"5_stochastic_paths",
-     "with the default 5% sampled feedback (and no Gaussian noise) the four transitions nearly "
-     "coincide; with noise 0.05 instead they spread, but the walk leaves its loop"},
+    {"5_stochastic_paths", nullptr},
     {"6_bend_interruption",
-     "from walking, the bend control stops the body in an upright stand (trunk pitch 0.12-0.14 of "
-     "the training bend's) instead of bending; the run control does not always leave it"},
+     "the bend from walking is deep, held and left for running, but quicker than the training "
+     "bend's: switched to run after 0.4 s it is already at ~0.9 of the training bend's depth"},
 };
 
 // The JSON object of check `name` in summary.json (up to the next check), or "".

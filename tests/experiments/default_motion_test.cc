@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "core/data/clip_library.h"
 #include "core/data/resample.h"
 #include "core/io/model_file.h"
@@ -64,8 +66,9 @@ std::vector<double> CycleLengths(const std::vector<double>& x) {
 // The figures of one BVH clip.
 struct Gait {
   std::vector<double> ranges;  // per rotation channel of the non-root joints: 5th..95th pct (deg)
-  std::vector<double> hip_cycles;  // cycle lengths (frames) of lfemur's X rotation
-  double ground_speed = 0;         // root's horizontal path length per second (BVH units)
+  std::vector<std::string> channels;  // "joint.c" for each of ranges (c: the BVH channel's index)
+  std::vector<double> hip_cycles;     // cycle lengths (frames) of lfemur's X rotation
+  double ground_speed = 0;            // root's horizontal path length per second (BVH units)
 };
 
 Gait Measure(const mocap::BvhClip& clip, double fps) {
@@ -77,6 +80,7 @@ Gait Measure(const mocap::BvhClip& clip, double fps) {
       const Eigen::VectorXd x = clip.frames.col(joint.first_channel + static_cast<int>(c));
       const std::vector<double> v(x.data(), x.data() + n);
       g.ranges.push_back(Percentile(v, 0.95) - Percentile(v, 0.05));
+      g.channels.push_back(absl::StrCat(joint.name, ".", c));
       if (joint.name == "lfemur" && joint.channels[c] == mocap::BvhChannel::kXrotation) {
         g.hip_cycles = CycleLengths(v);
       }
@@ -183,25 +187,38 @@ TEST_P(DefaultMotionTest, TenSecondsExportedToBvhMoveLikeTheTrainingClips) {
       Percentile(cycles, 0.1), Percentile(cycles, 0.9));
   EXPECT_NEAR(gen_period, real_period, 0.15 * real_period) << label << " cadence";
 
-  // Range of motion, channel by channel against the training clips' median of that channel.
+  // Range of motion, channel by channel against the training clips' median of that channel. The
+  // hands (hand, fingers, thumb) are left out: their captures hold marker flips (single-frame
+  // jumps of up to 178 deg), so their ranges measure the markers, not the motion; the same
+  // joints are set apart in check 3 (jump_ratio_without_hands).
   std::vector<double> ratios;
   int outside = 0;
+  std::string outliers;
   for (size_t c = 0; c < gen.ranges.size(); ++c) {
     std::vector<double> r;
     for (const Gait& g : real) r.push_back(g.ranges[c]);
     const double real_range = Median(r);
     if (real_range < kMovingJointDeg) continue;
+    const std::string& name = gen.channels[c];
+    if (name.find("hand") != std::string::npos || name.find("finger") != std::string::npos ||
+        name.find("thumb") != std::string::npos) {
+      continue;
+    }
     const double ratio = gen.ranges[c] / real_range;
     ratios.push_back(ratio);
-    if (ratio < 0.5 || ratio > 2.0) ++outside;
+    if (ratio < 0.5 || ratio > 2.0) {
+      ++outside;
+      absl::StrAppendFormat(&outliers, " %s %.2f (%.1f vs %.1f deg)", gen.channels[c], ratio,
+                            gen.ranges[c], real_range);
+    }
   }
   ASSERT_GE(ratios.size(), 10u);
   const double median_ratio = Median(ratios);
   std::printf(
       "%s: range ratio over %zu moving channels: median %.2f, 10th pct %.2f, 90th %.2f; "
-      "%d outside [0.5, 2]\n",
+      "%d outside [0.5, 2]:%s\n",
       label.c_str(), ratios.size(), median_ratio, Percentile(ratios, 0.1), Percentile(ratios, 0.9),
-      outside);
+      outside, outliers.c_str());
   EXPECT_GE(median_ratio, 0.75) << label << " moves too little";
   EXPECT_LE(median_ratio, 1.33) << label << " moves too much";
   EXPECT_LE(outside, static_cast<int>(ratios.size()) / 10) << label;

@@ -75,7 +75,7 @@ TEST(RecipeTest, EveryFieldIsRead) {
           cd_k: 2
           init_weight_stddev: 0.5
         }
-        crbm { epochs: 11 cd_k: 5 }
+        crbm { epochs: 11 cd_k: 5 past_noise: 0.125 }
         seed: 99
         generation {
           feedback_noise: 0.5
@@ -112,6 +112,8 @@ TEST(RecipeTest, EveryFieldIsRead) {
   EXPECT_EQ(p.init_weight_stddev, 0.5f);
   EXPECT_EQ(r->training.crbm.epochs, 11);
   EXPECT_EQ(r->training.crbm.cd_k, 5);
+  EXPECT_EQ(r->training.crbm.past_noise, 0.125f);
+  EXPECT_EQ(p.past_noise, 0.f);
   EXPECT_EQ(r->training.crbm.batch_size, model::CdOptions().batch_size);
   EXPECT_EQ(r->training.seed, 99u);
   EXPECT_EQ(r->feedback_noise, 0.5f);
@@ -122,6 +124,8 @@ TEST(RecipeTest, EveryFieldIsRead) {
   const auto h = RecipeHyperParameters(*r);
   EXPECT_EQ(h.at("part_rbm.epochs"), "7");
   EXPECT_EQ(h.at("crbm.cd_k"), "5");
+  EXPECT_EQ(h.at("crbm.past_noise"), "0.125");
+  EXPECT_EQ(h.count("part_rbm.past_noise"), 0u);
   EXPECT_EQ(h.at("generation.gibbs_steps"), "7");
   EXPECT_EQ(h.at("generation.feedback_sampling"), "0.25");
   EXPECT_EQ(h.at("generation.control_prior"), "6");
@@ -171,6 +175,10 @@ INSTANTIATE_TEST_SUITE_P(
                 "models/bad.recipe:3:", "batch_size"},
         BadCase{"zero_cd_k", "name: \"x\"\n" CLIP "crbm { cd_k: 0 }\n",
                 "models/bad.recipe:3:", "cd_k"},
+        BadCase{"past_noise_above_one", "name: \"x\"\n" CLIP "crbm { past_noise: 2 }\n",
+                "models/bad.recipe:3:", "crbm.past_noise is 2"},
+        BadCase{"past_noise_on_part_rbm", "name: \"x\"\n" CLIP "part_rbm { past_noise: 0.1 }\n",
+                "models/bad.recipe:3:", "only the CRBM is conditioned on a past"},
         BadCase{"zero_order", "name: \"x\"\n" CLIP "layers { order: 0 }\n",
                 "models/bad.recipe:3:", "layers.order is 0"},
         BadCase{"zero_hidden", "name: \"x\"\n" CLIP "layers { part_hidden: 0 }\n",
@@ -231,12 +239,12 @@ TEST(RecipeTest, ShippedRecipesParse) {
   }
   EXPECT_EQ(walks, 23);
   EXPECT_EQ(runs, 10);
-  // One toe touch, then standing still (docs/experiments/TUNING.md).
+  // One toe touch, from standing down to its deepest (docs/experiments/TUNING.md).
   EXPECT_EQ(bends, 1);
   EXPECT_EQ(d->training.control_units_per_motion, 30);
-  EXPECT_EQ(d->clips.back().name, "13_29[2411:2740]");
+  EXPECT_EQ(d->clips.back().name, "13_29[2411:2545]");
   EXPECT_EQ(d->clips.back().first_frame, 2410);
-  EXPECT_EQ(d->clips.back().end_frame, 2740);
+  EXPECT_EQ(d->clips.back().end_frame, 2545);
 
   absl::StatusOr<Recipe> wr = ReadRecipeFile("models/walk-run.recipe");
   ASSERT_TRUE(wr.ok()) << wr.status();
