@@ -942,19 +942,23 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
       curve.row(t - from) << (t - from) / lab.model().fps, depth_at(angles, t);
     return curve;
   };
+  // Walk, then bend for `bend_frames`, then run; same seed for every schedule.
+  auto walk_bend_run = [&](int bend_frames) {
+    GeneratorOptions o = lab.BaseOptions(400);
+    o.start_clip = "walk";
+    return lab.Run(o, walk_frames + bend_frames + run_frames, [&](int t) {
+      if (t < walk_frames) return model::Named(lab.labels()[lab.walk_label()]);
+      if (t < walk_frames + bend_frames) return model::Named(lab.labels()[lab.bend_label()]);
+      return model::Named(lab.labels()[lab.run_label()]);
+    });
+  };
   std::vector<double> depths;
   std::vector<MatrixXd> paths, depth_curves;
   int all_running = 0;
   for (size_t v = 0; v < variants.size(); ++v) {
     const int bend_frames = variants[v].second;
     const int frames = walk_frames + bend_frames + run_frames;
-    GeneratorOptions o = lab.BaseOptions(400);  // same seed: only the schedule differs
-    o.start_clip = "walk";
-    auto trace = lab.Run(o, frames, [&](int t) {
-      if (t < walk_frames) return model::Named(lab.labels()[lab.walk_label()]);
-      if (t < walk_frames + bend_frames) return model::Named(lab.labels()[lab.bend_label()]);
-      return model::Named(lab.labels()[lab.run_label()]);
-    });
+    auto trace = walk_bend_run(bend_frames);
     if (!trace.ok()) return Failed(c, trace.status());
     depths.push_back(depth(trace->angles, walk_frames, walk_frames + bend_frames + carry_frames));
     depth_curves.push_back(depth_curve(trace->angles, walk_frames, frames));
@@ -974,6 +978,18 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   });
   if (!held.ok()) return Failed(c, held.status());
   const double held_motion = analysis::RmsFrameMotion(lab.Body(held->angles).bottomRows(40));
+  // Not judged: the depth when the run control comes sooner than the earlier variant's 0.4 s,
+  // i.e. how early a switch has to come for the path to turn before the bending region.
+  std::vector<std::pair<std::string, double>> sooner;
+  std::vector<MatrixXd> sooner_curves;
+  for (const int bend_frames : {4, 8, 12}) {
+    auto trace = walk_bend_run(bend_frames);
+    if (!trace.ok()) return Failed(c, trace.status());
+    sooner.emplace_back(absl::StrFormat("depth_if_run_after_%.1fs", bend_frames / lab.model().fps),
+                        depth(trace->angles, walk_frames, walk_frames + bend_frames + carry_frames));
+    sooner_curves.push_back(depth_curve(trace->angles, walk_frames,
+                                        walk_frames + bend_frames + run_frames));
+  }
   const double walk_motion = analysis::RmsFrameMotion(lab.Body(ref.trace.angles).bottomRows(160));
   c.value = held_motion / walk_motion;
   c.details = {{"depth_completed", depths[0]},
@@ -987,9 +1003,11 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
                {"variants_ending_running", double(all_running)},
                {"held_bend_rms_motion_deg", held_motion},
                {"walking_rms_motion_deg", walk_motion}};
+  for (const auto& [name, value] : sooner) c.details.emplace_back(name, value);
   // The paper's Fig. 8: the completed bend and the one interrupted after 1 s both reach the
   // bending region (the training bend is at its bottom by then); switched after 0.4 s the path
-  // turns before reaching it (the training bend is a fifth of the way down at 0.4 s).
+  // turns before reaching it (the training bend, which stands for 0.3 s before it goes down, is
+  // not yet half way down at 0.4 s: training_bend_depth_by_0.4s).
   constexpr double kBendingRegion = 0.5;
   c.conditions.push_back({"completed and interrupted reach half the training bend's depth",
                           depths[0] >= kBendingRegion && depths[1] >= kBendingRegion});
@@ -1030,6 +1048,8 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   }
   depth_plot.series.push_back(Lines(
       held_title, {depth_curve(held->angles, walk_frames, walk_frames + hold)}, "#636363", 1));
+  depth_plot.series.push_back(
+      Lines("sooner: run after 0.1 / 0.2 / 0.3 s (not judged)", sooner_curves, "#fdae6b", 1));
   for (size_t v = 0; v < variants.size(); ++v) {
     depth_plot.vertical_marks.push_back(variants[v].second / lab.model().fps);
     depth_plot.mark_labels.push_back(
