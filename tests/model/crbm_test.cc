@@ -174,14 +174,22 @@ int StepsAlongTheCycle(const CrbmParams& crbm, const MatrixF& forward, float con
   return correct;
 }
 
-TEST(CrbmTest, LearnsAndRegeneratesPeriodicSequencesPerControl) {
+// The forward cycle under control 0 and the backward one under control 1, and a schedule that
+// learns them.
+class CrbmCycleTest : public ::testing::Test {
+ protected:
+  CrbmCycleTest() {
+    options.epochs = 300;
+    options.batch_size = 20;
+    options.learning_rate = 0.05f;
+  }
   const MatrixF forward = Cycle(120, 1), backward = Cycle(120, -1);
-  std::vector<CrbmSequence> sequences = {{&forward, VectorF::Zero(4)},
-                                         {&backward, VectorF::Ones(4)}};
+  const std::vector<CrbmSequence> sequences = {{&forward, VectorF::Zero(4)},
+                                               {&backward, VectorF::Ones(4)}};
   CdOptions options;
-  options.epochs = 300;
-  options.batch_size = 20;
-  options.learning_rate = 0.05f;
+};
+
+TEST_F(CrbmCycleTest, LearnsAndRegeneratesPeriodicSequencesPerControl) {
   std::vector<float> errors;
   absl::StatusOr<CrbmParams> crbm =
       TrainCrbm(sequences, {2, 4, 0}, options,
@@ -195,16 +203,9 @@ TEST(CrbmTest, LearnsAndRegeneratesPeriodicSequencesPerControl) {
 }
 
 // What past noise buys (a walk that keeps its loop from disturbed starts) shows on the real
-// model: tests/model/behaviour_test.cc and the experiments' check 1. Here: it stays a training
-// option that learns, is reproducible, and only acts when set.
-TEST(CrbmTest, PastNoiseStillLearnsTheCyclesAndIsReproducible) {
-  const MatrixF forward = Cycle(120, 1), backward = Cycle(120, -1);
-  std::vector<CrbmSequence> sequences = {{&forward, VectorF::Zero(4)},
-                                         {&backward, VectorF::Ones(4)}};
-  CdOptions options;
-  options.epochs = 300;
-  options.batch_size = 20;
-  options.learning_rate = 0.05f;
+// model: tests/experiments/behaviour_test.cc (the experiments' check 1). Here: it stays a
+// training option that learns, is reproducible, and only acts when set.
+TEST_F(CrbmCycleTest, PastNoiseStillLearnsTheCyclesAndIsReproducible) {
   absl::StatusOr<CrbmParams> clean = TrainCrbm(sequences, {2, 4, 0}, options);
   options.past_noise = 0.2f;
   absl::StatusOr<CrbmParams> noisy = TrainCrbm(sequences, {2, 4, 0}, options);
