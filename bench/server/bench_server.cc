@@ -6,7 +6,9 @@
 //
 // Environment: TDBN_BENCH_SECONDS (seconds per run, default 5), TDBN_BENCH_MAX_SESSIONS (search
 // cap, default 4000), TDBN_BENCH_MODELS (model directory, default <source>/models),
-// TDBN_BENCH_CPU_IDLE=1 (let the CPUs idle; see KeepCpusOutOfIdle).
+// TDBN_BENCH_CPU_IDLE=1 (let the CPUs idle; see KeepCpusOutOfIdle), TDBN_BENCH_SERVER_FLAGS and
+// TDBN_BENCH_LOAD_FLAGS (extra flags for tdbn-server / tdbn-load, separated by spaces, e.g.
+// "--realtime_lead=15ms" and "--connections=1"; printed in the context).
 #include <benchmark/benchmark.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -28,6 +30,20 @@ namespace {
 std::string EnvOr(const char* name, const std::string& fallback) {
   const char* v = std::getenv(name);
   return v != nullptr && *v != '\0' ? v : fallback;
+}
+
+// The words of environment variable `name` (split at spaces), for extra command-line flags.
+std::vector<std::string> EnvWords(const char* name) {
+  std::vector<std::string> words;
+  std::istringstream in(EnvOr(name, ""));
+  for (std::string w; in >> w;) words.push_back(w);
+  return words;
+}
+
+// argv followed by the extra flags in environment variable `name`.
+std::vector<std::string> WithEnvFlags(std::vector<std::string> argv, const char* name) {
+  for (std::string& w : EnvWords(name)) argv.push_back(std::move(w));
+  return argv;
 }
 
 std::string ReadAll(const std::string& path) {
@@ -104,8 +120,10 @@ class Child {
 class Server {
  public:
   Server()
-      : child_({TDBN_SERVER_BIN, "--models=" + EnvOr("TDBN_BENCH_MODELS", TDBN_MODELS_DIR),
-                "--listen=127.0.0.1:0", "--max_sessions=100000", "--stall_timeout=60s"},
+      : child_(WithEnvFlags(
+                   {TDBN_SERVER_BIN, "--models=" + EnvOr("TDBN_BENCH_MODELS", TDBN_MODELS_DIR),
+                    "--listen=127.0.0.1:0", "--max_sessions=100000", "--stall_timeout=60s"},
+                   "TDBN_BENCH_SERVER_FLAGS"),
                "server") {
     for (int i = 0; i < 400 && port_ == 0; ++i) {
       std::this_thread::sleep_for(std::chrono::milliseconds(25));
@@ -173,12 +191,14 @@ LoadResult RunLoad(int sessions, bool realtime, int chunk = 0, int per_stream = 
   }
   const double cpu_before = ProcessCpuSeconds(server.child().pid());
   const auto start = std::chrono::steady_clock::now();
-  Child load(
-      {TDBN_LOAD_BIN, "--server=127.0.0.1:" + std::to_string(server.port()),
-       "--sessions=" + std::to_string(sessions), "--seconds=" + EnvOr("TDBN_BENCH_SECONDS", "5"),
-       realtime ? "--pacing=realtime" : "--pacing=fast", "--chunk=" + std::to_string(chunk),
-       "--sessions_per_stream=" + std::to_string(per_stream), "--json"},
-      "load");
+  Child load(WithEnvFlags({TDBN_LOAD_BIN, "--server=127.0.0.1:" + std::to_string(server.port()),
+                           "--sessions=" + std::to_string(sessions),
+                           "--seconds=" + EnvOr("TDBN_BENCH_SECONDS", "5"),
+                           realtime ? "--pacing=realtime" : "--pacing=fast",
+                           "--chunk=" + std::to_string(chunk),
+                           "--sessions_per_stream=" + std::to_string(per_stream), "--json"},
+                          "TDBN_BENCH_LOAD_FLAGS"),
+             "load");
   load.Wait();
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -330,6 +350,8 @@ int main(int argc, char** argv) {
   benchmark::AddCustomContext("setup",
                               "tdbn-server and tdbn-load are separate processes on this machine "
                               "over loopback TCP and share its cores");
+  benchmark::AddCustomContext("server_flags", EnvOr("TDBN_BENCH_SERVER_FLAGS", "(defaults)"));
+  benchmark::AddCustomContext("load_flags", EnvOr("TDBN_BENCH_LOAD_FLAGS", "(defaults)"));
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
