@@ -90,8 +90,10 @@ absl::Status Pick(bool has, T value, T fallback, T min, T max, const Locator& at
     if (absl::Status _s = (expr); !_s.ok()) return _s; \
   } while (0)
 
+// `conditioned_on_past`: the layer has a past to disturb (the CRBM), so past_noise may be set.
 absl::Status ReadSchedule(const tdbn::file::v1::Schedule& s, const Locator& at,
-                          const std::string& what, model::CdOptions* out) {
+                          const std::string& what, bool conditioned_on_past,
+                          model::CdOptions* out) {
   const std::string ctx = what + ".";
   constexpr float kHuge = 1e6f;
   TDBN_RETURN_IF_ERROR(
@@ -114,7 +116,7 @@ absl::Status ReadSchedule(const tdbn::file::v1::Schedule& s, const Locator& at,
   TDBN_RETURN_IF_ERROR(Pick(s.has_init_weight_stddev(), s.init_weight_stddev(),
                             out->init_weight_stddev, 1e-9f, 10.f, at, "init_weight_stddev", ctx,
                             &out->init_weight_stddev));
-  if (s.has_past_noise() && what != "crbm") {
+  if (s.has_past_noise() && !conditioned_on_past) {
     return Error(at.At("past_noise"),
                  absl::StrCat(ctx, "past_noise: only the CRBM is conditioned on a past"));
   }
@@ -247,9 +249,10 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
   TDBN_RETURN_IF_ERROR(Pick(c.has_units_per_motion(), c.units_per_motion(),
                             t.control_units_per_motion, 1, 10000, control, "units_per_motion",
                             "control.", &t.control_units_per_motion));
-  TDBN_RETURN_IF_ERROR(
-      ReadSchedule(proto.part_rbm(), at.Nested("part_rbm"), "part_rbm", &t.part_rbm));
-  TDBN_RETURN_IF_ERROR(ReadSchedule(proto.crbm(), at.Nested("crbm"), "crbm", &t.crbm));
+  TDBN_RETURN_IF_ERROR(ReadSchedule(proto.part_rbm(), at.Nested("part_rbm"), "part_rbm",
+                                    /*conditioned_on_past=*/false, &t.part_rbm));
+  TDBN_RETURN_IF_ERROR(ReadSchedule(proto.crbm(), at.Nested("crbm"), "crbm",
+                                    /*conditioned_on_past=*/true, &t.crbm));
   t.seed = proto.has_seed() ? proto.seed() : 1;
 
   const Locator gen = at.Nested("generation");
