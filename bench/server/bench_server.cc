@@ -32,17 +32,10 @@ std::string EnvOr(const char* name, const std::string& fallback) {
   return v != nullptr && *v != '\0' ? v : fallback;
 }
 
-// The words of environment variable `name` (split at spaces), for extra command-line flags.
-std::vector<std::string> EnvWords(const char* name) {
-  std::vector<std::string> words;
-  std::istringstream in(EnvOr(name, ""));
-  for (std::string w; in >> w;) words.push_back(w);
-  return words;
-}
-
-// argv followed by the extra flags in environment variable `name`.
+// argv followed by the extra flags in environment variable `name` (separated by spaces).
 std::vector<std::string> WithEnvFlags(std::vector<std::string> argv, const char* name) {
-  for (std::string& w : EnvWords(name)) argv.push_back(std::move(w));
+  std::istringstream in(EnvOr(name, ""));
+  for (std::string w; in >> w;) argv.push_back(w);
   return argv;
 }
 

@@ -11,6 +11,7 @@ constexpr const char* kTrunkBones[] = {"root",      "lowerback", "upperback", "t
                                        "lowerneck", "upperneck", "head"};
 constexpr const char* kArmBones[] = {"clavicle", "humerus", "radius", "wrist",
                                      "hand",     "fingers", "thumb"};
+constexpr const char* kHandBones[] = {"hand", "fingers", "thumb"};
 constexpr const char* kLegBones[] = {"hipjoint", "femur", "tibia", "foot", "toes"};
 constexpr const char* kRootFeatureNames[] = {"root.forward_velocity", "root.lateral_velocity",
                                              "root.heading_rate", "root.height"};
@@ -35,6 +36,10 @@ std::optional<BodyPart> PartOfBone(const std::string& name) {
 }
 
 }  // namespace
+
+bool IsHandBone(const std::string& name) {
+  return name.size() > 1 && (name[0] == 'l' || name[0] == 'r') && In(name.substr(1), kHandBones);
+}
 
 const char* BodyPartName(BodyPart part) {
   switch (part) {

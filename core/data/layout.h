@@ -16,6 +16,9 @@ namespace tdbn::data {
 enum class BodyPart { kTrunk = 0, kLeftArm = 1, kRightArm = 2, kLeftLeg = 3, kRightLeg = 4 };
 inline constexpr int kNumBodyParts = 5;
 const char* BodyPartName(BodyPart part);  // "trunk", "left_arm", ...
+// l/r hand, fingers or thumb: bones whose CMU captures hold marker flips (single-frame jumps of up
+// to 178 deg), so figures of motion quality are given with and without them.
+bool IsHandBone(const std::string& name);
 
 // Root-motion features, appended after the joint channels when enabled (Taylor et al. 2007):
 // ground-plane velocity in the body's heading frame (forward, lateral; length units per frame),

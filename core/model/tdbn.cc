@@ -13,7 +13,8 @@ namespace {
 constexpr const char* kPartNames[data::kNumBodyParts] = {"trunk", "left_arm", "right_arm",
                                                          "left_leg", "right_leg"};
 
-void RecordCd(const std::string& prefix, const CdOptions& o,
+// `conditioned_on_past`: the layer has a past (the CRBM), so past_noise applies to it.
+void RecordCd(const std::string& prefix, const CdOptions& o, bool conditioned_on_past,
               std::map<std::string, std::string>* out) {
   (*out)[prefix + ".epochs"] = absl::StrCat(o.epochs);
   (*out)[prefix + ".batch_size"] = absl::StrCat(o.batch_size);
@@ -24,7 +25,7 @@ void RecordCd(const std::string& prefix, const CdOptions& o,
   (*out)[prefix + ".momentum_switch_epoch"] = absl::StrCat(o.momentum_switch_epoch);
   (*out)[prefix + ".weight_decay"] = absl::StrFormat("%g", o.weight_decay);
   (*out)[prefix + ".init_weight_stddev"] = absl::StrFormat("%g", o.init_weight_stddev);
-  if (prefix == "crbm") (*out)[prefix + ".past_noise"] = absl::StrFormat("%g", o.past_noise);
+  if (conditioned_on_past) (*out)[prefix + ".past_noise"] = absl::StrFormat("%g", o.past_noise);
 }
 
 }  // namespace
@@ -186,8 +187,8 @@ absl::StatusOr<Model> TrainTdbn(const data::Dataset& dataset, const TrainingConf
   hp["num_free_hidden"] = absl::StrCat(config.num_free_hidden);
   hp["training_frames"] = absl::StrCat(num_frames);
   hp["part_decoder"] = config.part_decoder == PartDecoder::kLeastSquares ? "least_squares" : "tied";
-  RecordCd("part_rbm", config.part_rbm, &hp);
-  RecordCd("crbm", config.crbm, &hp);
+  RecordCd("part_rbm", config.part_rbm, /*conditioned_on_past=*/false, &hp);
+  RecordCd("crbm", config.crbm, /*conditioned_on_past=*/true, &hp);
   if (absl::Status s = model.Validate(); !s.ok()) {
     return absl::InternalError(absl::StrCat("training produced an invalid model: ", s.message()));
   }

@@ -65,5 +65,14 @@ TEST(LayoutTest, Subject13IsCompatibleWith35AndRenamedBonesAreNot) {
   EXPECT_FALSE(CheckCompatible(a, b).ok());
 }
 
+TEST(LayoutTest, HandBonesAreTheHandsFingersAndThumbsOfEitherSide) {
+  for (const char* bone : {"lhand", "rhand", "lfingers", "rfingers", "lthumb", "rthumb"}) {
+    EXPECT_TRUE(IsHandBone(bone)) << bone;
+  }
+  for (const char* bone : {"lwrist", "rradius", "head", "hand", "xhand", "lhandle", ""}) {
+    EXPECT_FALSE(IsHandBone(bone)) << bone;
+  }
+}
+
 }  // namespace
 }  // namespace tdbn::data

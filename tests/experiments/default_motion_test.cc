@@ -14,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/data/clip_library.h"
+#include "core/data/layout.h"
 #include "core/data/resample.h"
 #include "core/io/model_file.h"
 #include "core/io/recipe.h"
@@ -66,6 +67,7 @@ std::vector<double> CycleLengths(const std::vector<double>& x) {
 // The figures of one BVH clip.
 struct Gait {
   std::vector<double> ranges;  // per rotation channel of the non-root joints: 5th..95th pct (deg)
+  std::vector<std::string> joints;    // the joint of each of ranges
   std::vector<std::string> channels;  // "joint.c" for each of ranges (c: the BVH channel's index)
   std::vector<double> hip_cycles;     // cycle lengths (frames) of lfemur's X rotation
   double ground_speed = 0;            // root's horizontal path length per second (BVH units)
@@ -80,6 +82,7 @@ Gait Measure(const mocap::BvhClip& clip, double fps) {
       const Eigen::VectorXd x = clip.frames.col(joint.first_channel + static_cast<int>(c));
       const std::vector<double> v(x.data(), x.data() + n);
       g.ranges.push_back(Percentile(v, 0.95) - Percentile(v, 0.05));
+      g.joints.push_back(joint.name);
       g.channels.push_back(absl::StrCat(joint.name, ".", c));
       if (joint.name == "lfemur" && joint.channels[c] == mocap::BvhChannel::kXrotation) {
         g.hip_cycles = CycleLengths(v);
@@ -188,9 +191,8 @@ TEST_P(DefaultMotionTest, TenSecondsExportedToBvhMoveLikeTheTrainingClips) {
   EXPECT_NEAR(gen_period, real_period, 0.15 * real_period) << label << " cadence";
 
   // Range of motion, channel by channel against the training clips' median of that channel. The
-  // hands (hand, fingers, thumb) are left out: their captures hold marker flips (single-frame
-  // jumps of up to 178 deg), so their ranges measure the markers, not the motion; the same
-  // joints are set apart in check 3 (jump_ratio_without_hands).
+  // hands are left out (data::IsHandBone): their captures hold marker flips, so their ranges
+  // measure the markers, not the motion; check 3 sets them apart too (jump_ratio_without_hands).
   std::vector<double> ratios;
   int outside = 0;
   std::string outliers;
@@ -199,11 +201,7 @@ TEST_P(DefaultMotionTest, TenSecondsExportedToBvhMoveLikeTheTrainingClips) {
     for (const Gait& g : real) r.push_back(g.ranges[c]);
     const double real_range = Median(r);
     if (real_range < kMovingJointDeg) continue;
-    const std::string& name = gen.channels[c];
-    if (name.find("hand") != std::string::npos || name.find("finger") != std::string::npos ||
-        name.find("thumb") != std::string::npos) {
-      continue;
-    }
+    if (data::IsHandBone(gen.joints[c])) continue;
     const double ratio = gen.ranges[c] / real_range;
     ratios.push_back(ratio);
     if (ratio < 0.5 || ratio > 2.0) {

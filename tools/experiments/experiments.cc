@@ -18,6 +18,7 @@
 #include "core/analysis/pca.h"
 #include "core/analysis/periodicity.h"
 #include "core/analysis/trajectory.h"
+#include "core/data/layout.h"
 #include "core/data/resample.h"
 #include "core/mocap/amc.h"
 #include "core/mocap/asf.h"
@@ -614,11 +615,7 @@ CheckResult GaitTransition(const Lab& lab, const Eigen::VectorXd& training_jump)
   // The same without the hands (hand, fingers, thumb), whose captures hold marker flips.
   double ratio_without_hands = 0;
   for (Eigen::Index j = 0; j < jumps.size(); ++j) {
-    const std::string& bone = lab.BodyBone(static_cast<int>(j));
-    if (bone.find("hand") != std::string::npos || bone.find("finger") != std::string::npos ||
-        bone.find("thumb") != std::string::npos) {
-      continue;
-    }
+    if (data::IsHandBone(lab.BodyBone(static_cast<int>(j)))) continue;
     ratio_without_hands = std::max(ratio_without_hands, jumps(j) / training_jump(j));
   }
   int worst_frame = switch_at - 20;
@@ -985,10 +982,11 @@ CheckResult BendInterruption(const Lab& lab, const ReferenceWalk& ref) {
   for (const int bend_frames : {4, 8, 12}) {
     auto trace = walk_bend_run(bend_frames);
     if (!trace.ok()) return Failed(c, trace.status());
-    sooner.emplace_back(absl::StrFormat("depth_if_run_after_%.1fs", bend_frames / lab.model().fps),
-                        depth(trace->angles, walk_frames, walk_frames + bend_frames + carry_frames));
-    sooner_curves.push_back(depth_curve(trace->angles, walk_frames,
-                                        walk_frames + bend_frames + run_frames));
+    sooner.emplace_back(
+        absl::StrFormat("depth_if_run_after_%.1fs", bend_frames / lab.model().fps),
+        depth(trace->angles, walk_frames, walk_frames + bend_frames + carry_frames));
+    sooner_curves.push_back(
+        depth_curve(trace->angles, walk_frames, walk_frames + bend_frames + run_frames));
   }
   const double walk_motion = analysis::RmsFrameMotion(lab.Body(ref.trace.angles).bottomRows(160));
   c.value = held_motion / walk_motion;
