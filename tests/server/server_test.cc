@@ -39,9 +39,10 @@ std::unique_ptr<TdbnServer> StartServer(ServerOptions options = {}) {
   return server.ok() ? *std::move(server) : nullptr;
 }
 
-std::unique_ptr<v1::MotionService::Stub> Connect(int port) {
-  return v1::MotionService::NewStub(
-      grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
+std::unique_ptr<v1::MotionService::Stub> Connect(int port,
+                                                 const grpc::ChannelArguments& args = {}) {
+  return v1::MotionService::NewStub(grpc::CreateCustomChannel(
+      "127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials(), args));
 }
 
 void SetDeadline(grpc::ClientContext* ctx, int seconds = 20) {
@@ -917,7 +918,14 @@ TEST(ServerOptionsTest, OneStepThreadAndOneFastLoopStillStream) {
   ASSERT_NE(server, nullptr);
   EXPECT_EQ(server->PacingDescription(),
             "REALTIME: 1 loop x 1 threads; AS_FAST_AS_READ: 1 loops x 2 threads");
-  auto stub = Connect(server->port());
+  // Resuming from the last frame read needs it still retained (256 frames), so what the AS_FAST
+  // stream can have in flight when the reader stops must be less: a fixed 16 KiB HTTP/2 window.
+  // With the window probing loopback's bandwidth it grew so far that the server had written
+  // ~1,000 frames the client never read, and the resume was OUT_OF_RANGE (about one run in four).
+  grpc::ChannelArguments small_window;
+  small_window.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  small_window.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 16 * 1024);
+  auto stub = Connect(server->port(), small_window);
   grpc::ClientContext cctx;
   SetDeadline(&cctx);
   v1::CreateSessionRequest req;
