@@ -40,6 +40,9 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.max_frames_per_chunk < 1 || options.max_frames_per_chunk > 4096) {
     return absl::InvalidArgumentError("max_frames_per_chunk must be in [1, 4096]");
   }
+  if (options.resume_checkpoints < 0 || options.resume_checkpoints > 4096) {
+    return absl::InvalidArgumentError("resume_checkpoints must be in [0, 4096]");
+  }
   if (options.fast_loops < 0 || options.fast_loops > 64) {
     return absl::InvalidArgumentError("fast_loops must be in [0, 64]");
   }
@@ -66,6 +69,7 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   ro.idle_ttl_ns = absl::ToInt64Nanoseconds(options.idle_ttl);
   ro.limits.max_frames_per_chunk = options.max_frames_per_chunk;
   ro.limits.retained_frames = std::max(options.retained_frames, 1);
+  ro.limits.resume_checkpoints = options.resume_checkpoints;
   const int fast_loops =
       options.fast_loops > 0 ? options.fast_loops : std::min(2 * AvailableCpus(), 16);
   ro.pacing_shards = 1 + fast_loops;

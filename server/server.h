@@ -26,6 +26,10 @@ struct ServerOptions {
   absl::Duration idle_ttl = absl::Minutes(5);
   int max_frames_per_chunk = 64;
   int retained_frames = 256;
+  // AS_FAST_AS_READ sessions keep this many generator checkpoints, one every retained_frames
+  // frames, so that a resume from before the retained frames (a client that read far less than
+  // its connection had buffered) regenerates them exactly (SessionLimits). In [0, 4096].
+  int resume_checkpoints = 64;
   // Threads that generate REALTIME frames (and build their messages), in [0, 256]; 0 = one per
   // CPU the process may run on, at most 8. Each wake of the REALTIME pacing loop is shared by them
   // (PacingLoop).

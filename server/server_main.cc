@@ -22,6 +22,9 @@ ABSL_FLAG(int, max_sessions, 1000,
 ABSL_FLAG(absl::Duration, idle_ttl, absl::Minutes(5), "Detached sessions are evicted after this");
 ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ message");
 ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
+ABSL_FLAG(int, resume_checkpoints, 64,
+          "AS_FAST_AS_READ sessions: generator checkpoints kept, one every retained_frames "
+          "frames, to resume from further back than the retained frames (regenerated exactly)");
 ABSL_FLAG(int, step_threads, 0,
           "Threads generating REALTIME frames and building their messages (0 = one per CPU "
           "available, at most 8)");
@@ -72,6 +75,7 @@ int main(int argc, char** argv) {
   options.idle_ttl = absl::GetFlag(FLAGS_idle_ttl);
   options.max_frames_per_chunk = absl::GetFlag(FLAGS_max_frames_per_chunk);
   options.retained_frames = absl::GetFlag(FLAGS_retained_frames);
+  options.resume_checkpoints = absl::GetFlag(FLAGS_resume_checkpoints);
   options.fast_loops = absl::GetFlag(FLAGS_fast_loops);
   options.step_threads = absl::GetFlag(FLAGS_step_threads);
   options.realtime_lead = absl::GetFlag(FLAGS_realtime_lead);

@@ -88,6 +88,7 @@ Session::Session(std::string id, std::string model_name, std::shared_ptr<const m
       wakeups_(std::move(wakeups)),
       generator_(std::move(generator)),
       control_(std::make_shared<const ResolvedControl>(std::move(control))),
+      last_control_(control_),
       last_touched_ns_(now_ns),
       scheduled_due_ns_(kNever) {}
 
@@ -148,6 +149,11 @@ int64_t Session::RetainedFromLocked() const {
   return retained_.empty() ? next_frame_ : retained_.front()->index;
 }
 
+int64_t Session::ResumableFromLocked() const {
+  const int64_t retained_from = RetainedFromLocked();
+  return checkpoints_.empty() ? retained_from : std::min(checkpoints_.front().frame, retained_from);
+}
+
 absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> sink,
                                                     const AttachOptions& options, int64_t now_ns) {
   tdbn::MutexLock lock(&mu_);
@@ -156,16 +162,30 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
     return absl::FailedPreconditionError(
         absl::StrCat("session ", id_, " already has a stream attached"));
   }
+  // A rewind decided by an attach that has gone again before it took effect is decided anew.
+  rewind_to_ = -1;
   const int64_t retained_from = RetainedFromLocked();
-  const int64_t first = options.from_frame.value_or(next_frame_);
-  if (first < retained_from || first > next_frame_) {
+  // While frames are being made again, those up to replay_until_ have been made before.
+  const int64_t made_until = std::max(next_frame_, replay_until_);
+  const int64_t first = options.from_frame.value_or(made_until);
+  if (first < ResumableFromLocked() || first > made_until) {
     return absl::OutOfRangeError(absl::StrCat("attach.from_frame ", first,
-                                              " is outside the retained window [", retained_from,
-                                              ", ", next_frame_, "]"));
+                                              " is outside the resumable window [",
+                                              ResumableFromLocked(), ", ", made_until, "]"));
   }
   if (options.max_frames_per_chunk < 0) {
     return Invalid("attach.max_frames_per_chunk", "must be >= 0");
   }
+  const bool rewinding = first < retained_from;
+  if (rewinding) {
+    // The latest checkpoint at or before `first`: the frames from it to `first` are made again
+    // without being sent.
+    auto cp = std::upper_bound(checkpoints_.begin(), checkpoints_.end(), first,
+                               [](int64_t f, const Checkpoint& c) { return f < c.frame; });
+    rewind_to_ = std::prev(cp)->frame;
+    if (!stepping_) RewindLocked();
+  }
+  deliver_from_ = first;
   sink_ = std::move(sink);
   pacing_ = options.pacing == v1::PACING_UNSPECIFIED ? v1::PACING_REALTIME : options.pacing;
   chunk_ = options.max_frames_per_chunk == 0
@@ -173,12 +193,16 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
                : std::min(options.max_frames_per_chunk, limits_.max_frames_per_chunk);
   chunk_ = std::max(chunk_, 1);
   outbox_.clear();
-  for (const auto& f : retained_) {
-    if (f->index >= first) outbox_.push_back(f);
+  if (!rewinding) {
+    for (const auto& f : retained_) {
+      if (f->index >= first) outbox_.push_back(f);
+    }
   }
   outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
   schedule_start_ns_ = now_ns;
-  schedule_first_ = next_frame_;
+  // REALTIME: retained frames go out at once, and the schedule goes on from the next frame; frames
+  // made again are paced from the first one the stream gets.
+  schedule_first_ = rewinding ? first : std::max(first, next_frame_);
   counters_ = StreamCounters{};
   last_lag_ms_.store(0, std::memory_order_relaxed);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
@@ -212,6 +236,8 @@ void Session::Detach(const StreamSink* sink, int64_t now_ns) {
 std::shared_ptr<StreamSink> Session::Close() {
   tdbn::MutexLock lock(&mu_);
   closed_ = true;
+  checkpoints_.clear();
+  changes_.clear();
   outbox_.clear();
   outbox_size_.store(0, std::memory_order_release);
   return std::exchange(sink_, nullptr);
@@ -277,19 +303,85 @@ bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
   tdbn::MutexLock lock(&mu_);
   int64_t next_due;
   if (stepping_ || FramesWantedLocked(now_ns, &next_due) <= 0) return false;
-  for (const PendingPerturb& p : pending_perturbs_) {
-    // Validated on arrival; a failure here means the model cannot replay that part: the request
-    // was acknowledged already, so the perturbation is dropped rather than the stream broken.
-    if (generator_.Perturb(p.part, p.delay, p.duration).ok()) {
-      perturbed_until_ = std::max(perturbed_until_, next_frame_ + p.duration);
-    }
-  }
-  pending_perturbs_.clear();
   stepping_ = true;
-  stepping_control_ = control_;
+  stepping_control_ = ApplyChangesLocked();
   *generator = &generator_;
   *control = &stepping_control_->pattern;
   return true;
+}
+
+void Session::ApplyPerturbLocked(const PendingPerturb& p) {
+  // Validated on arrival; a failure here means the model cannot replay that part: the request
+  // was acknowledged already, so the perturbation is dropped rather than the stream broken.
+  if (generator_.Perturb(p.part, p.delay, p.duration).ok()) {
+    perturbed_until_ = std::max(perturbed_until_, next_frame_ + p.duration);
+  }
+}
+
+std::shared_ptr<const ResolvedControl> Session::ApplyChangesLocked() {
+  if (next_frame_ < replay_until_) {
+    // Made again: the changes this frame was made with the first time, in their order.
+    while (replay_next_ < changes_.size() && changes_[replay_next_].frame == next_frame_) {
+      const AppliedChange& change = changes_[replay_next_++];
+      if (change.control != nullptr) {
+        last_control_ = change.control;
+      } else {
+        ApplyPerturbLocked(change.perturb);
+      }
+    }
+    return last_control_;
+  }
+  CheckpointIfDueLocked();  // the state before this frame's changes
+  const bool recording = !checkpoints_.empty();
+  for (const PendingPerturb& p : pending_perturbs_) {
+    ApplyPerturbLocked(p);
+    if (recording) changes_.push_back({next_frame_, nullptr, p});
+  }
+  pending_perturbs_.clear();
+  if (control_ != last_control_) {
+    last_control_ = control_;
+    if (recording) changes_.push_back({next_frame_, control_, {}});
+  }
+  return last_control_;
+}
+
+void Session::CheckpointIfDueLocked() {
+  // The window reaches back resume_checkpoints x retained_frames frames whatever the pacing, so
+  // that a REALTIME stream after an AS_FAST_AS_READ one lets the checkpoints and changes go.
+  const int64_t window = int64_t{limits_.resume_checkpoints} * limits_.retained_frames;
+  bool dropped = false;
+  while (!checkpoints_.empty() && checkpoints_.front().frame < next_frame_ - window) {
+    checkpoints_.pop_front();
+    dropped = true;
+  }
+  if (pacing_ == v1::PACING_AS_FAST_AS_READ && limits_.resume_checkpoints > 0 &&
+      (checkpoints_.empty() ||
+       next_frame_ >= checkpoints_.back().frame + limits_.retained_frames)) {
+    checkpoints_.push_back({next_frame_, generator_, last_control_, perturbed_until_});
+  }
+  if (dropped) {
+    while (!changes_.empty() &&
+           (checkpoints_.empty() || changes_.front().frame < checkpoints_.front().frame)) {
+      changes_.pop_front();
+    }
+  }
+}
+
+void Session::RewindLocked() {
+  auto cp = std::find_if(checkpoints_.begin(), checkpoints_.end(),
+                         [this](const Checkpoint& c) { return c.frame == rewind_to_; });
+  rewind_to_ = -1;
+  if (cp == checkpoints_.end()) return;  // closed meanwhile: checkpoints go only with the session
+  replay_until_ = std::max(replay_until_, next_frame_);
+  generator_ = cp->generator;
+  next_frame_ = cp->frame;
+  last_control_ = cp->last_control;
+  perturbed_until_ = cp->perturbed_until;
+  replay_next_ = std::lower_bound(changes_.begin(), changes_.end(), cp->frame,
+                                  [](const AppliedChange& c, int64_t f) { return c.frame < f; }) -
+                 changes_.begin();
+  // Retained frames stay contiguous up to next_frame_ - 1; the later ones are made again.
+  while (!retained_.empty() && retained_.back()->index >= next_frame_) retained_.pop_back();
 }
 
 std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t now_ns,
@@ -324,7 +416,9 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
   }
   encoded->wire.resize(size);  // within the capacity: no allocation
   scratch_.SerializeWithCachedSizesToArray(reinterpret_cast<uint8_t*>(encoded->wire.data()));
-  if (pacing_ == v1::PACING_REALTIME) {
+  // A frame made again was due long ago: it says nothing about how late the loop is.
+  const bool made_again = next_frame_ < replay_until_;
+  if (pacing_ == v1::PACING_REALTIME && !made_again) {
     const double lag_ms = std::max<double>(0, (now_ns - ScheduleNs(next_frame_)) / 1e6);
     counters_.lag_ms = lag_ms;
     last_lag_ms_.store(lag_ms, std::memory_order_relaxed);
@@ -335,15 +429,18 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
     }
   }
   // The stream may have detached (or the session closed) during the step: the frame is still
-  // retained for a resume, but there is nobody to send it to now.
-  if (sink_ != nullptr) {
+  // retained for a resume, but there is nobody to send it to now. After an attach that rewinds,
+  // frames before the one it resumes from are made but not sent.
+  const bool send = sink_ != nullptr && rewind_to_ < 0 && next_frame_ >= deliver_from_;
+  if (send) {
     outbox_.push_back(encoded);
     outbox_size_.store(static_cast<int>(outbox_.size()), std::memory_order_release);
   }
   retained_.push_back(std::move(encoded));
   while (static_cast<int>(retained_.size()) > limits_.retained_frames) retained_.pop_front();
   ++next_frame_;
-  return sink_;
+  if (rewind_to_ >= 0) RewindLocked();  // decided during this step
+  return send ? sink_ : nullptr;
 }
 
 int64_t Session::Reschedule(int64_t now_ns, int shard) {
@@ -364,13 +461,14 @@ v1::SessionInfo Session::InfoLocked(int64_t now_ns) const {
   v1::SessionInfo info;
   info.set_session_id(id_);
   info.set_model(model_name_);
-  info.set_next_frame(next_frame_);
+  // Frames being made again after a rewind were made before: the session's next new frame.
+  info.set_next_frame(std::max(next_frame_, replay_until_));
   *info.mutable_control() = control_->proto;
   info.set_attached(sink_ != nullptr);
   info.set_paused(paused_);
   info.set_seed(seed_);
   info.set_pacing(pacing_);
-  info.set_retained_from(RetainedFromLocked());
+  info.set_retained_from(ResumableFromLocked());
   info.set_idle_seconds(sink_ != nullptr ? 0
                                          : std::max<int64_t>(0, now_ns - last_touched_ns_) / 1e9);
   return info;

@@ -1,9 +1,11 @@
 // One generation session: a model Generator, the control in force, a small window of retained
-// frames for resumption, and the outbox of the (at most one) attached stream. Plain, thread-safe,
-// knows nothing of gRPC; time is passed in (monotonic nanoseconds) so tests control it.
+// frames and (for AS_FAST_AS_READ) generator checkpoints for resumption, and the outbox of the (at
+// most one) attached stream. Plain, thread-safe, knows nothing of gRPC; time is passed in
+// (monotonic nanoseconds) so tests control it.
 #ifndef TDBN_SERVER_SESSION_H_
 #define TDBN_SERVER_SESSION_H_
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <deque>
@@ -33,7 +35,13 @@ class StreamSink {
 };
 
 struct SessionLimits {
-  int retained_frames = 256;      // resume window
+  int retained_frames = 256;  // frames kept for a resume, re-sent as they were
+  // An AS_FAST_AS_READ stream is written ahead of what its client has read by as much as the
+  // HTTP/2 window and the two sockets hold, which can be thousands of frames: more than are
+  // retained. While one is attached, the session keeps a copy of its generator every
+  // `retained_frames` frames, up to this many, and a resume from before the retained frames
+  // restores the nearest one and generates those frames again, bit for bit (0 = never).
+  int resume_checkpoints = 64;
   int realtime_outbox = 8;        // frames generated but not yet written, REALTIME
   int max_frames_per_chunk = 64;  // server cap for AS_FAST_AS_READ chunks
 };
@@ -70,7 +78,10 @@ class Session : public std::enable_shared_from_this<Session> {
   int64_t Resume(int64_t now_ns);
 
   // Attaches a stream. FAILED_PRECONDITION if one is attached, OUT_OF_RANGE if `from_frame` is
-  // neither retained nor the next frame. Returns the first frame index the stream will get.
+  // outside [Info().retained_from(), next frame]. Returns the first frame index the stream will
+  // get. Frames from before the retained ones are generated again from a checkpoint, as they were
+  // (only their server_time_unix_ns differs); a change made meanwhile applies from the first
+  // frame never generated before.
   struct AttachOptions {
     std::optional<int64_t> from_frame;
     v1::Pacing pacing = v1::PACING_REALTIME;
@@ -140,6 +151,12 @@ class Session : public std::enable_shared_from_this<Session> {
   void TakeCounterDeltas(int64_t* frames_sent, int64_t* late_frames);
 
  private:
+  struct PendingPerturb {
+    data::BodyPart part;
+    int delay;
+    int duration;
+  };
+
   Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
           model::Generator generator, ResolvedControl control, uint64_t seed,
           const SessionLimits& limits, int64_t now_ns, std::shared_ptr<SessionWakeups> wakeups);
@@ -149,10 +166,19 @@ class Session : public std::enable_shared_from_this<Session> {
       ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int64_t ScheduleNs(int64_t index) const ABSL_SHARED_LOCKS_REQUIRED(mu_);
   int64_t RetainedFromLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_);
-  // The first frame that a change made now would reach: the one being stepped is past changing.
+  // The oldest frame a stream can resume from: retained, or regenerated from a checkpoint.
+  int64_t ResumableFromLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_);
+  // The first frame that a change made now would reach: the one being stepped is past changing,
+  // and frames being generated again (after a rewind) are made as they were the first time.
   int64_t NextUnsteppedLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_) {
-    return next_frame_ + (stepping_ ? 1 : 0);
+    return std::max(next_frame_ + (stepping_ ? 1 : 0), replay_until_);
   }
+  // BeginStep's halves: the changes frame next_frame_ is made with, and the checkpoints.
+  std::shared_ptr<const ResolvedControl> ApplyChangesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void CheckpointIfDueLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void ApplyPerturbLocked(const PendingPerturb& p) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Restores the checkpoint made at frame rewind_to_ (not while stepping).
+  void RewindLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Pushes to the wakeups unless already pushed since the last Reschedule.
   void WakeLoopLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
@@ -172,14 +198,37 @@ class Session : public std::enable_shared_from_this<Session> {
   // Between BeginStep and EndStep: the control the step uses (kept alive if control_ changes).
   bool stepping_ ABSL_GUARDED_BY(mu_) = false;
   std::shared_ptr<const ResolvedControl> stepping_control_ ABSL_GUARDED_BY(mu_);
-  struct PendingPerturb {
-    data::BodyPart part;
-    int delay;
-    int duration;
-  };
   std::vector<PendingPerturb> pending_perturbs_ ABSL_GUARDED_BY(mu_);
   int64_t perturbed_until_ ABSL_GUARDED_BY(mu_) = -1;  // exclusive frame index
   int64_t next_frame_ ABSL_GUARDED_BY(mu_) = 0;
+  // The control frame next_frame_ - 1 was made with (the initial one before any frame).
+  std::shared_ptr<const ResolvedControl> last_control_ ABSL_GUARDED_BY(mu_);
+
+  // Resumption beyond the retained frames. A checkpoint is the state before frame `frame` is
+  // made; `changes_` records, from the oldest checkpoint on, every control change and
+  // perturbation with the frame it was applied to, so that the frames from a checkpoint on can be
+  // made again exactly as they were.
+  struct Checkpoint {
+    int64_t frame;
+    model::Generator generator;
+    std::shared_ptr<const ResolvedControl> last_control;
+    int64_t perturbed_until;
+  };
+  struct AppliedChange {
+    int64_t frame;
+    std::shared_ptr<const ResolvedControl> control;  // null: a perturbation
+    PendingPerturb perturb;
+  };
+  std::deque<Checkpoint> checkpoints_ ABSL_GUARDED_BY(mu_);
+  std::deque<AppliedChange> changes_ ABSL_GUARDED_BY(mu_);
+  // After a rewind, frames below replay_until_ are made again from changes_ (replay_next_ is the
+  // next one to apply), and those below deliver_from_ are not sent: the stream resumes there.
+  int64_t replay_until_ ABSL_GUARDED_BY(mu_) = 0;
+  size_t replay_next_ ABSL_GUARDED_BY(mu_) = 0;
+  int64_t deliver_from_ ABSL_GUARDED_BY(mu_) = 0;
+  // A rewind decided while a frame was being stepped: the checkpoint's frame, restored when the
+  // step ends (-1: none).
+  int64_t rewind_to_ ABSL_GUARDED_BY(mu_) = -1;
   bool paused_ ABSL_GUARDED_BY(mu_) = false;
   bool closed_ ABSL_GUARDED_BY(mu_) = false;
   int64_t last_touched_ns_ ABSL_GUARDED_BY(mu_);

@@ -918,14 +918,11 @@ TEST(ServerOptionsTest, OneStepThreadAndOneFastLoopStillStream) {
   ASSERT_NE(server, nullptr);
   EXPECT_EQ(server->PacingDescription(),
             "REALTIME: 1 loop x 1 threads; AS_FAST_AS_READ: 1 loops x 2 threads");
-  // Resuming from the last frame read needs it still retained (256 frames), so what the AS_FAST
-  // stream can have in flight when the reader stops must be less: a fixed 16 KiB HTTP/2 window.
-  // With the window probing loopback's bandwidth it grew so far that the server had written
-  // ~1,000 frames the client never read, and the resume was OUT_OF_RANGE (about one run in four).
-  grpc::ChannelArguments small_window;
-  small_window.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
-  small_window.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 16 * 1024);
-  auto stub = Connect(server->port(), small_window);
+  // A default channel: its HTTP/2 window grows with loopback's bandwidth, and when the reader
+  // stops the server has written ~1,000 frames it never read, more than the 256 retained. The
+  // resume makes them again from the session's checkpoints (before those, it was OUT_OF_RANGE in
+  // about one run in four).
+  auto stub = Connect(server->port());
   grpc::ClientContext cctx;
   SetDeadline(&cctx);
   v1::CreateSessionRequest req;
@@ -949,8 +946,7 @@ TEST(ServerOptionsTest, OneStepThreadAndOneFastLoopStillStream) {
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
 
   // Resumed REALTIME from the frame after the last one read, once the server has seen the cancel:
-  // it may have made more (they are retained and come first, in chunks), and the stream goes on
-  // from exactly there.
+  // it may have made more (retained or made again), and the stream goes on from exactly there.
   ASSERT_TRUE(WaitDetached(stub.get(), created.session_id()));
   grpc::ClientContext rctx;
   SetDeadline(&rctx);

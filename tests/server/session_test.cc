@@ -155,6 +155,169 @@ TEST_F(SessionTest, ResumeFromRetainedFrameHasNoGapOrRepeat) {
   }
 }
 
+// A frame as the client sees it, less the server's wall clock: what a frame made again after a
+// rewind must reproduce.
+std::string Content(const EncodedFrame& encoded) {
+  v1::Frame f = DecodeFrame(encoded);
+  f.clear_server_time_unix_ns();
+  return f.SerializeAsString();
+}
+
+// Reads an AS_FAST_AS_READ stream until `count` more frames have come, checking that they are
+// contiguous from `*next`.
+void ReadFast(PacingLoop& loop, Session& s, FakeSink* sink, int64_t now, int count, int64_t* next,
+              std::vector<SharedFrame>* frames) {
+  for (int tries = 0; count > 0 && tries < 100000; ++tries) {
+    loop.RunOnce(now);
+    for (auto& f : s.TakeFrames(sink, count)) {
+      ASSERT_EQ(f->index, *next);
+      ++*next;
+      --count;
+      frames->push_back(std::move(f));
+    }
+  }
+  ASSERT_EQ(count, 0) << "the stream stalled";
+}
+
+// What an AS_FAST_AS_READ stream had in flight when it broke can be far more than the retained
+// frames (an HTTP/2 window and two socket buffers): the resume makes those frames again from a
+// checkpoint, with the controls and perturbation they had, and goes on from there.
+TEST_F(SessionTest, AsFastResumeFromBeforeTheRetainedFramesMakesThemAgainExactly) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  Session::AttachOptions fast;
+  fast.pacing = v1::PACING_AS_FAST_AS_READ;
+  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  std::vector<SharedFrame> sent;
+  int64_t next = 0;
+  ReadFast(*loop_, *s, sink.get(), now_, 150, &next, &sent);
+  v1::Control run;
+  run.set_named("run");
+  // Up to two chunks are made ahead of the reader: the change applies from the next one made.
+  ASSERT_EQ(*s->SetControl(run, "set_control", now_), s->Info(now_).next_frame());
+  ReadFast(*loop_, *s, sink.get(), now_, 70, &next, &sent);
+  v1::Perturb perturb;
+  perturb.set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.set_delay_frames(20);
+  perturb.set_duration_frames(30);
+  ASSERT_TRUE(s->Perturb(perturb, "perturb", now_).ok());
+  ReadFast(*loop_, *s, sink.get(), now_, 180, &next, &sent);
+  s->Detach(sink.get(), now_);
+  const v1::SessionInfo before = s->Info(now_);
+  const int64_t made = before.next_frame();
+  EXPECT_GE(made, next);
+  EXPECT_EQ(before.retained_from(), 0);  // 50 retained; checkpoints reach back to the start
+  int perturbed = 0;
+  for (const auto& f : sent) perturbed += DecodeFrame(*f).perturbed();
+  EXPECT_EQ(perturbed, 30);
+
+  // The client had read up to frame 122 only.
+  auto sink2 = std::make_shared<FakeSink>();
+  Session::AttachOptions resume = fast;
+  resume.from_frame = 123;
+  auto a = s->Attach(sink2, resume, now_);
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_EQ(a->first_frame, 123);
+  EXPECT_EQ(s->Info(now_).next_frame(), made) << "frames made again are not new frames";
+  // A change made while frames are made again applies from the first new one.
+  v1::Control walk;
+  walk.set_named("walk");
+  ASSERT_EQ(*s->SetControl(walk, "set_control", now_), made);
+  std::vector<SharedFrame> again;
+  int64_t resumed = 123;
+  ReadFast(*loop_, *s, sink2.get(), now_, static_cast<int>(made - 123) + 10, &resumed, &again);
+  for (int64_t i = 123; i < next; ++i) {
+    ASSERT_EQ(Content(*again[i - 123]), Content(*sent[i])) << "frame " << i;
+  }
+  EXPECT_EQ(DecodeFrame(*again[made - 1 - 123]).control().named(), "run");
+  EXPECT_EQ(DecodeFrame(*again[made - 123]).control().named(), "walk");
+}
+
+// A rewind decided while the frame is being stepped takes effect after it; a REALTIME stream may
+// resume an AS_FAST_AS_READ one from before its retained frames, paced from the first frame.
+TEST_F(SessionTest, RewindWaitsForTheStepInFlightAndPacesRealtime) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  Session::AttachOptions fast;
+  fast.pacing = v1::PACING_AS_FAST_AS_READ;
+  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  std::vector<SharedFrame> sent;
+  int64_t next = 0;
+  ReadFast(*loop_, *s, sink.get(), now_, 200, &next, &sent);
+  for (auto& f : s->TakeFrames(sink.get(), 100)) {  // the chunks made ahead
+    ASSERT_EQ(f->index, next++);
+    sent.push_back(std::move(f));
+  }
+  model::Generator* generator;
+  const model::VectorF* control;
+  ASSERT_TRUE(s->BeginStep(now_, &generator, &control));
+  s->Detach(sink.get(), now_);
+  Session::AttachOptions resume;
+  resume.pacing = v1::PACING_REALTIME;
+  resume.from_frame = 60;
+  auto a = s->Attach(sink, resume, now_);
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_EQ(a->first_frame_due_ns, now_);
+  model::Frame frame;
+  ASSERT_TRUE(generator->Step(*control, &frame).ok());
+  EXPECT_EQ(s->EndStep(frame, now_, 0), nullptr) << "made before the rewind: not sent";
+  // Half a second: frames 60..80 are due; the 10 before 60 are made again, not sent.
+  std::vector<SharedFrame> again;
+  for (int i = 0; i < 10; ++i) {
+    loop_->RunOnce(now_ + kSec / 2);
+    for (auto& f : s->TakeFrames(sink.get(), 100)) again.push_back(std::move(f));
+  }
+  ASSERT_EQ(again.size(), 21u);
+  for (size_t i = 0; i < again.size(); ++i) {
+    ASSERT_EQ(again[i]->index, static_cast<int64_t>(60 + i));
+    ASSERT_EQ(Content(*again[i]), Content(*sent[60 + i])) << "frame " << 60 + i;
+  }
+}
+
+// The checkpoints reach back resume_checkpoints x retained_frames frames (64 x 50 here); REALTIME
+// streams, whose client is never far behind, make none and let old ones go.
+TEST_F(SessionTest, ResumeWindowIsBounded) {
+  auto s = NewSession();
+  auto sink = std::make_shared<FakeSink>();
+  Session::AttachOptions fast;
+  fast.pacing = v1::PACING_AS_FAST_AS_READ;
+  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  std::vector<SharedFrame> sent;
+  int64_t next = 0;
+  ReadFast(*loop_, *s, sink.get(), now_, 3500, &next, &sent);
+  s->Detach(sink.get(), now_);
+  const int64_t oldest = s->Info(now_).retained_from();
+  EXPECT_GT(oldest, 0);
+  EXPECT_GE(s->Info(now_).next_frame() - oldest, 64 * 50 - 50);
+  Session::AttachOptions resume = fast;
+  resume.from_frame = oldest - 1;
+  EXPECT_EQ(s->Attach(sink, resume, now_).status().code(), absl::StatusCode::kOutOfRange);
+  resume.from_frame = oldest;
+  ASSERT_TRUE(s->Attach(sink, resume, now_).ok());
+  std::vector<SharedFrame> again;
+  int64_t resumed = oldest;
+  ReadFast(*loop_, *s, sink.get(), now_, 1, &resumed, &again);
+  EXPECT_EQ(Content(*again[0]), Content(*sent[oldest]));
+  // Streamed REALTIME for longer than the window, the session lets its checkpoints go.
+  s->Detach(sink.get(), now_);
+  ASSERT_TRUE(s->Attach(sink, {}, now_).ok());
+  for (int i = 0; i < 1000 && s->Info(now_).retained_from() < s->Info(now_).next_frame() - 50;
+       ++i) {
+    loop_->RunOnce(now_ + 100 * kSec);
+    Drain(*s, sink.get());
+  }
+  EXPECT_EQ(s->Info(now_).retained_from(), s->Info(now_).next_frame() - 50);
+  s->Detach(sink.get(), now_);
+
+  auto realtime = NewSession();
+  ASSERT_TRUE(realtime->Attach(sink, {}, now_).ok());
+  loop_->RunOnce(now_ + 4 * kSec);
+  while (!Drain(*realtime, sink.get()).empty()) loop_->RunOnce(now_ + 4 * kSec);
+  const v1::SessionInfo info = realtime->Info(now_);
+  EXPECT_EQ(info.next_frame(), 161);
+  EXPECT_EQ(info.retained_from(), 161 - 50);
+}
+
 TEST_F(SessionTest, AttachErrors) {
   auto s = NewSession();
   auto sink = std::make_shared<FakeSink>();
