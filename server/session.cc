@@ -357,7 +357,7 @@ void Session::CheckpointIfDueLocked() {
   if (pacing_ == v1::PACING_AS_FAST_AS_READ && limits_.resume_checkpoints > 0 &&
       (checkpoints_.empty() ||
        next_frame_ >= checkpoints_.back().frame + limits_.retained_frames)) {
-    checkpoints_.push_back({next_frame_, generator_, last_control_, perturbed_until_});
+    checkpoints_.push_back({next_frame_, generator_.Snapshot(), last_control_, perturbed_until_});
   }
   if (dropped) {
     while (!changes_.empty() &&

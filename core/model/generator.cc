@@ -234,6 +234,12 @@ absl::Status Generator::Step(const VectorF& control, Frame* out) {
                                 absl::MakeSpan(out, 1), &scratch_);
 }
 
+Generator Generator::Snapshot() const {
+  Generator copy = *this;
+  copy.scratch_ = internal::StepScratch();
+  return copy;
+}
+
 void Generator::BlendTransition(const float* previous_control_features, float* features) {
   const int size = static_cast<int>(blend_offset_.size());
   float* offset = blend_offset_.data();

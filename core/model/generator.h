@@ -106,6 +106,11 @@ class Generator {
   // clip `delay` frames behind the current phase instead of being generated.
   absl::Status Perturb(data::BodyPart part, int delay_frames, int duration_frames);
 
+  // A copy of the state alone, without the working buffers for stepping alone (remade by the
+  // first Step): for keeping many checkpoints to generate again from. It steps bit for bit as
+  // the original would.
+  Generator Snapshot() const;
+
   int64_t frame_index() const { return frame_index_; }
   const Model& model() const { return *model_; }
   const VectorF& code() const { return code_; }  // the latest generated code (for analysis)

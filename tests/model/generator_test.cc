@@ -203,6 +203,38 @@ TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
   }
 }
 
+// A snapshot taken mid-stream (past a switch, during a perturbation and a blend) carries on
+// exactly as the original, stepped alone or in a batch.
+TEST(GeneratorTest, SnapshotStepsBitForBitAsTheOriginal) {
+  const auto& model = ControlOnly();
+  GeneratorOptions options;
+  options.seed = 9;
+  options.feedback_sampling = 0.3f;
+  options.transition_halflife_s = 0.2f;
+  Generator original = *Generator::Create(model, options);
+  const VectorF walk = *ControlPattern(*model, Named("walk"));
+  const VectorF run = *ControlPattern(*model, Named("run"));
+  Frame frame, again;
+  for (int t = 0; t < 12; ++t) ASSERT_TRUE(original.Step(t < 6 ? walk : run, &frame).ok());
+  ASSERT_TRUE(original.Perturb(data::BodyPart::kLeftLeg, 4, 8).ok());
+  ASSERT_TRUE(original.Step(run, &frame).ok());
+  Generator alone = original.Snapshot(), batched = original.Snapshot();
+  Generator* pointer = &batched;
+  BatchStepper stepper;
+  for (int t = 0; t < 30; ++t) {
+    const VectorF& control = t % 10 < 5 ? walk : run;
+    ASSERT_TRUE(original.Step(control, &frame).ok());
+    ASSERT_TRUE(alone.Step(control, &again).ok());
+    ASSERT_TRUE(BitEqual(frame.joint_angles_deg, again.joint_angles_deg)) << t;
+    ASSERT_TRUE(stepper
+                    .Step(absl::MakeConstSpan(&pointer, 1), absl::MakeConstSpan(&control, 1),
+                          absl::MakeSpan(&again, 1))
+                    .ok());
+    ASSERT_TRUE(BitEqual(frame.joint_angles_deg, again.joint_angles_deg)) << t;
+    ASSERT_EQ(frame.index, again.index);
+  }
+}
+
 // One step with an inferred control layer, evaluated directly: each Gibbs step samples every
 // control unit from sigmoid(c + B past + W' v + prior (2 p - 1)) with the generator's own random
 // numbers, then sets the code to sigmoid(b + A past + W h).
