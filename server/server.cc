@@ -40,6 +40,10 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.max_frames_per_chunk < 1 || options.max_frames_per_chunk > 4096) {
     return absl::InvalidArgumentError("max_frames_per_chunk must be in [1, 4096]");
   }
+  // Every session holds up to this many frames (a few hundred bytes each).
+  if (options.retained_frames < 1 || options.retained_frames > 65536) {
+    return absl::InvalidArgumentError("retained_frames must be in [1, 65536]");
+  }
   if (options.resume_checkpoints < 0 || options.resume_checkpoints > 4096) {
     return absl::InvalidArgumentError("resume_checkpoints must be in [0, 4096]");
   }
@@ -68,7 +72,7 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   ro.max_sessions = options.max_sessions;
   ro.idle_ttl_ns = absl::ToInt64Nanoseconds(options.idle_ttl);
   ro.limits.max_frames_per_chunk = options.max_frames_per_chunk;
-  ro.limits.retained_frames = std::max(options.retained_frames, 1);
+  ro.limits.retained_frames = options.retained_frames;
   ro.limits.resume_checkpoints = options.resume_checkpoints;
   const int fast_loops =
       options.fast_loops > 0 ? options.fast_loops : std::min(2 * AvailableCpus(), 16);

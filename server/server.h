@@ -25,7 +25,7 @@ struct ServerOptions {
   int max_sessions = 1000;
   absl::Duration idle_ttl = absl::Minutes(5);
   int max_frames_per_chunk = 64;
-  int retained_frames = 256;
+  int retained_frames = 256;  // in [1, 65536]
   // AS_FAST_AS_READ sessions keep this many generator checkpoints, one every retained_frames
   // frames, so that a resume from before the retained frames (a client that read far less than
   // its connection had buffered) regenerates them exactly (SessionLimits). In [0, 4096].

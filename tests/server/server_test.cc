@@ -888,6 +888,10 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
   const Case cases[] = {
       {"max_sessions", [](ServerOptions* o) { o->max_sessions = 0; }},
       {"max_frames_per_chunk", [](ServerOptions* o) { o->max_frames_per_chunk = 4097; }},
+      {"retained_frames", [](ServerOptions* o) { o->retained_frames = 0; }},
+      {"retained_frames", [](ServerOptions* o) { o->retained_frames = 65537; }},
+      {"resume_checkpoints", [](ServerOptions* o) { o->resume_checkpoints = -1; }},
+      {"resume_checkpoints", [](ServerOptions* o) { o->resume_checkpoints = 4097; }},
       {"step_threads", [](ServerOptions* o) { o->step_threads = -1; }},
       {"step_threads", [](ServerOptions* o) { o->step_threads = 257; }},
       {"fast_loops", [](ServerOptions* o) { o->fast_loops = -1; }},
