@@ -44,8 +44,8 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.retained_frames < 1 || options.retained_frames > 65536) {
     return absl::InvalidArgumentError("retained_frames must be in [1, 65536]");
   }
-  if (options.resume_checkpoints < 0 || options.resume_checkpoints > 4096) {
-    return absl::InvalidArgumentError("resume_checkpoints must be in [0, 4096]");
+  if (options.resume_window_frames < 0 || options.resume_window_frames > (1 << 22)) {
+    return absl::InvalidArgumentError("resume_window_frames must be in [0, 4194304]");
   }
   if (options.fast_loops < 0 || options.fast_loops > 64) {
     return absl::InvalidArgumentError("fast_loops must be in [0, 64]");
@@ -73,7 +73,7 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   ro.idle_ttl_ns = absl::ToInt64Nanoseconds(options.idle_ttl);
   ro.limits.max_frames_per_chunk = options.max_frames_per_chunk;
   ro.limits.retained_frames = options.retained_frames;
-  ro.limits.resume_checkpoints = options.resume_checkpoints;
+  ro.limits.resume_window_frames = options.resume_window_frames;
   const int fast_loops =
       options.fast_loops > 0 ? options.fast_loops : std::min(2 * AvailableCpus(), 16);
   ro.pacing_shards = 1 + fast_loops;

@@ -26,10 +26,11 @@ struct ServerOptions {
   absl::Duration idle_ttl = absl::Minutes(5);
   int max_frames_per_chunk = 64;
   int retained_frames = 256;  // in [1, 65536]
-  // AS_FAST_AS_READ sessions keep this many generator checkpoints, one every retained_frames
-  // frames, so that a resume from before the retained frames (a client that read far less than
-  // its connection had buffered) regenerates them exactly (SessionLimits). In [0, 4096].
-  int resume_checkpoints = 64;
+  // How far back an AS_FAST_AS_READ stream can resume from, in frames: its session keeps 64
+  // generator checkpoints over them, so that a resume from before the retained frames (a client
+  // that read far less than its connection had buffered) makes them again exactly
+  // (SessionLimits). 0 = the retained frames only. In [0, 4194304].
+  int resume_window_frames = 65536;
   // Threads that generate REALTIME frames (and build their messages), in [0, 256]; 0 = one per
   // CPU the process may run on, at most 8. Each wake of the REALTIME pacing loop is shared by them
   // (PacingLoop).

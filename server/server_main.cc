@@ -22,9 +22,10 @@ ABSL_FLAG(int, max_sessions, 1000,
 ABSL_FLAG(absl::Duration, idle_ttl, absl::Minutes(5), "Detached sessions are evicted after this");
 ABSL_FLAG(int, max_frames_per_chunk, 64, "Cap on frames per AS_FAST_AS_READ message");
 ABSL_FLAG(int, retained_frames, 256, "Frames kept per session for resuming after a disconnect");
-ABSL_FLAG(int, resume_checkpoints, 64,
-          "AS_FAST_AS_READ sessions: generator checkpoints kept, one every retained_frames "
-          "frames, to resume from further back than the retained frames (regenerated exactly)");
+ABSL_FLAG(int, resume_window_frames, 65536,
+          "AS_FAST_AS_READ sessions: how many frames back a stream can resume from (64 generator "
+          "checkpoints over them; frames older than the retained ones are made again exactly); "
+          "0 = the retained frames only");
 ABSL_FLAG(int, step_threads, 0,
           "Threads generating REALTIME frames and building their messages (0 = one per CPU "
           "available, at most 8)");
@@ -75,7 +76,7 @@ int main(int argc, char** argv) {
   options.idle_ttl = absl::GetFlag(FLAGS_idle_ttl);
   options.max_frames_per_chunk = absl::GetFlag(FLAGS_max_frames_per_chunk);
   options.retained_frames = absl::GetFlag(FLAGS_retained_frames);
-  options.resume_checkpoints = absl::GetFlag(FLAGS_resume_checkpoints);
+  options.resume_window_frames = absl::GetFlag(FLAGS_resume_window_frames);
   options.fast_loops = absl::GetFlag(FLAGS_fast_loops);
   options.step_threads = absl::GetFlag(FLAGS_step_threads);
   options.realtime_lead = absl::GetFlag(FLAGS_realtime_lead);

@@ -332,38 +332,46 @@ std::shared_ptr<const ResolvedControl> Session::ApplyChangesLocked() {
     return last_control_;
   }
   CheckpointIfDueLocked();  // the state before this frame's changes
-  const bool recording = !checkpoints_.empty();
   for (const PendingPerturb& p : pending_perturbs_) {
     ApplyPerturbLocked(p);
-    if (recording) changes_.push_back({next_frame_, nullptr, p});
+    RecordChangeLocked({next_frame_, nullptr, p});
   }
   pending_perturbs_.clear();
   if (control_ != last_control_) {
     last_control_ = control_;
-    if (recording) changes_.push_back({next_frame_, control_, {}});
+    RecordChangeLocked({next_frame_, control_, {}});
   }
   return last_control_;
 }
 
 void Session::CheckpointIfDueLocked() {
-  // The window reaches back resume_checkpoints x retained_frames frames whatever the pacing, so
-  // that a REALTIME stream after an AS_FAST_AS_READ one lets the checkpoints and changes go.
-  const int64_t window = int64_t{limits_.resume_checkpoints} * limits_.retained_frames;
-  bool dropped = false;
+  // The window reaches back resume_window_frames whatever the pacing, so that a REALTIME stream
+  // after an AS_FAST_AS_READ one lets the checkpoints and changes go.
+  const int64_t window = limits_.resume_window_frames;
   while (!checkpoints_.empty() && checkpoints_.front().frame < next_frame_ - window) {
-    checkpoints_.pop_front();
-    dropped = true;
+    DropOldestCheckpointLocked();
   }
-  if (pacing_ == v1::PACING_AS_FAST_AS_READ && limits_.resume_checkpoints > 0 &&
-      (checkpoints_.empty() ||
-       next_frame_ >= checkpoints_.back().frame + limits_.retained_frames)) {
+  if (pacing_ != v1::PACING_AS_FAST_AS_READ || window <= 0) return;
+  const int64_t interval =
+      std::max<int64_t>(1, (window + kResumeCheckpoints - 1) / kResumeCheckpoints);
+  if (checkpoints_.empty() || next_frame_ >= checkpoints_.back().frame + interval) {
     checkpoints_.push_back({next_frame_, generator_.Snapshot(), last_control_, perturbed_until_});
   }
-  if (dropped) {
-    while (!changes_.empty() &&
-           (checkpoints_.empty() || changes_.front().frame < checkpoints_.front().frame)) {
-      changes_.pop_front();
-    }
+}
+
+void Session::RecordChangeLocked(AppliedChange change) {
+  if (checkpoints_.empty()) return;  // nothing to replay from
+  changes_.push_back(std::move(change));
+  while (static_cast<int>(changes_.size()) > kMaxRecordedChanges && !checkpoints_.empty()) {
+    DropOldestCheckpointLocked();
+  }
+}
+
+void Session::DropOldestCheckpointLocked() {
+  checkpoints_.pop_front();
+  while (!changes_.empty() &&
+         (checkpoints_.empty() || changes_.front().frame < checkpoints_.front().frame)) {
+    changes_.pop_front();
   }
 }
 

@@ -37,14 +37,21 @@ class StreamSink {
 struct SessionLimits {
   int retained_frames = 256;  // frames kept for a resume, re-sent as they were
   // An AS_FAST_AS_READ stream is written ahead of what its client has read by as much as the
-  // HTTP/2 window and the two sockets hold, which can be thousands of frames: more than are
-  // retained. While one is attached, the session keeps a copy of its generator every
-  // `retained_frames` frames, up to this many, and a resume from before the retained frames
-  // restores the nearest one and generates those frames again, bit for bit (0 = never).
-  int resume_checkpoints = 64;
+  // HTTP/2 window and the sockets on the way hold: thousands of frames on loopback, ~20,000
+  // through a proxy, far more than are retained. While one is attached, the session keeps
+  // kResumeCheckpoints copies of its generator spread over the last `resume_window_frames`
+  // frames, and a resume from before the retained frames restores the nearest one and generates
+  // those frames again, bit for bit (0 = no checkpoints).
+  int resume_window_frames = 65536;
   int realtime_outbox = 8;        // frames generated but not yet written, REALTIME
   int max_frames_per_chunk = 64;  // server cap for AS_FAST_AS_READ chunks
 };
+
+// Checkpoints per session across the resume window (~4 KB each for the default model), and the
+// most changes of control or perturbations recorded to replay from them (older checkpoints go
+// first when a client changes the control more often).
+inline constexpr int kResumeCheckpoints = 64;
+inline constexpr int kMaxRecordedChanges = 4096;
 
 struct StreamCounters {
   int64_t frames_sent = 0;
@@ -156,6 +163,21 @@ class Session : public std::enable_shared_from_this<Session> {
     int delay;
     int duration;
   };
+  // Resumption beyond the retained frames. A checkpoint is the state before frame `frame` is
+  // made; `changes_` records, from the oldest checkpoint on, every control change and
+  // perturbation with the frame it was applied to, so that the frames from a checkpoint on can be
+  // made again exactly as they were.
+  struct Checkpoint {
+    int64_t frame;
+    model::Generator generator;
+    std::shared_ptr<const ResolvedControl> last_control;
+    int64_t perturbed_until;
+  };
+  struct AppliedChange {
+    int64_t frame;
+    std::shared_ptr<const ResolvedControl> control;  // null: a perturbation
+    PendingPerturb perturb;
+  };
 
   Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
           model::Generator generator, ResolvedControl control, uint64_t seed,
@@ -176,6 +198,9 @@ class Session : public std::enable_shared_from_this<Session> {
   // BeginStep's halves: the changes frame next_frame_ is made with, and the checkpoints.
   std::shared_ptr<const ResolvedControl> ApplyChangesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CheckpointIfDueLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void DropOldestCheckpointLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Records a change for replay while there is a checkpoint to replay it from.
+  void RecordChangeLocked(AppliedChange change) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void ApplyPerturbLocked(const PendingPerturb& p) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Restores the checkpoint made at frame rewind_to_ (not while stepping).
   void RewindLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -204,21 +229,7 @@ class Session : public std::enable_shared_from_this<Session> {
   // The control frame next_frame_ - 1 was made with (the initial one before any frame).
   std::shared_ptr<const ResolvedControl> last_control_ ABSL_GUARDED_BY(mu_);
 
-  // Resumption beyond the retained frames. A checkpoint is the state before frame `frame` is
-  // made; `changes_` records, from the oldest checkpoint on, every control change and
-  // perturbation with the frame it was applied to, so that the frames from a checkpoint on can be
-  // made again exactly as they were.
-  struct Checkpoint {
-    int64_t frame;
-    model::Generator generator;
-    std::shared_ptr<const ResolvedControl> last_control;
-    int64_t perturbed_until;
-  };
-  struct AppliedChange {
-    int64_t frame;
-    std::shared_ptr<const ResolvedControl> control;  // null: a perturbation
-    PendingPerturb perturb;
-  };
+  // Resumption beyond the retained frames (Checkpoint, AppliedChange above).
   std::deque<Checkpoint> checkpoints_ ABSL_GUARDED_BY(mu_);
   std::deque<AppliedChange> changes_ ABSL_GUARDED_BY(mu_);
   // After a rewind, frames below replay_until_ are made again from changes_ (replay_next_ is the

@@ -20,6 +20,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/notification.h"
+#include "absl/time/clock.h"
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
 #include "core/io/model_file.h"
@@ -394,6 +395,56 @@ TEST(MotionClientTest, ResumesAfterTheConnectionIsReset) {
   EXPECT_EQ(c.gaps, 0);
   EXPECT_EQ(c.repeats, 0);
   for (size_t i = 0; i < frames.size(); ++i) ASSERT_EQ(frames[i].index(), static_cast<int64_t>(i));
+}
+
+// AS_FAST_AS_READ through a proxy: while the reader dawdles, the server fills the HTTP/2 window
+// and four socket buffers, thousands of frames beyond what was read and far more than the 256
+// it retains. After the reset the client resumes from the frame after the last one it got; the
+// server makes the missing frames again, and they are the frames an unbroken stream of the same
+// seed gives, bit for bit.
+TEST(MotionClientTest, ResumesAnAsFastStreamFarBehindWhatWasWritten) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  auto client = ConnectTo(absl::StrCat("127.0.0.1:", proxy.port()));
+  constexpr int kFrames = 3000;
+  auto stream_frames = [&](bool reset) {
+    const std::string session = CreateSession(*client);
+    StreamOptions options;
+    options.pacing = v1::PACING_AS_FAST_AS_READ;
+    options.max_frames = kFrames;
+    options.queue_capacity = 64;
+    std::vector<v1::Frame> frames;
+    auto stream = client->Stream(session, options);
+    EXPECT_TRUE(stream.ok());
+    if (!stream.ok()) return frames;
+    while (frames.size() < kFrames) {
+      auto f = (*stream)->Next(absl::Seconds(10));
+      if (!f.has_value()) break;
+      frames.push_back(std::move(f->frame));
+      if (reset && frames.size() == 200) {
+        absl::SleepFor(absl::Milliseconds(300));  // the server writes all the connection holds
+        proxy.ResetAll();
+      }
+    }
+    const absl::Status finished = (*stream)->Finish();
+    EXPECT_TRUE(finished.ok()) << (reset ? "with" : "without") << " the reset: " << finished;
+    const StreamCounters c = (*stream)->counters();
+    EXPECT_EQ(c.reconnects, reset ? 1 : 0);
+    EXPECT_EQ(c.gaps, 0);
+    EXPECT_EQ(c.repeats, 0);
+    return frames;
+  };
+  const std::vector<v1::Frame> broken = stream_frames(true);
+  const std::vector<v1::Frame> whole = stream_frames(false);
+  ASSERT_EQ(broken.size(), static_cast<size_t>(kFrames));
+  ASSERT_EQ(whole.size(), static_cast<size_t>(kFrames));
+  for (int i = 0; i < kFrames; ++i) {
+    ASSERT_EQ(broken[i].index(), i);
+    ASSERT_EQ(broken[i].joint_angles_deg_size(), whole[i].joint_angles_deg_size());
+    for (int j = 0; j < whole[i].joint_angles_deg_size(); ++j) {
+      ASSERT_EQ(broken[i].joint_angles_deg(j), whole[i].joint_angles_deg(j))
+          << "frame " << i << " angle " << j;
+    }
+  }
 }
 
 TEST(MotionClientTest, ClosingTheSessionEndsTheStreamWithAnError) {

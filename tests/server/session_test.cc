@@ -35,6 +35,7 @@ class SessionTest : public ::testing::Test {
     ro.max_sessions = 3;
     ro.idle_ttl_ns = 10 * kSec;
     ro.limits.retained_frames = 50;
+    ro.limits.resume_window_frames = 64 * 50;  // a checkpoint every 50 frames
     ro.limits.max_frames_per_chunk = 8;
     registry_ = std::make_unique<SessionRegistry>(
         &models_, ro, [this](const std::string& l) { log_.push_back(l); });
@@ -274,8 +275,8 @@ TEST_F(SessionTest, RewindWaitsForTheStepInFlightAndPacesRealtime) {
   }
 }
 
-// The checkpoints reach back resume_checkpoints x retained_frames frames (64 x 50 here); REALTIME
-// streams, whose client is never far behind, make none and let old ones go.
+// The checkpoints reach back resume_window_frames (3,200 here); REALTIME streams, whose client is
+// never far behind, make none and let old ones go.
 TEST_F(SessionTest, ResumeWindowIsBounded) {
   auto s = NewSession();
   auto sink = std::make_shared<FakeSink>();
@@ -316,6 +317,50 @@ TEST_F(SessionTest, ResumeWindowIsBounded) {
   const v1::SessionInfo info = realtime->Info(now_);
   EXPECT_EQ(info.next_frame(), 161);
   EXPECT_EQ(info.retained_from(), 161 - 50);
+}
+
+// A client that changes the control every other frame makes the session record that many
+// changes to replay; past kMaxRecordedChanges the oldest checkpoints go, so memory stays bounded
+// and the window shrinks instead.
+TEST_F(SessionTest, RecordedChangesAreBounded) {
+  RegistryOptions ro;
+  ro.limits.max_frames_per_chunk = 1;
+  SessionRegistry registry(&models_, ro, [](const std::string&) {});
+  PacingLoop loop(&registry);
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  auto s = *registry.Create(req, now_);
+  auto sink = std::make_shared<FakeSink>();
+  Session::AttachOptions fast;
+  fast.pacing = v1::PACING_AS_FAST_AS_READ;
+  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  std::vector<SharedFrame> sent;
+  v1::Control control;
+  for (int i = 0; sent.size() < 20000 && i < 100000; ++i) {
+    control.set_named(i % 2 ? "run" : "walk");
+    ASSERT_TRUE(s->SetControl(control, "set_control", now_).ok());
+    loop.RunOnce(now_);
+    for (auto& f : s->TakeFrames(sink.get(), 10)) {
+      ASSERT_EQ(f->index, static_cast<int64_t>(sent.size()));
+      sent.push_back(std::move(f));
+    }
+  }
+  ASSERT_EQ(sent.size(), 20000u);
+  s->Detach(sink.get(), now_);
+  const v1::SessionInfo info = s->Info(now_);
+  const int64_t span = info.next_frame() - info.retained_from();
+  EXPECT_GT(info.retained_from(), 0) << "the 65,536-frame window alone would reach frame 0";
+  EXPECT_GT(span, ro.limits.retained_frames);
+  EXPECT_LE(span, 2 * kMaxRecordedChanges + 65536 / kResumeCheckpoints + 2);
+  Session::AttachOptions resume = fast;
+  resume.from_frame = info.retained_from();
+  ASSERT_TRUE(s->Attach(sink, resume, now_).ok());
+  std::vector<SharedFrame> again;
+  int64_t next = info.retained_from();
+  ReadFast(loop, *s, sink.get(), now_, 100, &next, &again);
+  for (int i = 0; i < 100; ++i) {
+    ASSERT_EQ(Content(*again[i]), Content(*sent[info.retained_from() + i])) << i;
+  }
 }
 
 TEST_F(SessionTest, AttachErrors) {
