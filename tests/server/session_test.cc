@@ -51,6 +51,18 @@ class SessionTest : public ::testing::Test {
     return s.ok() ? *s : nullptr;
   }
 
+  static Session::AttachOptions Fast() {
+    Session::AttachOptions fast;
+    fast.pacing = v1::PACING_AS_FAST_AS_READ;
+    return fast;
+  }
+  // A new session with an AS_FAST_AS_READ stream to `sink` attached (null on failure).
+  std::shared_ptr<Session> NewFastSession(const std::shared_ptr<FakeSink>& sink) {
+    auto s = NewSession();
+    if (s == nullptr || !s->Attach(sink, Fast(), now_).ok()) return nullptr;
+    return s;
+  }
+
   // Drains everything the sink has, returns frame indices.
   std::vector<int64_t> Drain(Session& s, FakeSink* sink,
                              std::vector<SharedFrame>* frames = nullptr) {
@@ -184,11 +196,9 @@ void ReadFast(PacingLoop& loop, Session& s, FakeSink* sink, int64_t now, int cou
 // frames (an HTTP/2 window and two socket buffers): the resume makes those frames again from a
 // checkpoint, with the controls and perturbation they had, and goes on from there.
 TEST_F(SessionTest, AsFastResumeFromBeforeTheRetainedFramesMakesThemAgainExactly) {
-  auto s = NewSession();
   auto sink = std::make_shared<FakeSink>();
-  Session::AttachOptions fast;
-  fast.pacing = v1::PACING_AS_FAST_AS_READ;
-  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  auto s = NewFastSession(sink);
+  ASSERT_NE(s, nullptr);
   std::vector<SharedFrame> sent;
   int64_t next = 0;
   ReadFast(*loop_, *s, sink.get(), now_, 150, &next, &sent);
@@ -214,7 +224,7 @@ TEST_F(SessionTest, AsFastResumeFromBeforeTheRetainedFramesMakesThemAgainExactly
 
   // The client had read up to frame 122 only.
   auto sink2 = std::make_shared<FakeSink>();
-  Session::AttachOptions resume = fast;
+  Session::AttachOptions resume = Fast();
   resume.from_frame = 123;
   auto a = s->Attach(sink2, resume, now_);
   ASSERT_TRUE(a.ok()) << a.status();
@@ -237,11 +247,9 @@ TEST_F(SessionTest, AsFastResumeFromBeforeTheRetainedFramesMakesThemAgainExactly
 // A rewind decided while the frame is being stepped takes effect after it; a REALTIME stream may
 // resume an AS_FAST_AS_READ one from before its retained frames, paced from the first frame.
 TEST_F(SessionTest, RewindWaitsForTheStepInFlightAndPacesRealtime) {
-  auto s = NewSession();
   auto sink = std::make_shared<FakeSink>();
-  Session::AttachOptions fast;
-  fast.pacing = v1::PACING_AS_FAST_AS_READ;
-  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  auto s = NewFastSession(sink);
+  ASSERT_NE(s, nullptr);
   std::vector<SharedFrame> sent;
   int64_t next = 0;
   ReadFast(*loop_, *s, sink.get(), now_, 200, &next, &sent);
@@ -278,11 +286,9 @@ TEST_F(SessionTest, RewindWaitsForTheStepInFlightAndPacesRealtime) {
 // The checkpoints reach back resume_window_frames (3,200 here); REALTIME streams, whose client is
 // never far behind, make none and let old ones go.
 TEST_F(SessionTest, ResumeWindowIsBounded) {
-  auto s = NewSession();
   auto sink = std::make_shared<FakeSink>();
-  Session::AttachOptions fast;
-  fast.pacing = v1::PACING_AS_FAST_AS_READ;
-  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  auto s = NewFastSession(sink);
+  ASSERT_NE(s, nullptr);
   std::vector<SharedFrame> sent;
   int64_t next = 0;
   ReadFast(*loop_, *s, sink.get(), now_, 3500, &next, &sent);
@@ -290,7 +296,7 @@ TEST_F(SessionTest, ResumeWindowIsBounded) {
   const int64_t oldest = s->Info(now_).retained_from();
   EXPECT_GT(oldest, 0);
   EXPECT_GE(s->Info(now_).next_frame() - oldest, 64 * 50 - 50);
-  Session::AttachOptions resume = fast;
+  Session::AttachOptions resume = Fast();
   resume.from_frame = oldest - 1;
   EXPECT_EQ(s->Attach(sink, resume, now_).status().code(), absl::StatusCode::kOutOfRange);
   resume.from_frame = oldest;
@@ -331,9 +337,7 @@ TEST_F(SessionTest, RecordedChangesAreBounded) {
   req.set_model("walkrun");
   auto s = *registry.Create(req, now_);
   auto sink = std::make_shared<FakeSink>();
-  Session::AttachOptions fast;
-  fast.pacing = v1::PACING_AS_FAST_AS_READ;
-  ASSERT_TRUE(s->Attach(sink, fast, now_).ok());
+  ASSERT_TRUE(s->Attach(sink, Fast(), now_).ok());
   std::vector<SharedFrame> sent;
   v1::Control control;
   for (int i = 0; sent.size() < 20000 && i < 100000; ++i) {
@@ -352,7 +356,7 @@ TEST_F(SessionTest, RecordedChangesAreBounded) {
   EXPECT_GT(info.retained_from(), 0) << "the 65,536-frame window alone would reach frame 0";
   EXPECT_GT(span, ro.limits.retained_frames);
   EXPECT_LE(span, 2 * kMaxRecordedChanges + 65536 / kResumeCheckpoints + 2);
-  Session::AttachOptions resume = fast;
+  Session::AttachOptions resume = Fast();
   resume.from_frame = info.retained_from();
   ASSERT_TRUE(s->Attach(sink, resume, now_).ok());
   std::vector<SharedFrame> again;
