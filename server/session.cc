@@ -166,7 +166,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   rewind_to_ = -1;
   const int64_t retained_from = RetainedFromLocked();
   // While frames are being made again, those up to replay_until_ have been made before.
-  const int64_t made_until = std::max(next_frame_, replay_until_);
+  const int64_t made_until = MadeUntilLocked();
   const int64_t first = options.from_frame.value_or(made_until);
   if (first < ResumableFromLocked() || first > made_until) {
     return absl::OutOfRangeError(absl::StrCat("attach.from_frame ", first,
@@ -304,9 +304,9 @@ bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
   int64_t next_due;
   if (stepping_ || FramesWantedLocked(now_ns, &next_due) <= 0) return false;
   stepping_ = true;
-  stepping_control_ = ApplyChangesLocked();
+  ApplyChangesLocked();
   *generator = &generator_;
-  *control = &stepping_control_->pattern;
+  *control = &last_control_->pattern;  // stays: last_control_ changes only between steps
   return true;
 }
 
@@ -318,7 +318,7 @@ void Session::ApplyPerturbLocked(const PendingPerturb& p) {
   }
 }
 
-std::shared_ptr<const ResolvedControl> Session::ApplyChangesLocked() {
+void Session::ApplyChangesLocked() {
   if (next_frame_ < replay_until_) {
     // Made again: the changes this frame was made with the first time, in their order.
     while (replay_next_ < changes_.size() && changes_[replay_next_].frame == next_frame_) {
@@ -329,7 +329,7 @@ std::shared_ptr<const ResolvedControl> Session::ApplyChangesLocked() {
         ApplyPerturbLocked(change.perturb);
       }
     }
-    return last_control_;
+    return;
   }
   CheckpointIfDueLocked();  // the state before this frame's changes
   for (const PendingPerturb& p : pending_perturbs_) {
@@ -341,7 +341,6 @@ std::shared_ptr<const ResolvedControl> Session::ApplyChangesLocked() {
     last_control_ = control_;
     RecordChangeLocked({next_frame_, control_, {}});
   }
-  return last_control_;
 }
 
 void Session::CheckpointIfDueLocked() {
@@ -396,7 +395,6 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
                                              int64_t wall_unix_ns) {
   tdbn::MutexLock lock(&mu_);
   stepping_ = false;
-  const std::shared_ptr<const ResolvedControl> control = std::move(stepping_control_);
   std::shared_ptr<EncodedFrame> encoded;
   if (static_cast<int>(retained_.size()) >= limits_.retained_frames &&
       retained_.front().use_count() == 1) {
@@ -408,7 +406,7 @@ std::shared_ptr<StreamSink> Session::EndStep(const model::Frame& frame, int64_t 
   } else {
     encoded = std::make_shared<EncodedFrame>();
   }
-  ToProtoFrame(frame, *control, fps_, model_->layout.root_motion, wall_unix_ns, &scratch_);
+  ToProtoFrame(frame, *last_control_, fps_, model_->layout.root_motion, wall_unix_ns, &scratch_);
   scratch_.set_index(next_frame_);
   scratch_.set_timestamp_ns(static_cast<int64_t>(std::llround(next_frame_ * 1e9 / fps_)));
   scratch_.set_perturbed(next_frame_ < perturbed_until_);
@@ -469,8 +467,7 @@ v1::SessionInfo Session::InfoLocked(int64_t now_ns) const {
   v1::SessionInfo info;
   info.set_session_id(id_);
   info.set_model(model_name_);
-  // Frames being made again after a rewind were made before: the session's next new frame.
-  info.set_next_frame(std::max(next_frame_, replay_until_));
+  info.set_next_frame(MadeUntilLocked());
   *info.mutable_control() = control_->proto;
   info.set_attached(sink_ != nullptr);
   info.set_paused(paused_);

@@ -193,10 +193,15 @@ class Session : public std::enable_shared_from_this<Session> {
   // The first frame that a change made now would reach: the one being stepped is past changing,
   // and frames being generated again (after a rewind) are made as they were the first time.
   int64_t NextUnsteppedLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_) {
-    return std::max(next_frame_ + (stepping_ ? 1 : 0), replay_until_);
+    return std::max(next_frame_ + (stepping_ ? 1 : 0), MadeUntilLocked());
   }
-  // BeginStep's halves: the changes frame next_frame_ is made with, and the checkpoints.
-  std::shared_ptr<const ResolvedControl> ApplyChangesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The first frame never made: frames below it being made again after a rewind were made before.
+  int64_t MadeUntilLocked() const ABSL_SHARED_LOCKS_REQUIRED(mu_) {
+    return std::max(next_frame_, replay_until_);
+  }
+  // BeginStep's part: applies the changes frame next_frame_ is made with (last_control_ is its
+  // control) and takes a checkpoint when one is due.
+  void ApplyChangesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CheckpointIfDueLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void DropOldestCheckpointLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Records a change for replay while there is a checkpoint to replay it from.
@@ -220,13 +225,13 @@ class Session : public std::enable_shared_from_this<Session> {
   // Touched by the stepping thread between BeginStep and EndStep, unlocked; by nobody else.
   model::Generator generator_;
   std::shared_ptr<const ResolvedControl> control_ ABSL_GUARDED_BY(mu_);
-  // Between BeginStep and EndStep: the control the step uses (kept alive if control_ changes).
+  // Between BeginStep and EndStep; the step uses last_control_, which only changes between steps.
   bool stepping_ ABSL_GUARDED_BY(mu_) = false;
-  std::shared_ptr<const ResolvedControl> stepping_control_ ABSL_GUARDED_BY(mu_);
   std::vector<PendingPerturb> pending_perturbs_ ABSL_GUARDED_BY(mu_);
   int64_t perturbed_until_ ABSL_GUARDED_BY(mu_) = -1;  // exclusive frame index
   int64_t next_frame_ ABSL_GUARDED_BY(mu_) = 0;
-  // The control frame next_frame_ - 1 was made with (the initial one before any frame).
+  // The control frame next_frame_ - 1 was made with (the initial one before any frame), and,
+  // during a step, the one frame next_frame_ is made with.
   std::shared_ptr<const ResolvedControl> last_control_ ABSL_GUARDED_BY(mu_);
 
   // Resumption beyond the retained frames (Checkpoint, AppliedChange above).
