@@ -5,5 +5,5 @@ endif()
 tdbn_test(server_session_test unit SOURCES session_test.cc pacing_loop_test.cc frame_wire_test.cc
           stream_request_test.cc
           LIBS tdbn_server tdbn_test_support TIMEOUT 60)
-tdbn_test(server_integration_test integration SOURCES server_test.cc
+tdbn_test(server_integration_test integration SOURCES server_test.cc reflection_test.cc
           LIBS tdbn_server tdbn_test_support TIMEOUT 120)
