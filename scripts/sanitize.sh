@@ -20,6 +20,25 @@ esac
 scripts/install-deps.sh
 jobs=${JOBS:-$(nproc)}
 summary=()
+
+# The integration tests share one walk/run model that each build trains once and caches
+# (tests/common/test_model.cc), in seconds in the release build but slowly under a sanitizer, in
+# every test process that starts before the cache exists. When the release build's cached model is
+# newer than every source it is trained from, the sanitizer build starts from a copy (with a new
+# mtime, so that it counts as fresh there). Nothing goes unchecked: training is single-threaded
+# (nothing for TSan to see), and ASan runs it in the model unit tests on their own small models.
+seed_test_model() {
+  local release_cache=build/release/test_cache/walkrun.tdbn
+  local cache=build/$1/test_cache/walkrun.tdbn
+  [ -f "$release_cache" ] || return 0
+  [ -f "$cache" ] && [ "$cache" -nt "$release_cache" ] && return 0
+  if [ -n "$(find core tests/common data/cmu CMakeLists.txt -newer "$release_cache" -print -quit)" ]; then
+    return 0  # its sources changed since: the sanitizer build trains its own
+  fi
+  mkdir -p "$(dirname "$cache")"
+  cp "$release_cache" "$cache.tmp" && mv "$cache.tmp" "$cache"
+  echo "sanitize: $1: test model copied from the release build's cache"
+}
 for preset in "${presets[@]}"; do
   start=$(date +%s)
   cmake --preset "$preset" >/dev/null
@@ -30,6 +49,7 @@ for preset in "${presets[@]}"; do
   if [ "$preset" = tsan ]; then targets+=(tsan_canary); fi
   cmake --build "build/$preset" -j "$jobs" --target "${targets[@]}"
   built=$(date +%s)
+  seed_test_model "$preset"
   reports=$PWD/build/$preset/sanitizer-reports
   rm -rf "$reports"
   mkdir -p "$reports"
