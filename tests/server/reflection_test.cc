@@ -35,10 +35,10 @@ class BlockingCall {
     ok_ = Wait();
   }
   ~BlockingCall() {
-    ctx_.TryCancel();
-    grpc::Status ignored;
-    call_->Finish(&ignored, this);
-    Wait();
+    if (!finished_) {
+      ctx_.TryCancel();
+      Finish();
+    }
     cq_.Shutdown();
     void* tag;
     bool ok;
@@ -53,6 +53,14 @@ class BlockingCall {
     grpc::ByteBuffer buffer(&slice, 1);
     call_->Write(buffer, this);
     return Wait();
+  }
+  // The call's status, once the server has ended it.
+  grpc::Status Finish() {
+    grpc::Status status;
+    call_->Finish(&status, this);
+    Wait();
+    finished_ = true;
+    return status;
   }
   bool WritesDone() {
     call_->WritesDone(this);
@@ -80,6 +88,7 @@ class BlockingCall {
   grpc::CompletionQueue cq_;
   std::unique_ptr<grpc::GenericClientAsyncReaderWriter> call_;
   bool ok_ = false;
+  bool finished_ = false;
 };
 
 // Messages by full name from one pool, built from text.
@@ -181,6 +190,8 @@ class ReflectionTest : public ::testing::Test {
     BlockingCall call(stub_.get(), "/" + service_->full_name() + "/" + method);
     EXPECT_TRUE(call.ok() && call.Write(*request) && call.WritesDone() && call.Read(response.get()))
         << method;
+    const grpc::Status status = call.Finish();
+    EXPECT_TRUE(status.ok()) << method << ": " << status.error_message();
     return response;
   }
 
@@ -249,6 +260,13 @@ TEST_F(ReflectionTest, AClientWithoutTheProtosStreamsAndSteersASession) {
   ASSERT_NE(created, nullptr);
   const std::string id = String(*created, "session_id");
   ASSERT_FALSE(id.empty()) << created->DebugString();
+  {  // Errors reach such a client as status codes.
+    BlockingCall call(stub_.get(), "/tdbn.v1.MotionService/CreateSession");
+    ASSERT_TRUE(call.ok());
+    ASSERT_TRUE(call.Write(*messages.New("tdbn.v1.CreateSessionRequest", "model: 'nope'")));
+    ASSERT_TRUE(call.WritesDone());
+    EXPECT_EQ(call.Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+  }
 
   {
     BlockingCall call(stub_.get(), "/tdbn.v1.MotionService/StreamMotion");
