@@ -30,6 +30,50 @@ absl::Status ValidateModelName(absl::string_view name) {
   return absl::OkStatus();
 }
 
+namespace {
+
+namespace fs = std::filesystem;
+
+// The regular `*.tdbn` files in `dir` (symlinks followed only to regular files), sorted.
+absl::StatusOr<std::vector<fs::path>> ModelFiles(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) {
+    return absl::NotFoundError(absl::StrCat("models directory ", dir, " is not a directory"));
+  }
+  std::vector<fs::path> files;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    // The name we serve is a link's own stem.
+    if (it->path().extension() == ".tdbn" && it->is_regular_file(ec)) files.push_back(it->path());
+  }
+  if (ec) return absl::NotFoundError(absl::StrCat("cannot list ", dir, ": ", ec.message()));
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+}  // namespace
+
+ModelRepository::FileStamp ModelRepository::StampOf(const fs::path& path) {
+  // Taken before the file is read, so that a change made while it loads shows at the next
+  // Reload; a file that cannot be stat'ed gets a stamp no real file has, for the same reason.
+  std::error_code size_error, time_error;
+  FileStamp stamp{fs::file_size(path, size_error), fs::last_write_time(path, time_error)};
+  return size_error || time_error ? FileStamp{} : stamp;
+}
+
+absl::StatusOr<std::shared_ptr<const model::Model>> ModelRepository::LoadFile(
+    const fs::path& path, const Loader& loader) const {
+  const std::string name = path.stem().string();
+  auto failed = [&](const absl::Status& s) {
+    return absl::Status(s.code(), absl::StrCat(path.string(), ": ", s.message()));
+  };
+  if (absl::Status s = ValidateModelName(name); !s.ok()) return failed(s);
+  absl::StatusOr<model::Model> m = loader(path.string());
+  if (!m.ok()) return failed(m.status());
+  m->name = name;
+  if (absl::Status s = m->Validate(); !s.ok()) return failed(s);
+  return std::make_shared<const model::Model>(*std::move(m));
+}
+
 absl::Status ModelRepository::Add(const std::string& name,
                                   std::shared_ptr<const model::Model> model) {
   if (absl::Status s = ValidateModelName(name); !s.ok()) return s;
@@ -37,7 +81,9 @@ absl::Status ModelRepository::Add(const std::string& name,
   if (absl::Status s = model->Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("model ", name, ": ", s.message()));
   }
-  if (!models_.emplace(name, std::move(model)).second) {
+  absl::MutexLock reload(&reload_mu_);  // a Reload in flight would swap this entry away
+  absl::MutexLock lock(&mu_);
+  if (!models_.emplace(name, Entry{std::move(model), std::nullopt}).second) {
     return absl::AlreadyExistsError(absl::StrCat("model ", name, " is already loaded"));
   }
   return absl::OkStatus();
@@ -45,50 +91,100 @@ absl::Status ModelRepository::Add(const std::string& name,
 
 absl::Status ModelRepository::LoadDirectory(const std::string& dir, const Loader& loader,
                                             std::vector<std::string>* errors) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) {
-    return absl::NotFoundError(absl::StrCat("models directory ", dir, " is not a directory"));
-  }
-  std::vector<fs::path> files;
-  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
-    // Symlinks are followed only to regular files; the name we serve is the link's stem.
-    if (it->path().extension() == ".tdbn" && it->is_regular_file(ec)) files.push_back(it->path());
-  }
-  if (ec) return absl::NotFoundError(absl::StrCat("cannot list ", dir, ": ", ec.message()));
-  std::sort(files.begin(), files.end());
-  for (const fs::path& path : files) {
-    const std::string name = path.stem().string();
-    if (absl::Status s = ValidateModelName(name); !s.ok()) {
-      errors->push_back(absl::StrCat(path.string(), ": ", s.message()));
-      continue;
-    }
-    absl::StatusOr<model::Model> m = loader(path.string());
+  absl::MutexLock reload(&reload_mu_);
+  absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir);
+  if (!files.ok()) return files.status();
+  for (const fs::path& path : *files) {
+    const FileStamp stamp = StampOf(path);
+    absl::StatusOr<std::shared_ptr<const model::Model>> m = LoadFile(path, loader);
     if (!m.ok()) {
-      errors->push_back(absl::StrCat(path.string(), ": ", m.status().message()));
+      errors->push_back(std::string(m.status().message()));
       continue;
     }
-    m->name = name;
-    if (absl::Status s = Add(name, std::make_shared<const model::Model>(*std::move(m))); !s.ok()) {
-      errors->push_back(absl::StrCat(path.string(), ": ", s.message()));
+    absl::MutexLock lock(&mu_);
+    if (!models_.emplace(path.stem().string(), Entry{*std::move(m), stamp}).second) {
+      errors->push_back(
+          absl::StrCat(path.string(), ": model ", path.stem().string(), " is already loaded"));
     }
   }
+  dir_ = dir;
+  loader_ = loader;
   return absl::OkStatus();
+}
+
+absl::StatusOr<ReloadReport> ModelRepository::Reload() {
+  absl::MutexLock reload(&reload_mu_);
+  if (dir_.empty()) return absl::FailedPreconditionError("no models directory was loaded");
+  absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir_);
+  if (!files.ok()) return files.status();
+  std::map<std::string, Entry, std::less<>> before;
+  {
+    absl::ReaderMutexLock lock(&mu_);
+    before = models_;
+  }
+  ReloadReport report;
+  std::map<std::string, Entry, std::less<>> after;
+  for (const auto& [name, entry] : before) {
+    if (!entry.file) after.emplace(name, entry);  // Add()ed: not the directory's
+  }
+  for (const fs::path& path : *files) {
+    const std::string name = path.stem().string();
+    const auto old = before.find(name);
+    if (old != before.end() && !old->second.file) {
+      report.errors.push_back(absl::StrCat(path.string(), ": model ", name, " is already loaded"));
+      continue;
+    }
+    const bool known = old != before.end();
+    const FileStamp stamp = StampOf(path);
+    if (known && *old->second.file == stamp) {
+      after.emplace(name, old->second);
+      continue;
+    }
+    absl::StatusOr<std::shared_ptr<const model::Model>> m = LoadFile(path, loader_);
+    if (!m.ok()) {
+      report.errors.push_back(std::string(m.status().message()));
+      if (known) after.emplace(name, old->second);
+      continue;
+    }
+    after.emplace(name, Entry{*std::move(m), stamp});
+    (known ? report.replaced : report.added).push_back(name);
+  }
+  for (const auto& [name, entry] : before) {
+    if (entry.file && !after.contains(name)) report.removed.push_back(name);
+  }
+  absl::MutexLock lock(&mu_);
+  models_ = std::move(after);
+  return report;
 }
 
 absl::StatusOr<std::shared_ptr<const model::Model>> ModelRepository::Get(
     absl::string_view name) const {
   if (absl::Status s = ValidateModelName(name); !s.ok()) return s;
+  absl::ReaderMutexLock lock(&mu_);
   auto it = models_.find(name);
   if (it == models_.end())
     return absl::NotFoundError(absl::StrCat("model \"", name, "\" not found"));
-  return it->second;
+  return it->second.model;
 }
 
 std::vector<std::string> ModelRepository::Names() const {
+  absl::ReaderMutexLock lock(&mu_);
   std::vector<std::string> out;
-  for (const auto& [name, m] : models_) out.push_back(name);
+  for (const auto& [name, entry] : models_) out.push_back(name);
   return out;
+}
+
+std::vector<std::pair<std::string, std::shared_ptr<const model::Model>>> ModelRepository::List()
+    const {
+  absl::ReaderMutexLock lock(&mu_);
+  std::vector<std::pair<std::string, std::shared_ptr<const model::Model>>> out;
+  for (const auto& [name, entry] : models_) out.emplace_back(name, entry.model);
+  return out;
+}
+
+int ModelRepository::size() const {
+  absl::ReaderMutexLock lock(&mu_);
+  return static_cast<int>(models_.size());
 }
 
 }  // namespace tdbn::server

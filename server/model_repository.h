@@ -1,15 +1,22 @@
-// The models a server hosts, by name (a .tdbn file's stem). Loaded once at start, read-only after.
+// The models a server hosts, by name (a .tdbn file's stem). Thread-safe: the models directory can
+// be read again while the server runs (Reload), and a session keeps the model it was created with.
 #ifndef TDBN_SERVER_MODEL_REPOSITORY_H_
 #define TDBN_SERVER_MODEL_REPOSITORY_H_
 
+#include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "absl/synchronization/mutex.h"
 #include "core/model/model.h"
 
 namespace tdbn::server {
@@ -18,24 +25,60 @@ namespace tdbn::server {
 // that no name can ever resolve outside the models directory.
 absl::Status ValidateModelName(absl::string_view name);
 
+// What a Reload changed, by model name.
+struct ReloadReport {
+  std::vector<std::string> added, replaced, removed;
+  std::vector<std::string> errors;  // "path: message"; those models stay as they were
+};
+
 class ModelRepository {
  public:
   using Loader = std::function<absl::StatusOr<model::Model>(const std::string& path)>;
 
-  // Adds a model (Validate()d). INVALID_ARGUMENT for a bad name or model, ALREADY_EXISTS.
+  // Adds a model (Validate()d). INVALID_ARGUMENT for a bad name or model, ALREADY_EXISTS. A model
+  // added this way is never touched by Reload.
   absl::Status Add(const std::string& name, std::shared_ptr<const model::Model> model);
   // Loads every regular `*.tdbn` file in `dir` with `loader`; a bad file is reported in `errors`
-  // ("path: message") and skipped. NOT_FOUND if `dir` is not a readable directory.
+  // ("path: message") and skipped. NOT_FOUND if `dir` is not a readable directory. Remembers `dir`
+  // and `loader` for Reload.
   absl::Status LoadDirectory(const std::string& dir, const Loader& loader,
                              std::vector<std::string>* errors);
+  // Reads that directory again: a new file's model is added, a file whose size or modification
+  // time changed is loaded again and its model replaced (sessions created before keep the old
+  // one), and a model whose file is gone is removed (its sessions stream on). A file that fails to
+  // load is reported and its model, if it had one, stays as it was, so that a file caught half
+  // copied never takes a model away. FAILED_PRECONDITION if no directory was loaded; NOT_FOUND
+  // (nothing changed) if it cannot be listed.
+  absl::StatusOr<ReloadReport> Reload();
 
   // NOT_FOUND (naming the model) if absent; INVALID_ARGUMENT for a malformed name.
   absl::StatusOr<std::shared_ptr<const model::Model>> Get(absl::string_view name) const;
   std::vector<std::string> Names() const;  // sorted
-  int size() const { return static_cast<int>(models_.size()); }
+  // Every model with its name, sorted, as of one moment.
+  std::vector<std::pair<std::string, std::shared_ptr<const model::Model>>> List() const;
+  int size() const;
 
  private:
-  std::map<std::string, std::shared_ptr<const model::Model>, std::less<>> models_;
+  // What a loaded file looked like, to tell whether it changed since.
+  struct FileStamp {
+    std::uintmax_t size = 0;
+    std::filesystem::file_time_type modified;
+    bool operator==(const FileStamp&) const = default;
+  };
+  struct Entry {
+    std::shared_ptr<const model::Model> model;
+    std::optional<FileStamp> file;  // absent: Add()ed, not from the directory
+  };
+  static FileStamp StampOf(const std::filesystem::path& path);
+  // Loads one file and names the model after it; the error is "path: message".
+  absl::StatusOr<std::shared_ptr<const model::Model>> LoadFile(const std::filesystem::path& path,
+                                                               const Loader& loader) const;
+
+  absl::Mutex reload_mu_;  // one LoadDirectory or Reload at a time; held while files load
+  std::string dir_ ABSL_GUARDED_BY(reload_mu_);
+  Loader loader_ ABSL_GUARDED_BY(reload_mu_);
+  mutable absl::Mutex mu_;  // the map; held only to read or swap entries, never while loading
+  std::map<std::string, Entry, std::less<>> models_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace tdbn::server

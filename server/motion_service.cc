@@ -725,9 +725,7 @@ grpc::ServerUnaryReactor* MotionServiceImpl::ListModels(grpc::CallbackServerCont
 grpc::Status MotionServiceImpl::HandleListModels(grpc::CallbackServerContext*,
                                                  const v1::ListModelsRequest*,
                                                  v1::ListModelsResponse* resp) {
-  for (const std::string& name : models_->Names()) {
-    *resp->add_models() = ToModelInfo(name, **models_->Get(name));
-  }
+  for (const auto& [name, model] : models_->List()) *resp->add_models() = ToModelInfo(name, *model);
   return grpc::Status::OK;
 }
 

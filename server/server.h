@@ -70,6 +70,8 @@ class TdbnServer {
   void Wait();
 
   SessionRegistry* registry() { return registry_.get(); }
+  // The hosted models; ModelRepository::Reload reads their directory again while serving.
+  ModelRepository* models() { return models_.get(); }
 
  private:
   TdbnServer() = default;

@@ -15,7 +15,8 @@
 #include "tools/cli/mutex_settings.h"
 #include "tools/cli/usage.h"
 
-ABSL_FLAG(std::string, models, "models", "Directory of .tdbn model files (name = file stem)");
+ABSL_FLAG(std::string, models, "models",
+          "Directory of .tdbn model files (name = file stem); SIGHUP reads it again");
 ABSL_FLAG(std::string, listen, "0.0.0.0:50051", "Address to listen on (port 0 = any free port)");
 ABSL_FLAG(int, max_sessions, 1000,
           "Open sessions at most; CreateSession beyond is RESOURCE_EXHAUSTED");
@@ -68,6 +69,7 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   tdbn::server::ServerOptions options;
@@ -120,8 +122,27 @@ int main(int argc, char** argv) {
                    options.auth_token.empty() ? "" : " (token auth)"));
   Log(absl::StrCat("pacing ", (*server)->PacingDescription()));
 
+  // SIGHUP reads the models directory again (new, changed and removed files); SIGINT/SIGTERM stop.
   int sig = 0;
-  sigwait(&signals, &sig);
+  while (sigwait(&signals, &sig) == 0 && sig == SIGHUP) {
+    absl::StatusOr<tdbn::server::ReloadReport> reload = (*server)->models()->Reload();
+    if (!reload.ok()) {
+      Log(absl::StrCat("SIGHUP: models not reloaded: ", reload.status().ToString()));
+      continue;
+    }
+    for (const std::string& e : reload->errors) Log(absl::StrCat("skipped model ", e));
+    for (const std::string& name : reload->added) Log(absl::StrCat("loaded model ", name));
+    for (const std::string& name : reload->replaced) {
+      Log(absl::StrCat("reloaded model ", name, " (open sessions keep the previous one)"));
+    }
+    for (const std::string& name : reload->removed) {
+      Log(absl::StrCat("removed model ", name, " (open sessions stream on)"));
+    }
+    Log(absl::StrCat("SIGHUP: models reloaded from ", dir, ": ", (*server)->models()->size(),
+                     " served, ", reload->added.size(), " added, ", reload->replaced.size(),
+                     " replaced, ", reload->removed.size(), " removed, ", reload->errors.size(),
+                     " skipped"));
+  }
   Log(absl::StrCat("signal ", sig, ": shutting down"));
   (*server)->Shutdown(absl::GetFlag(FLAGS_shutdown_deadline));
   Log("stopped");

@@ -370,6 +370,65 @@ TEST(BadModelFilesTest, GoodModelsAreServedAndBadOnesReported) {
   std::printf("%s", log.c_str());
 }
 
+std::vector<std::string> ModelNames(Stub* stub) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::ListModelsResponse list;
+  EXPECT_TRUE(stub->ListModels(&ctx, {}, &list).ok());
+  std::vector<std::string> names;
+  for (const auto& m : list.models()) names.push_back(m.name());
+  return names;
+}
+
+// SIGHUP reads the models directory again while a stream is open: a model copied in is served, a
+// removed one refuses new sessions, a half-written one is reported and changes nothing, and the
+// open stream goes on without a gap.
+TEST(ReloadTest, SighupServesTheModelsDirectoryAsItIsNowWhileAStreamGoesOn) {
+  TempDir dir;
+  const fs::path models = dir.path() / "models";
+  WriteTestModel(models, "default");
+  WriteTestModel(models, "old");
+  ServerProcess server(models, dir.path());
+  ASSERT_NE(server.port(), 0) << server.process().Stderr();
+  auto stub = Connect(server.port());
+  const std::string id = CreateSession(stub.get());
+  grpc::ClientContext stream_ctx;
+  SetDeadline(&stream_ctx, std::chrono::seconds(60));
+  auto stream = stub->StreamMotion(&stream_ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME));
+  std::vector<v1::Frame> frames = ReadFrames(stream.get(), 20);
+
+  WriteTestModel(models, "new");
+  fs::remove(models / "old.tdbn");
+  const std::string good = *util::ReadFile((models / "default.tdbn").string());
+  ASSERT_TRUE(
+      util::WriteFileAtomically((models / "partial.tdbn").string(), good.substr(0, good.size() / 2))
+          .ok());
+  server.process().Signal(SIGHUP);
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        return server.process().Stderr().find("SIGHUP: models reloaded") != std::string::npos;
+      },
+      std::chrono::seconds(20)))
+      << server.process().Stderr();
+  const std::string log = server.process().Stderr();
+  EXPECT_THAT(log, HasSubstr("loaded model new"));
+  EXPECT_THAT(log, HasSubstr("removed model old"));
+  EXPECT_THAT(log, HasSubstr(absl::StrCat("skipped model ", (models / "partial.tdbn").string())));
+  EXPECT_THAT(log, HasSubstr("2 served, 1 added, 0 replaced, 1 removed, 1 skipped")) << log;
+  EXPECT_EQ(ModelNames(stub.get()), (std::vector<std::string>{"default", "new"}));
+  std::string other;
+  EXPECT_TRUE(TryCreateSession(stub.get(), &other, "new").ok());
+  EXPECT_EQ(TryCreateSession(stub.get(), &other, "old").error_code(), grpc::StatusCode::NOT_FOUND);
+
+  const std::vector<v1::Frame> more = ReadFrames(stream.get(), 20);
+  ASSERT_EQ(more.size(), 20u);
+  EXPECT_EQ(more.front().index(), frames.back().index() + 1);
+  EXPECT_TRUE(server.process().running());
+  stream_ctx.TryCancel();
+  Drain(stream.get());
+}
+
 std::string TinyRecipe() {
   const std::string data = fs::absolute("data/cmu").string();
   return absl::StrCat("name: \"tiny\"\n", "clips { skeleton: \"", data, "/35.asf\" motion: \"",

@@ -1,0 +1,170 @@
+// The models directory read again while serving: added, replaced, removed, and the files that fail.
+#include "server/model_repository.h"
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/io/model_file.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/common/test_model.h"
+
+namespace tdbn::server {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::ElementsAre;
+using ::testing::HasSubstr;
+using ::testing::IsEmpty;
+
+class ModelRepositoryTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ("repo_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  fs::path File(const std::string& name) const { return dir_ / (name + ".tdbn"); }
+  // Writes the test model as `name`, dated `age` seconds ago (so that a rewrite is always seen
+  // as a change, whatever the file system's clock resolution).
+  void Write(const std::string& name, int age = 100) {
+    ASSERT_TRUE(io::WriteModelFile(*testing::WalkRunModel(), File(name).string()).ok());
+    Date(name, age);
+  }
+  void Date(const std::string& name, int age) {
+    fs::last_write_time(File(name), fs::file_time_type::clock::now() - std::chrono::seconds(age));
+  }
+  void Load(ModelRepository* repo) {
+    std::vector<std::string> errors;
+    ASSERT_TRUE(repo->LoadDirectory(dir_.string(), io::ReadModelFile, &errors).ok());
+    EXPECT_THAT(errors, IsEmpty());
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(ModelRepositoryTest, ReloadAddsReplacesAndRemovesWhatTheDirectoryHolds) {
+  Write("a");
+  ModelRepository repo;
+  Load(&repo);
+  const std::shared_ptr<const model::Model> first_a = *repo.Get("a");
+
+  absl::StatusOr<ReloadReport> r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_THAT(r->added, IsEmpty());
+  EXPECT_THAT(r->replaced, IsEmpty());
+  EXPECT_THAT(r->removed, IsEmpty());
+  EXPECT_EQ(*repo.Get("a"), first_a) << "an unchanged file is not loaded again";
+
+  Write("b");
+  Write("a", 50);  // rewritten: a new modification time
+  r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_THAT(r->added, ElementsAre("b"));
+  EXPECT_THAT(r->replaced, ElementsAre("a"));
+  EXPECT_THAT(repo.Names(), ElementsAre("a", "b"));
+  EXPECT_NE(*repo.Get("a"), first_a);
+  EXPECT_EQ((*repo.Get("b"))->name, "b");
+  // What a session created before holds is untouched.
+  EXPECT_EQ(first_a->name, "a");
+  EXPECT_EQ(first_a.use_count(), 1);
+
+  fs::remove(File("b"));
+  r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_THAT(r->removed, ElementsAre("b"));
+  EXPECT_EQ(repo.Get("b").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(repo.size(), 1);
+}
+
+TEST_F(ModelRepositoryTest, AFileThatFailsToLoadKeepsItsModelAndIsReported) {
+  Write("a");
+  ModelRepository repo;
+  Load(&repo);
+  const std::shared_ptr<const model::Model> a = *repo.Get("a");
+  // Caught half copied: the first kilobyte of a model file.
+  fs::resize_file(File("a"), 1024);
+  std::ofstream(File("junk")) << "not a model";
+  absl::StatusOr<ReloadReport> r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->errors.size(), 2u);
+  EXPECT_THAT(r->errors[0], HasSubstr("a.tdbn: "));
+  EXPECT_THAT(r->errors[1], HasSubstr("junk.tdbn: "));
+  EXPECT_THAT(r->replaced, IsEmpty());
+  EXPECT_THAT(r->added, IsEmpty());
+  EXPECT_EQ(*repo.Get("a"), a);
+  EXPECT_THAT(repo.Names(), ElementsAre("a"));
+
+  Write("a", 10);  // copied in full at last
+  r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_THAT(r->replaced, ElementsAre("a"));
+  EXPECT_EQ(r->errors.size(), 1u);  // junk still
+}
+
+TEST_F(ModelRepositoryTest, ModelsAddedInCodeAreNotTheDirectorys) {
+  ModelRepository repo;
+  ASSERT_TRUE(repo.Add("x", testing::WalkRunModel()).ok());
+  EXPECT_EQ(repo.Reload().status().code(), absl::StatusCode::kFailedPrecondition);
+  Load(&repo);
+  Write("x");
+  absl::StatusOr<ReloadReport> r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->errors.size(), 1u);
+  EXPECT_THAT(r->errors[0], HasSubstr("already loaded"));
+  EXPECT_EQ(*repo.Get("x"), testing::WalkRunModel());
+  fs::remove(File("x"));
+  r = repo.Reload();
+  ASSERT_TRUE(r.ok());
+  EXPECT_THAT(r->removed, IsEmpty());
+  EXPECT_THAT(repo.Names(), ElementsAre("x"));
+}
+
+TEST_F(ModelRepositoryTest, ADirectoryThatIsGoneChangesNothing) {
+  Write("a");
+  ModelRepository repo;
+  Load(&repo);
+  fs::remove_all(dir_);
+  EXPECT_EQ(repo.Reload().status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(repo.Names(), ElementsAre("a"));
+  EXPECT_TRUE(repo.Get("a").ok());
+}
+
+// Readers never see a half-swapped map (TSan runs this too).
+TEST_F(ModelRepositoryTest, ReadersRunWhileItReloads) {
+  Write("a");
+  ModelRepository repo;
+  Load(&repo);
+  std::atomic<bool> stop{false};
+  std::atomic<int> failures{0}, reads{0};
+  std::vector<std::thread> readers;
+  for (int t = 0; t < 2; ++t) {
+    readers.emplace_back([&] {
+      while (!stop.load()) {
+        if (!repo.Get("a").ok() || repo.List().empty() || repo.size() < 1) ++failures;
+        ++reads;
+      }
+    });
+  }
+  for (int i = 0; i < 10; ++i) {
+    Date("a", 100 - i);
+    absl::StatusOr<ReloadReport> r = repo.Reload();
+    ASSERT_TRUE(r.ok()) << r.status();
+    EXPECT_THAT(r->replaced, ElementsAre("a"));
+  }
+  stop = true;
+  for (auto& t : readers) t.join();
+  EXPECT_EQ(failures.load(), 0);
+  EXPECT_GT(reads.load(), 0);
+}
+
+}  // namespace
+}  // namespace tdbn::server
