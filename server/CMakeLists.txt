@@ -6,7 +6,6 @@ tdbn_strict(tdbn_server)
 target_include_directories(tdbn_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tdbn_server PUBLIC tdbn_grpc_proto tdbn_model gRPC::grpc++
                       gRPC::grpc++_reflection absl::status absl::statusor absl::strings
-                      absl::synchronization
                       tdbn_util absl::random_random absl::time Threads::Threads)
 
 # The binary links the generator (core/model) and the model file reader (core/io).

@@ -81,8 +81,8 @@ absl::Status ModelRepository::Add(const std::string& name,
   if (absl::Status s = model->Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("model ", name, ": ", s.message()));
   }
-  absl::MutexLock reload(&reload_mu_);  // a Reload in flight would swap this entry away
-  absl::MutexLock lock(&mu_);
+  MutexLock reload(&reload_mu_);  // a Reload in flight would swap this entry away
+  MutexLock lock(&mu_);
   if (!models_.emplace(name, Entry{std::move(model), std::nullopt}).second) {
     return absl::AlreadyExistsError(absl::StrCat("model ", name, " is already loaded"));
   }
@@ -91,7 +91,7 @@ absl::Status ModelRepository::Add(const std::string& name,
 
 absl::Status ModelRepository::LoadDirectory(const std::string& dir, const Loader& loader,
                                             std::vector<std::string>* errors) {
-  absl::MutexLock reload(&reload_mu_);
+  MutexLock reload(&reload_mu_);
   absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir);
   if (!files.ok()) return files.status();
   for (const fs::path& path : *files) {
@@ -101,7 +101,7 @@ absl::Status ModelRepository::LoadDirectory(const std::string& dir, const Loader
       errors->push_back(std::string(m.status().message()));
       continue;
     }
-    absl::MutexLock lock(&mu_);
+    MutexLock lock(&mu_);
     if (!models_.emplace(path.stem().string(), Entry{*std::move(m), stamp}).second) {
       errors->push_back(
           absl::StrCat(path.string(), ": model ", path.stem().string(), " is already loaded"));
@@ -113,13 +113,13 @@ absl::Status ModelRepository::LoadDirectory(const std::string& dir, const Loader
 }
 
 absl::StatusOr<ReloadReport> ModelRepository::Reload() {
-  absl::MutexLock reload(&reload_mu_);
+  MutexLock reload(&reload_mu_);
   if (dir_.empty()) return absl::FailedPreconditionError("no models directory was loaded");
   absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir_);
   if (!files.ok()) return files.status();
   std::map<std::string, Entry, std::less<>> before;
   {
-    absl::ReaderMutexLock lock(&mu_);
+    MutexLock lock(&mu_);
     before = models_;
   }
   ReloadReport report;
@@ -152,7 +152,7 @@ absl::StatusOr<ReloadReport> ModelRepository::Reload() {
   for (const auto& [name, entry] : before) {
     if (entry.file && !after.contains(name)) report.removed.push_back(name);
   }
-  absl::MutexLock lock(&mu_);
+  MutexLock lock(&mu_);
   models_ = std::move(after);
   return report;
 }
@@ -160,7 +160,7 @@ absl::StatusOr<ReloadReport> ModelRepository::Reload() {
 absl::StatusOr<std::shared_ptr<const model::Model>> ModelRepository::Get(
     absl::string_view name) const {
   if (absl::Status s = ValidateModelName(name); !s.ok()) return s;
-  absl::ReaderMutexLock lock(&mu_);
+  MutexLock lock(&mu_);
   auto it = models_.find(name);
   if (it == models_.end())
     return absl::NotFoundError(absl::StrCat("model \"", name, "\" not found"));
@@ -168,7 +168,7 @@ absl::StatusOr<std::shared_ptr<const model::Model>> ModelRepository::Get(
 }
 
 std::vector<std::string> ModelRepository::Names() const {
-  absl::ReaderMutexLock lock(&mu_);
+  MutexLock lock(&mu_);
   std::vector<std::string> out;
   for (const auto& [name, entry] : models_) out.push_back(name);
   return out;
@@ -176,14 +176,14 @@ std::vector<std::string> ModelRepository::Names() const {
 
 std::vector<std::pair<std::string, std::shared_ptr<const model::Model>>> ModelRepository::List()
     const {
-  absl::ReaderMutexLock lock(&mu_);
+  MutexLock lock(&mu_);
   std::vector<std::pair<std::string, std::shared_ptr<const model::Model>>> out;
   for (const auto& [name, entry] : models_) out.emplace_back(name, entry.model);
   return out;
 }
 
 int ModelRepository::size() const {
-  absl::ReaderMutexLock lock(&mu_);
+  MutexLock lock(&mu_);
   return static_cast<int>(models_.size());
 }
 

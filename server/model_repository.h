@@ -16,8 +16,8 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
-#include "absl/synchronization/mutex.h"
 #include "core/model/model.h"
+#include "core/util/mutex.h"
 
 namespace tdbn::server {
 
@@ -74,10 +74,10 @@ class ModelRepository {
   absl::StatusOr<std::shared_ptr<const model::Model>> LoadFile(const std::filesystem::path& path,
                                                                const Loader& loader) const;
 
-  absl::Mutex reload_mu_;  // one LoadDirectory or Reload at a time; held while files load
+  Mutex reload_mu_;  // one LoadDirectory or Reload at a time; held while files load
   std::string dir_ ABSL_GUARDED_BY(reload_mu_);
   Loader loader_ ABSL_GUARDED_BY(reload_mu_);
-  mutable absl::Mutex mu_;  // the map; held only to read or swap entries, never while loading
+  mutable Mutex mu_;  // the map; held only to read or swap entries, never while loading
   std::map<std::string, Entry, std::less<>> models_ ABSL_GUARDED_BY(mu_);
 };
 
