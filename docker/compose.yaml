@@ -1,6 +1,7 @@
 # docker compose -f docker/compose.yaml up --build
 # Models live in the named volume `tdbn-models`: on first start Docker fills it with the image's
-# default model; copy more .tdbn files into it (docker compose cp ...) and restart to serve them.
+# default model; copy more .tdbn files into it (docker compose cp ...) and serve them without a
+# restart: docker compose kill -s SIGHUP tdbn (the server reads the directory again).
 services:
   tdbn:
     build:

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The container test: builds docker/Dockerfile, runs the image, checks health, streams a few
-# seconds from it with the host's tdbn-client while changing the control mid-stream, then stops it
-# with SIGTERM and checks that it exits cleanly and in time. Uses docker or podman, whichever works;
+# seconds from it with the host's tdbn-client while changing the control mid-stream, copies a model
+# in and has it served after SIGHUP, then stops it with SIGTERM and checks that it exits cleanly
+# and in time. Uses docker or podman, whichever works;
 # without either it reports itself SKIPPED (in CI, where .ci/run prepares podman, that is an error).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -55,6 +56,21 @@ echo "docker-test: streamed $frames frames; controls seen: $controls"
 [ "$frames" -ge 150 ] || { echo "docker-test: FAILED: expected >= 150 frames" >&2; exit 1; }
 case "$controls" in *walk*run*|*run*walk*) ;; *) echo "docker-test: FAILED: control change not seen" >&2; exit 1;; esac
 
+# A model copied into the running container's models directory is served after SIGHUP, which
+# reaches the server through the container's init.
+"$engine" cp "$NAME:/opt/tdbn/models/default.tdbn" "$out/second.tdbn"
+"$engine" cp "$out/second.tdbn" "$NAME:/opt/tdbn/models/second.tdbn"
+"$engine" kill -s HUP "$NAME" >/dev/null
+listed=""
+for _ in $(seq 1 50); do
+  listed=$("$CLIENT" models --server="127.0.0.1:$PORT" 2>/dev/null || true)
+  case "$listed" in *second*) break ;; esac
+  sleep 0.2
+done
+case "$listed" in
+  *second*) echo "docker-test: SIGHUP served a model copied into the container" ;;
+  *) "$engine" logs "$NAME" | tail -20; echo "docker-test: FAILED: model not served after SIGHUP" >&2; exit 1 ;;
+esac
 t0=$(date +%s)
 "$engine" stop -t 10 "$NAME" >/dev/null
 took=$(( $(date +%s) - t0 ))
