@@ -3,6 +3,8 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/security/tls_certificate_provider.h>
+#include <grpcpp/security/tls_credentials_options.h>
 #include <sched.h>
 
 #include <algorithm>
@@ -60,6 +62,18 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.tls_cert_pem.empty() != options.tls_key_pem.empty()) {
     return absl::InvalidArgumentError("tls_cert and tls_key must be given together");
   }
+  if (options.tls_reload_interval != absl::ZeroDuration()) {
+    if (options.tls_reload_interval < absl::Seconds(1) ||
+        options.tls_reload_interval > absl::Hours(24) ||
+        options.tls_reload_interval != absl::Trunc(options.tls_reload_interval, absl::Seconds(1))) {
+      return absl::InvalidArgumentError("tls_reload_interval must be whole seconds in [1s, 24h]");
+    }
+    if (options.tls_cert_pem.empty() || options.tls_cert_file.empty() ||
+        options.tls_key_file.empty()) {
+      return absl::InvalidArgumentError(
+          "tls_reload_interval needs tls_cert and tls_key, read from their files");
+    }
+  }
   if (options.stall_timeout < absl::ZeroDuration()) {
     return absl::InvalidArgumentError("stall_timeout must be >= 0");
   }
@@ -100,7 +114,15 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   grpc::ServerBuilder builder;
   builder.SetMaxReceiveMessageSize(options.max_receive_message_bytes);
   std::shared_ptr<grpc::ServerCredentials> creds;
-  if (!options.tls_cert_pem.empty()) {
+  if (options.tls_reload_interval > absl::ZeroDuration()) {
+    // gRPC's file watcher reads the pair again every interval, off the serving threads.
+    auto watcher = std::make_shared<grpc::experimental::FileWatcherCertificateProvider>(
+        options.tls_key_file, options.tls_cert_file,
+        static_cast<unsigned>(absl::ToInt64Seconds(options.tls_reload_interval)));
+    grpc::experimental::TlsServerCredentialsOptions tls(watcher);
+    tls.watch_identity_key_cert_pairs();
+    creds = grpc::experimental::TlsServerCredentials(tls);
+  } else if (!options.tls_cert_pem.empty()) {
     grpc::SslServerCredentialsOptions ssl;
     ssl.pem_key_cert_pairs.push_back({options.tls_key_pem, options.tls_cert_pem});
     creds = grpc::SslServerCredentials(ssl);

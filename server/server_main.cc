@@ -39,6 +39,9 @@ ABSL_FLAG(absl::Duration, realtime_lead, absl::Milliseconds(5),
           "first frame due after it); in [0, 20ms]");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain file (with --tls_key: TLS)");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key file");
+ABSL_FLAG(absl::Duration, tls_reload_interval, absl::ZeroDuration(),
+          "Read --tls_cert/--tls_key again this often (whole seconds, 1s..24h) and use a renewed "
+          "pair for new connections; 0 = read once at start");
 ABSL_FLAG(std::string, auth_token, "",
           "Require 'authorization: Bearer <token>' (default: env TDBN_AUTH_TOKEN; empty = none)");
 ABSL_FLAG(absl::Duration, stall_timeout, absl::Seconds(20),
@@ -99,7 +102,10 @@ int main(int argc, char** argv) {
     }
     options.tls_cert_pem = *c;
     options.tls_key_pem = *k;
+    options.tls_cert_file = cert;
+    options.tls_key_file = key;
   }
+  options.tls_reload_interval = absl::GetFlag(FLAGS_tls_reload_interval);
 
   auto models = std::make_unique<tdbn::server::ModelRepository>();
   std::vector<std::string> errors;

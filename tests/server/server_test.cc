@@ -879,6 +879,67 @@ TEST_F(ServerTest, AttachManyReportsAClosedSessionAndStreamsTheOthers) {
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
 }
 
+// A certificate renewed on disk is served to new connections without a restart
+// (--tls_reload_interval); a client that trusts only the old one can no longer connect.
+TEST(ServerSecurityTest, RenewedCertificateIsServedWithoutARestart) {
+  if (std::system("openssl version > /dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "openssl not found: cannot generate a test certificate";
+  }
+  const std::string dir = ::testing::TempDir() + "/tdbn_tls_renew_" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"old", "new"}) {
+    const std::string cmd =
+        std::string("openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost ") +
+        "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " + dir + "/" + name +
+        "-key.pem -out " + dir + "/" + name + "-cert.pem > /dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+  }
+  const std::string old_cert = ReadAll(dir + "/old-cert.pem"),
+                    new_cert = ReadAll(dir + "/new-cert.pem");
+  // Installed as a renewal tool does it: each file replaced whole, the key first.
+  auto install = [&](const std::string& name) {
+    for (const char* part : {"key", "cert"}) {
+      std::filesystem::copy_file(dir + "/" + name + "-" + part + ".pem", dir + "/tmp.pem",
+                                 std::filesystem::copy_options::overwrite_existing);
+      std::filesystem::rename(dir + "/tmp.pem", dir + "/" + part + ".pem");
+    }
+  };
+  install("old");
+  ServerOptions options;
+  options.tls_cert_pem = ReadAll(dir + "/cert.pem");
+  options.tls_key_pem = ReadAll(dir + "/key.pem");
+  options.tls_cert_file = dir + "/cert.pem";
+  options.tls_key_file = dir + "/key.pem";
+  options.tls_reload_interval = absl::Seconds(1);
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  // One call on a new connection that trusts only `root`.
+  auto connects_trusting = [&](const std::string& root) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = root;
+    grpc::ChannelArguments args;
+    args.SetSslTargetNameOverride("localhost");
+    args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);  // never reuse another channel's connection
+    auto stub = v1::MotionService::NewStub(grpc::CreateCustomChannel(
+        "127.0.0.1:" + std::to_string(server->port()), grpc::SslCredentials(ssl), args));
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 5);
+    v1::ListModelsResponse resp;
+    return stub->ListModels(&ctx, {}, &resp).ok();
+  };
+  EXPECT_TRUE(connects_trusting(old_cert));
+  EXPECT_FALSE(connects_trusting(new_cert));
+  install("new");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  bool renewed = false;
+  while (!(renewed = connects_trusting(new_cert)) && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  EXPECT_TRUE(renewed) << "the renewed certificate was not served within 15 s";
+  EXPECT_FALSE(connects_trusting(old_cert));
+  std::filesystem::remove_all(dir);
+}
+
 // Options out of range are refused before anything listens, naming the option.
 TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
   struct Case {
@@ -899,6 +960,10 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
       {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(-1); }},
       {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(21); }},
       {"tls_cert", [](ServerOptions* o) { o->tls_cert_pem = "x"; }},
+      {"tls_reload_interval", [](ServerOptions* o) { o->tls_reload_interval = absl::Seconds(2); }},
+      {"tls_reload_interval",
+       [](ServerOptions* o) { o->tls_reload_interval = absl::Milliseconds(500); }},
+      {"tls_reload_interval", [](ServerOptions* o) { o->tls_reload_interval = absl::Hours(25); }},
   };
   for (const Case& c : cases) {
     ServerOptions options;
