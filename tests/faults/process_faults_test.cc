@@ -333,6 +333,17 @@ TEST(SigtermTest, StalledStreamsEndWithinTheShutdownDeadline) {
               exit_seconds);
 }
 
+// The names ListModels gives, in its order.
+std::vector<std::string> ModelNames(Stub* stub) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::ListModelsResponse list;
+  EXPECT_TRUE(stub->ListModels(&ctx, {}, &list).ok());
+  std::vector<std::string> names;
+  for (const auto& m : list.models()) names.push_back(m.name());
+  return names;
+}
+
 // A corrupt and a truncated model among good ones: the good ones are served, the bad ones named
 // in the log, and the server runs.
 TEST(BadModelFilesTest, GoodModelsAreServedAndBadOnesReported) {
@@ -351,13 +362,7 @@ TEST(BadModelFilesTest, GoodModelsAreServedAndBadOnesReported) {
   ServerProcess server(models, dir.path());
   ASSERT_NE(server.port(), 0) << server.process().Stderr();
   auto stub = Connect(server.port());
-  grpc::ClientContext ctx;
-  SetDeadline(&ctx);
-  v1::ListModelsResponse list;
-  ASSERT_TRUE(stub->ListModels(&ctx, {}, &list).ok());
-  std::vector<std::string> names;
-  for (const auto& m : list.models()) names.push_back(m.name());
-  EXPECT_EQ(names, (std::vector<std::string>{"default", "second"}));
+  EXPECT_EQ(ModelNames(stub.get()), (std::vector<std::string>{"default", "second"}));
   const std::string log = server.process().Stderr();
   for (const char* bad : {"corrupt.tdbn", "truncated.tdbn", "empty.tdbn"}) {
     EXPECT_THAT(log, HasSubstr(absl::StrCat("skipped model ", (models / bad).string(), ": ")))
@@ -368,16 +373,6 @@ TEST(BadModelFilesTest, GoodModelsAreServedAndBadOnesReported) {
   EXPECT_TRUE(TryCreateSession(stub.get(), &id, "second").ok());
   EXPECT_TRUE(server.process().running());
   std::printf("%s", log.c_str());
-}
-
-std::vector<std::string> ModelNames(Stub* stub) {
-  grpc::ClientContext ctx;
-  SetDeadline(&ctx);
-  v1::ListModelsResponse list;
-  EXPECT_TRUE(stub->ListModels(&ctx, {}, &list).ok());
-  std::vector<std::string> names;
-  for (const auto& m : list.models()) names.push_back(m.name());
-  return names;
 }
 
 // SIGHUP reads the models directory again while a stream is open: a model copied in is served, a
