@@ -53,8 +53,8 @@ absl::StatusOr<std::vector<fs::path>> ModelFiles(const std::string& dir) {
 }  // namespace
 
 ModelRepository::FileStamp ModelRepository::StampOf(const fs::path& path) {
-  // Taken before the file is read, so that a change made while it loads shows at the next
-  // Reload; a file that cannot be stat'ed gets a stamp no real file has, for the same reason.
+  // Callers take it before they read the file, so that a change made while it loads shows at the
+  // next Reload; a file that cannot be stat'ed gets a stamp no real file has, for the same reason.
   std::error_code size_error, time_error;
   FileStamp stamp{fs::file_size(path, size_error), fs::last_write_time(path, time_error)};
   return size_error || time_error ? FileStamp{} : stamp;
