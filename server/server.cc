@@ -68,10 +68,8 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
         options.tls_reload_interval != absl::Trunc(options.tls_reload_interval, absl::Seconds(1))) {
       return absl::InvalidArgumentError("tls_reload_interval must be whole seconds in [1s, 24h]");
     }
-    if (options.tls_cert_pem.empty() || options.tls_cert_file.empty() ||
-        options.tls_key_file.empty()) {
-      return absl::InvalidArgumentError(
-          "tls_reload_interval needs tls_cert and tls_key, read from their files");
+    if (options.tls_cert_file.empty() || options.tls_key_file.empty()) {
+      return absl::InvalidArgumentError("tls_reload_interval needs the tls_cert and tls_key files");
     }
   }
   if (options.stall_timeout < absl::ZeroDuration()) {

@@ -46,10 +46,10 @@ struct ServerOptions {
   absl::Duration realtime_lead = absl::Milliseconds(5);
   std::string tls_cert_pem;  // both empty = plaintext
   std::string tls_key_pem;
-  // With an interval above zero the server reads the certificate chain and key again from these
-  // files that often and uses a changed pair for new connections (open ones keep theirs), so a
-  // renewed certificate needs no restart; tls_cert_pem/tls_key_pem must hold what they hold now.
-  // Whole seconds in [1 s, 1 day]; zero = the PEMs above, read once.
+  // With an interval above zero the server reads the certificate chain and key from these files,
+  // again that often, and uses a changed pair for new connections (open ones keep theirs), so a
+  // renewed certificate needs no restart; the PEMs above are then not used. Whole seconds in
+  // [1 s, 1 day]; zero = the PEMs above, read once.
   std::string tls_cert_file, tls_key_file;
   absl::Duration tls_reload_interval = absl::ZeroDuration();
   std::string auth_token;  // empty = no authentication

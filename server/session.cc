@@ -168,10 +168,11 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   // While frames are being made again, those up to replay_until_ have been made before.
   const int64_t made_until = MadeUntilLocked();
   const int64_t first = options.from_frame.value_or(made_until);
-  if (first < ResumableFromLocked() || first > made_until) {
+  const int64_t resumable_from = ResumableFromLocked();
+  if (first < resumable_from || first > made_until) {
     return absl::OutOfRangeError(absl::StrCat("attach.from_frame ", first,
-                                              " is outside the resumable window [",
-                                              ResumableFromLocked(), ", ", made_until, "]"));
+                                              " is outside the resumable window [", resumable_from,
+                                              ", ", made_until, "]"));
   }
   if (options.max_frames_per_chunk < 0) {
     return Invalid("attach.max_frames_per_chunk", "must be >= 0");
