@@ -9,6 +9,7 @@ PACKAGES=(
   libeigen3-dev libabsl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox  # the experiments' pictures
+  clang-format  # tests/style: format_check
   clang libclang-rt-14-dev llvm-14  # scripts/fuzz.sh: clang, libFuzzer, llvm-symbolizer
 )
 

@@ -16,13 +16,17 @@ namespace {
 absl::Status ErrnoStatus(int err, absl::string_view what, const std::string& path) {
   std::string msg = absl::StrCat(what, " ", path, ": ", std::strerror(err));
   switch (err) {
-    case ENOENT: return absl::NotFoundError(msg);
+    case ENOENT:
+      return absl::NotFoundError(msg);
     case EACCES:
     case EPERM:
-    case EROFS: return absl::PermissionDeniedError(msg);
+    case EROFS:
+      return absl::PermissionDeniedError(msg);
     case ENOSPC:
-    case EDQUOT: return absl::ResourceExhaustedError(msg);
-    default: return absl::InternalError(msg);
+    case EDQUOT:
+      return absl::ResourceExhaustedError(msg);
+    default:
+      return absl::InternalError(msg);
   }
 }
 
@@ -51,7 +55,8 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, int64_t max_bytes)
   if (fd.get() < 0) return ErrnoStatus(errno, "cannot open", path);
   struct stat st;
   if (::fstat(fd.get(), &st) != 0) return ErrnoStatus(errno, "cannot stat", path);
-  if (!S_ISREG(st.st_mode)) return absl::InvalidArgumentError(absl::StrCat(path, ": not a regular file"));
+  if (!S_ISREG(st.st_mode))
+    return absl::InvalidArgumentError(absl::StrCat(path, ": not a regular file"));
   if (st.st_size > max_bytes) {
     return absl::InvalidArgumentError(
         absl::StrCat(path, ": ", st.st_size, " bytes is over the limit of ", max_bytes));
