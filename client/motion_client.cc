@@ -708,12 +708,14 @@ absl::StatusOr<int64_t> MotionClient::CloseSession(const std::string& session_id
 }
 
 absl::StatusOr<int64_t> MotionClient::UpdateControl(const std::string& session_id,
-                                                    const v1::Control& control) {
+                                                    const v1::Control& control,
+                                                    std::optional<int64_t> at_frame) {
   grpc::ClientContext context;
   impl_->Prepare(&context, true);
   v1::UpdateControlRequest request;
   request.set_session_id(session_id);
   *request.mutable_control() = control;
+  if (at_frame.has_value()) request.set_at_frame(*at_frame);
   v1::UpdateControlResponse response;
   absl::Status status =
       ToAbsl(impl_->stub->UpdateControl(&context, request, &response), "UpdateControl");

@@ -159,8 +159,10 @@ class MotionClient {
   absl::StatusOr<v1::CreateSessionResponse> CreateSession(const v1::CreateSessionRequest& request);
   absl::StatusOr<v1::SessionInfo> GetSession(const std::string& session_id);
   absl::StatusOr<int64_t> CloseSession(const std::string& session_id);  // frames generated
-  absl::StatusOr<int64_t> UpdateControl(const std::string& session_id,
-                                        const v1::Control& control);  // applies_from_frame
+  // Returns applies_from_frame. With `at_frame`, the change is scheduled for that frame
+  // (UpdateControlRequest.at_frame).
+  absl::StatusOr<int64_t> UpdateControl(const std::string& session_id, const v1::Control& control,
+                                        std::optional<int64_t> at_frame = std::nullopt);
   absl::StatusOr<v1::GetStatsResponse> GetStats();
   // grpc.health.v1 Check for `service` ("" = the whole server): true when SERVING.
   absl::StatusOr<bool> CheckHealth(const std::string& service = "");

@@ -36,8 +36,8 @@ ABSL_FLAG(std::string, model, "default", "Model to stream");
 ABSL_FLAG(double, seconds, 12,
           "Stream length in seconds of motion (0 with --interactive = until quit)");
 ABSL_FLAG(std::string, control, "",
-          "Control schedule, e.g. \"0s:walk,4s:run,8s:bend\" (with --pacing fast the switches land "
-          "late: the server generates ahead of the reader)");
+          "Control schedule, e.g. \"0s:walk,4s:run,8s:bend\": each switch is scheduled on the "
+          "server for its frame (time x fps), so it lands there with either pacing");
 ABSL_FLAG(std::string, bvh, "", "Write the stream as BVH to this file");
 ABSL_FLAG(std::string, csv, "", "Write the frames as CSV to this file");
 ABSL_FLAG(std::string, pacing, "realtime", "realtime | fast");
@@ -225,6 +225,18 @@ int RunStream() {
   auto session = (*client)->CreateSession(create);
   if (!session.ok()) return Fail(session.status());
   const std::string session_id = session->session_id();
+  // The rest of the schedule is sent before attaching, each change for its exact frame: switches
+  // then land where the schedule says whatever the pacing (with AS_FAST_AS_READ the server
+  // generates far ahead of what this loop has read).
+  for (; next_entry < schedule->size(); ++next_entry) {
+    const tdbn::client::ScheduledControl& entry = (*schedule)[next_entry];
+    const int64_t at_frame = session->session().next_frame() +
+                             static_cast<int64_t>(std::llround(entry.at_seconds * fps));
+    if (auto applies = (*client)->UpdateControl(session_id, tdbn::ToProto(entry.control), at_frame);
+        !applies.ok()) {
+      return Fail(applies.status());
+    }
+  }
 
   tdbn::StreamOptions stream_options;
   stream_options.pacing = pacing;
@@ -250,18 +262,10 @@ int RunStream() {
   while (!quit) {
     std::optional<ReceivedFrame> received = (*stream)->Next(absl::Milliseconds(50));
     if (received) {
-      const int64_t index = received->frame.index();
       if (pacing == tdbn::v1::PACING_REALTIME) lateness.Add(received->lateness_ms);
       last_lateness = received->lateness_ms;
       current_control = tdbn::ControlToString(received->frame.control());
       frames.push_back(std::move(received->frame));
-      // Ask for the change as the last frame before its time arrives: it lands on the next one.
-      while (next_entry < schedule->size() &&
-             (index + 1) / fps >= (*schedule)[next_entry].at_seconds) {
-        if (auto s = (*stream)->SetControl((*schedule)[next_entry].control); !s.ok())
-          say(s.ToString());
-        ++next_entry;
-      }
     } else if ((*stream)->Done()) {
       break;
     }

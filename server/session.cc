@@ -99,18 +99,26 @@ void Session::WakeLoopLocked() {
 }
 
 absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::string_view field,
-                                            int64_t now_ns) {
+                                            int64_t now_ns, std::optional<int64_t> at_frame,
+                                            absl::string_view at_field) {
   absl::StatusOr<ResolvedControl> resolved = ResolveControl(control, *model_, field);
   if (!resolved.ok()) return resolved.status();
   auto shared = std::make_shared<const ResolvedControl>(*std::move(resolved));
   tdbn::MutexLock lock(&mu_);
-  control_ = std::move(shared);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  if (at_frame.has_value()) {
+    if (absl::Status s = ScheduleLocked({*at_frame, std::move(shared), {}}, at_field); !s.ok()) {
+      return s;
+    }
+    return *at_frame;
+  }
+  control_ = std::move(shared);
   return NextUnsteppedLocked();
 }
 
 absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::string_view field,
-                                         int64_t now_ns) {
+                                         int64_t now_ns, std::optional<int64_t> at_frame,
+                                         absl::string_view at_field) {
   absl::StatusOr<data::BodyPart> part = ToBodyPart(perturb.part(), absl::StrCat(field, ".part"));
   if (!part.ok()) return part.status();
   if (perturb.delay_frames() < 1 || perturb.delay_frames() > 10000) {
@@ -119,10 +127,36 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
   if (perturb.duration_frames() < 1 || perturb.duration_frames() > 100000) {
     return Invalid(absl::StrCat(field, ".duration_frames"), "must be in [1, 100000]");
   }
+  const PendingPerturb pending{*part, perturb.delay_frames(), perturb.duration_frames()};
   tdbn::MutexLock lock(&mu_);
-  pending_perturbs_.push_back({*part, perturb.delay_frames(), perturb.duration_frames()});
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
+  if (at_frame.has_value()) {
+    if (absl::Status s = ScheduleLocked({*at_frame, nullptr, pending}, at_field); !s.ok()) return s;
+    return *at_frame;
+  }
+  pending_perturbs_.push_back(pending);
   return NextUnsteppedLocked();
+}
+
+absl::Status Session::ScheduleLocked(ScheduledChange change, absl::string_view at_field) {
+  if (change.frame < 0) {
+    return Invalid(at_field, absl::StrCat("must be >= 0, got ", change.frame));
+  }
+  const int64_t reachable = NextUnsteppedLocked();
+  if (change.frame < reachable) {
+    return absl::OutOfRangeError(
+        absl::StrCat(at_field, ": frame ", change.frame,
+                     " is already generated; the first frame a change can reach is ", reachable));
+  }
+  if (scheduled_.size() >= static_cast<size_t>(kMaxScheduledChanges)) {
+    return absl::ResourceExhaustedError(absl::StrCat(
+        at_field, ": ", kMaxScheduledChanges, " changes are already scheduled on this session"));
+  }
+  auto after = std::upper_bound(
+      scheduled_.begin(), scheduled_.end(), change.frame,
+      [](int64_t frame, const ScheduledChange& queued) { return frame < queued.frame; });
+  scheduled_.insert(after, std::move(change));
+  return absl::OkStatus();
 }
 
 int64_t Session::Pause(int64_t now_ns) {
@@ -333,6 +367,16 @@ void Session::ApplyChangesLocked() {
     return;
   }
   CheckpointIfDueLocked();  // the state before this frame's changes
+  // Scheduled frames are never below MadeUntilLocked(), so none is due while replaying.
+  while (!scheduled_.empty() && scheduled_.front().frame <= next_frame_) {
+    ScheduledChange& due = scheduled_.front();
+    if (due.control != nullptr) {
+      control_ = std::move(due.control);
+    } else {
+      pending_perturbs_.push_back(due.perturb);
+    }
+    scheduled_.pop_front();
+  }
   for (const PendingPerturb& p : pending_perturbs_) {
     ApplyPerturbLocked(p);
     RecordChangeLocked({next_frame_, nullptr, p});
@@ -475,6 +519,7 @@ v1::SessionInfo Session::InfoLocked(int64_t now_ns) const {
   info.set_seed(seed_);
   info.set_pacing(pacing_);
   info.set_retained_from(ResumableFromLocked());
+  info.set_scheduled_changes(static_cast<int32_t>(scheduled_.size()));
   info.set_idle_seconds(sink_ != nullptr ? 0
                                          : std::max<int64_t>(0, now_ns - last_touched_ns_) / 1e9);
   return info;

@@ -52,6 +52,8 @@ struct SessionLimits {
 // first when a client changes the control more often).
 inline constexpr int kResumeCheckpoints = 64;
 inline constexpr int kMaxRecordedChanges = 4096;
+// Changes scheduled ahead (`at_frame`) pending per session: a choreography, not a log.
+inline constexpr int kMaxScheduledChanges = 1024;
 
 struct StreamCounters {
   int64_t frames_sent = 0;
@@ -77,10 +79,15 @@ class Session : public std::enable_shared_from_this<Session> {
   const model::Model& model() const { return *model_; }
 
   // Control: each returns the index of the first frame generated with the change in effect.
+  // With `at_frame` the change is scheduled: it applies from that frame (a control replaces
+  // whatever is then in force). INVALID_ARGUMENT if negative, OUT_OF_RANGE if that frame is made
+  // or being made, RESOURCE_EXHAUSTED beyond kMaxScheduledChanges pending; errors name `at_field`.
   absl::StatusOr<int64_t> SetControl(const v1::Control& control, absl::string_view field,
-                                     int64_t now_ns);
+                                     int64_t now_ns, std::optional<int64_t> at_frame = std::nullopt,
+                                     absl::string_view at_field = "at_frame");
   absl::StatusOr<int64_t> Perturb(const v1::Perturb& perturb, absl::string_view field,
-                                  int64_t now_ns);
+                                  int64_t now_ns, std::optional<int64_t> at_frame = std::nullopt,
+                                  absl::string_view at_field = "at_frame");
   int64_t Pause(int64_t now_ns);
   int64_t Resume(int64_t now_ns);
 
@@ -178,6 +185,8 @@ class Session : public std::enable_shared_from_this<Session> {
     std::shared_ptr<const ResolvedControl> control;  // null: a perturbation
     PendingPerturb perturb;
   };
+  // A change asked for a later frame; kept in `scheduled_` by frame, then in the order asked.
+  using ScheduledChange = AppliedChange;
 
   Session(std::string id, std::string model_name, std::shared_ptr<const model::Model> model,
           model::Generator generator, ResolvedControl control, uint64_t seed,
@@ -204,6 +213,9 @@ class Session : public std::enable_shared_from_this<Session> {
   void ApplyChangesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CheckpointIfDueLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void DropOldestCheckpointLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Checks `at_frame` and queues `change` for it (at_frame's error named `at_field`).
+  absl::Status ScheduleLocked(ScheduledChange change, absl::string_view at_field)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Records a change for replay while there is a checkpoint to replay it from.
   void RecordChangeLocked(AppliedChange change) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void ApplyPerturbLocked(const PendingPerturb& p) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -228,6 +240,7 @@ class Session : public std::enable_shared_from_this<Session> {
   // Between BeginStep and EndStep; the step uses last_control_, which only changes between steps.
   bool stepping_ ABSL_GUARDED_BY(mu_) = false;
   std::vector<PendingPerturb> pending_perturbs_ ABSL_GUARDED_BY(mu_);
+  std::deque<ScheduledChange> scheduled_ ABSL_GUARDED_BY(mu_);
   int64_t perturbed_until_ ABSL_GUARDED_BY(mu_) = -1;  // exclusive frame index
   int64_t next_frame_ ABSL_GUARDED_BY(mu_) = 0;
   // The control frame next_frame_ - 1 was made with (the initial one before any frame), and,

@@ -33,9 +33,20 @@ bool IsSteering(v1::StreamMotionRequest::KindCase kind) {
          kind == v1::StreamMotionRequest::kResume;
 }
 
+// at_frame schedules a change; only set_control and perturb are changes that can wait for a frame.
+absl::Status ValidateAtFrame(const v1::StreamMotionRequest& request, absl::string_view prefix) {
+  if (!request.has_at_frame()) return absl::OkStatus();
+  const auto kind = request.kind_case();
+  if (kind == v1::StreamMotionRequest::kSetControl || kind == v1::StreamMotionRequest::kPerturb) {
+    return absl::OkStatus();
+  }
+  return Invalid(absl::StrCat(prefix, "at_frame"), "only set_control and perturb can be scheduled");
+}
+
 }  // namespace
 
 absl::Status ValidateAttachMessage(const v1::StreamMotionRequest& request) {
+  if (absl::Status s = ValidateAtFrame(request, ""); !s.ok()) return s;
   if (request.kind_case() == v1::StreamMotionRequest::kAttach) {
     return ValidateAttach(request.attach(), "attach");
   }
@@ -67,6 +78,7 @@ absl::Status SteeringRequests(const v1::StreamMotionRequest& request,
   if (kind == v1::StreamMotionRequest::kAttach || kind == v1::StreamMotionRequest::kAttachMany) {
     return absl::FailedPreconditionError("attach: already attached");
   }
+  if (absl::Status s = ValidateAtFrame(request, ""); !s.ok()) return s;
   if (IsSteering(kind)) {
     out->push_back(&request);
     return absl::OkStatus();
@@ -91,6 +103,11 @@ absl::Status SteeringRequests(const v1::StreamMotionRequest& request,
     if (!IsSteering(requests[i].kind_case())) {
       return Invalid(absl::StrCat("steer_many.requests[", i, "]"),
                      "must be one of set_control, perturb, pause, resume");
+    }
+    if (absl::Status s =
+            ValidateAtFrame(requests[i], absl::StrCat("steer_many.requests[", i, "]."));
+        !s.ok()) {
+      return s;
     }
     out->push_back(&requests[i]);
   }

@@ -644,10 +644,34 @@ TEST(TdbnClientCliTest, StreamWritesBvhAndCsvThatReadBack) {
   EXPECT_EQ(controls, (std::vector<std::string>{"walk", "run"}));
   EXPECT_EQ(rows[1][2], "walk");
   EXPECT_EQ(rows.back()[2], "run");
-  // Realtime: the switch requested for 1 s lands within a few frames of frame 40.
+  // The switch for 1 s is scheduled on the server for frame 40 and lands there.
   int first_run = 0;
   while (rows[first_run + 1][2] != "run") ++first_run;
-  EXPECT_NEAR(first_run, 40, 4);
+  EXPECT_EQ(first_run, 40);
+}
+
+// With the schedule sent ahead for exact frames, the pacing changes only when frames arrive: one
+// seed and one schedule give the same CSV, row for row, streamed in real time and as fast as read
+// (where the server generates far ahead of the reader, so switches sent on arrival landed late).
+TEST(TdbnClientCliTest, OneScheduleGivesTheSameMotionWithEitherPacing) {
+  Environment& env = Environment::Get();
+  std::vector<std::vector<std::vector<std::string>>> runs;
+  for (const char* pacing : {"realtime", "fast"}) {
+    const fs::path csv = env.dir / absl::StrCat("schedule_", pacing, ".csv");
+    Process stream(
+        {ClientBinary(), "stream", "--server", env.address(), "--seconds", "2", "--control",
+         "0s:walk,0.5s:run,1.25s:walk", "--pacing", pacing, "--seed", "9", "--csv", csv.string()},
+        env.dir);
+    ASSERT_EQ(stream.Wait(), 0) << stream.Stderr();
+    runs.push_back(ReadCsv(csv));
+  }
+  ASSERT_EQ(runs[0].size(), 81u);
+  ASSERT_EQ(runs[1].size(), 81u);
+  for (size_t i = 1; i < runs[0].size(); ++i) {
+    const int index = static_cast<int>(i) - 1;
+    EXPECT_EQ(runs[0][i][2], index >= 20 && index < 50 ? "run" : "walk") << "frame " << index;
+    ASSERT_EQ(runs[0][i], runs[1][i]) << "frame " << index;
+  }
 }
 
 TEST(TdbnClientCliTest, FastPacingStreamsEverythingQuickly) {

@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -113,12 +114,14 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
                                              absl::InvalidArgumentError("slot: must be 0"));
     }
     absl::Status s;
+    const std::optional<int64_t> at_frame =
+        r.has_at_frame() ? std::optional<int64_t>(r.at_frame()) : std::nullopt;
     switch (r.kind_case()) {
       case Request::kSetControl:
-        s = session->SetControl(r.set_control(), "set_control", now_ns).status();
+        s = session->SetControl(r.set_control(), "set_control", now_ns, at_frame).status();
         break;
       case Request::kPerturb:
-        s = session->Perturb(r.perturb(), "perturb", now_ns).status();
+        s = session->Perturb(r.perturb(), "perturb", now_ns, at_frame).status();
         break;
       case Request::kPause:
         session->Pause(now_ns);
@@ -178,8 +181,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     } else {
       tdbn::v1::UpdateControlRequest request;
       if (!request.ParseFromArray(bytes, static_cast<int>(length))) continue;
+      const std::optional<int64_t> at_frame =
+          request.has_at_frame() ? std::optional<int64_t>(request.at_frame()) : std::nullopt;
       status = request.has_control()
-                   ? session->SetControl(request.control(), "control", now_ns).status()
+                   ? session->SetControl(request.control(), "control", now_ns, at_frame).status()
                    : absl::InvalidArgumentError("control");
     }
     tdbn::fuzz::CheckRejection(status);

@@ -233,6 +233,84 @@ TEST_F(ServerTest, RemoteUpdateControlSteersAnotherConnectionsStream) {
   ctx.TryCancel();
 }
 
+// A schedule sent before attaching (UpdateControl.at_frame, from another connection) and a change
+// scheduled mid-stream (StreamMotionRequest.at_frame) land on their frames exactly, although an
+// AS_FAST_AS_READ stream is generated far ahead of its reader; the motion changes with them.
+TEST_F(ServerTest, ScheduledChangesLandOnTheirFramesOverTheWire) {
+  const std::string id = CreateSession(stub_.get());
+  auto other = Connect(server_->port());
+  auto update = [&](int64_t at_frame, const char* named, v1::UpdateControlResponse* resp) {
+    grpc::ClientContext uctx;
+    v1::UpdateControlRequest up;
+    up.set_session_id(id);
+    up.mutable_control()->set_named(named);
+    up.set_at_frame(at_frame);
+    return other->UpdateControl(&uctx, up, resp);
+  };
+  v1::UpdateControlResponse ur;
+  ASSERT_TRUE(update(200, "run", &ur).ok());
+  EXPECT_EQ(ur.applies_from_frame(), 200);
+  grpc::Status bad = update(-5, "run", &ur);
+  EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(bad.error_message(), ::testing::HasSubstr("at_frame"));
+  grpc::ClientContext gctx;
+  v1::GetSessionRequest gr;
+  gr.set_session_id(id);
+  v1::GetSessionResponse gs;
+  ASSERT_TRUE(other->GetSession(&gctx, gr, &gs).ok());
+  EXPECT_EQ(gs.session().scheduled_changes(), 1);
+
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
+  std::vector<v1::Frame> frames = ReadFrames(stream.get(), 50);
+  // Not reading meanwhile, the stream is held by flow control: frame made + 200 is still ahead.
+  grpc::ClientContext g2;
+  ASSERT_TRUE(other->GetSession(&g2, gr, &gs).ok());
+  const int64_t back_to_walk = std::max<int64_t>(gs.session().next_frame() + 200, 450);
+  EXPECT_EQ(update(gs.session().next_frame() - 1, "walk", &ur).error_code(),
+            grpc::StatusCode::OUT_OF_RANGE);
+  v1::StreamMotionRequest set;
+  set.mutable_set_control()->set_named("walk");
+  set.set_at_frame(back_to_walk);
+  set.set_sequence(3);
+  ASSERT_TRUE(stream->Write(set));
+  std::vector<v1::Ack> acks;
+  while (frames.size() < 100000 && (frames.empty() || frames.back().index() < back_to_walk + 60)) {
+    std::vector<v1::Frame> more = ReadFrames(stream.get(), 50, &acks);
+    ASSERT_FALSE(more.empty()) << "stream ended early";
+    frames.insert(frames.end(), more.begin(), more.end());
+  }
+  ASSERT_EQ(acks.size(), 1u);
+  EXPECT_EQ(acks[0].applies_from_frame(), back_to_walk);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const int64_t index = frames[i].index();
+    ASSERT_EQ(index, static_cast<int64_t>(i));
+    EXPECT_EQ(frames[i].control().named(), index >= 200 && index < back_to_walk ? "run" : "walk")
+        << index;
+  }
+  // Measured on the joint angles: the knee moves faster while running.
+  const int ch = testing::ChannelIndex(*testing::WalkRunModel(), "rtibia.rx");
+  ASSERT_GE(ch, 0);
+  const double walk = MeanSpeed(frames, ch, 40, 200);
+  const double run = MeanSpeed(frames, ch, 240, 400);
+  std::printf("scheduled: mean |d rtibia.rx|/frame walk %.3f deg, run %.3f deg\n", walk, run);
+  EXPECT_GT(run, 1.15 * walk);
+
+  // Only changes can be scheduled: a scheduled pause ends the stream, naming the field.
+  v1::StreamMotionRequest pause;
+  pause.mutable_pause();
+  pause.set_at_frame(back_to_walk + 1000);
+  ASSERT_TRUE(stream->Write(pause));
+  v1::StreamMotionResponse resp;
+  while (stream->Read(&resp)) {
+  }
+  const grpc::Status ended = stream->Finish();
+  EXPECT_EQ(ended.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(ended.error_message(), ::testing::HasSubstr("at_frame"));
+}
+
 TEST_F(ServerTest, DisconnectAndResumeFromFrameNWithoutGapOrRepeat) {
   const std::string id = CreateSession(stub_.get());
   std::vector<v1::Frame> first;

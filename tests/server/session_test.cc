@@ -367,6 +367,105 @@ TEST_F(SessionTest, RecordedChangesAreBounded) {
   }
 }
 
+// Changes scheduled for a frame (at_frame) land on it whatever the pacing: one seed and one
+// schedule give the same frames streamed AS_FAST_AS_READ and REALTIME, in frame order however
+// they were asked for (at one frame, the one asked for last wins), and a change asked for while
+// frames are made ahead of the reader still lands where it was asked.
+TEST_F(SessionTest, ScheduledChangesLandOnTheirFrameWhateverThePacing) {
+  v1::Control run, walk;
+  run.set_named("run");
+  walk.set_named("walk");
+  v1::Perturb perturb;
+  perturb.set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.set_delay_frames(20);
+  perturb.set_duration_frames(15);
+  auto schedule = [&](Session& s) {
+    ASSERT_EQ(*s.SetControl(run, "set_control", now_, 100), 100);
+    ASSERT_EQ(*s.SetControl(run, "set_control", now_, 30), 30);
+    ASSERT_EQ(*s.Perturb(perturb, "perturb", now_, 50), 50);
+    ASSERT_EQ(*s.SetControl(run, "set_control", now_, 80), 80);
+    ASSERT_EQ(*s.SetControl(walk, "set_control", now_, 80), 80);
+    EXPECT_EQ(s.Info(now_).scheduled_changes(), 5);
+  };
+
+  auto fast = NewSession(7);
+  ASSERT_NE(fast, nullptr);
+  schedule(*fast);
+  auto fast_sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(fast->Attach(fast_sink, Fast(), now_).ok());
+  std::vector<SharedFrame> fast_frames;
+  int64_t next = 0;
+  ReadFast(*loop_, *fast, fast_sink.get(), now_, 120, &next, &fast_frames);
+
+  auto paced = NewSession(7);
+  ASSERT_NE(paced, nullptr);
+  schedule(*paced);
+  auto paced_sink = std::make_shared<FakeSink>();
+  ASSERT_TRUE(paced->Attach(paced_sink, {}, now_).ok());
+  std::vector<SharedFrame> paced_frames;
+  for (int tick = 0; paced_frames.size() < 120 && tick < 1000; ++tick) {
+    loop_->RunOnce(now_ + tick * kSec / 40);
+    Drain(*paced, paced_sink.get(), &paced_frames);
+  }
+  ASSERT_GE(paced_frames.size(), 120u);
+  EXPECT_EQ(paced->Info(now_).scheduled_changes(), 0);
+
+  for (int i = 0; i < 120; ++i) {
+    ASSERT_EQ(Content(*fast_frames[i]), Content(*paced_frames[i])) << "frame " << i;
+    const v1::Frame f = DecodeFrame(*fast_frames[i]);
+    const bool running = (i >= 30 && i < 80) || i >= 100;
+    EXPECT_EQ(f.control().named(), running ? "run" : "walk") << "frame " << i;
+    EXPECT_EQ(f.perturbed(), i >= 50 && i < 65) << "frame " << i;
+  }
+
+  // Frames are made ahead of this reader: a change for a made frame is refused, naming the field,
+  // and one for a later frame lands on it.
+  const int64_t made = fast->Info(now_).next_frame();
+  ASSERT_GT(made, next);
+  absl::StatusOr<int64_t> late = fast->SetControl(walk, "set_control", now_, made - 1);
+  EXPECT_EQ(late.status().code(), absl::StatusCode::kOutOfRange);
+  EXPECT_THAT(std::string(late.status().message()), ::testing::HasSubstr("at_frame"));
+  ASSERT_EQ(*fast->SetControl(walk, "set_control", now_, made + 10), made + 10);
+  const int64_t first = next;
+  std::vector<SharedFrame> later;
+  ReadFast(*loop_, *fast, fast_sink.get(), now_, static_cast<int>(made + 20 - first), &next,
+           &later);
+  EXPECT_EQ(DecodeFrame(*later[made + 9 - first]).control().named(), "run");
+  EXPECT_EQ(DecodeFrame(*later[made + 10 - first]).control().named(), "walk");
+}
+
+TEST_F(SessionTest, SchedulingErrorsNameTheFieldAndChangeNothing) {
+  auto s = NewSession();
+  ASSERT_NE(s, nullptr);
+  v1::Control run;
+  run.set_named("run");
+  absl::StatusOr<int64_t> r = s->SetControl(run, "set_control", now_, -1, "steer.at_frame");
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr("steer.at_frame"));
+  v1::Control fly;
+  fly.set_named("fly");
+  r = s->SetControl(fly, "set_control", now_, 10);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr("set_control.named"));
+  v1::Perturb perturb;
+  perturb.set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.set_delay_frames(0);
+  perturb.set_duration_frames(10);
+  EXPECT_EQ(s->Perturb(perturb, "perturb", now_, 10).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(s->Info(now_).scheduled_changes(), 0);
+
+  for (int i = 0; i < kMaxScheduledChanges; ++i) {
+    ASSERT_TRUE(s->SetControl(run, "set_control", now_, 1000000 + i).ok()) << i;
+  }
+  r = s->SetControl(run, "set_control", now_, 5);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr("at_frame"));
+  EXPECT_EQ(s->Info(now_).scheduled_changes(), kMaxScheduledChanges);
+  // A change for now is not scheduled, so the limit does not stop it.
+  EXPECT_EQ(*s->SetControl(run, "set_control", now_), 0);
+}
+
 TEST_F(SessionTest, AttachErrors) {
   auto s = NewSession();
   auto sink = std::make_shared<FakeSink>();

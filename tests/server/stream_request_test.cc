@@ -114,5 +114,45 @@ TEST(SteeringRequestsTest, RejectsWhatIsNotSteeringNamingTheField) {
   }
 }
 
+// at_frame schedules a change: set_control and perturb may carry it (alone or in a steer_many),
+// nothing else may, and the error names where it was.
+TEST(SteeringRequestsTest, OnlyChangesCanBeScheduled) {
+  std::vector<const v1::StreamMotionRequest*> out;
+  v1::StreamMotionRequest control = SetControl(0, 0, "run");
+  control.set_at_frame(120);
+  EXPECT_TRUE(SteeringRequests(control, &out).ok());
+  v1::StreamMotionRequest perturb;
+  perturb.mutable_perturb()->set_delay_frames(3);
+  perturb.set_at_frame(0);
+  EXPECT_TRUE(SteeringRequests(perturb, &out).ok());
+
+  v1::StreamMotionRequest pause;
+  pause.mutable_pause();
+  pause.set_at_frame(120);
+  absl::Status s = SteeringRequests(pause, &out);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(s.message()), HasSubstr("at_frame"));
+
+  v1::StreamMotionRequest many;
+  *many.mutable_steer_many()->add_requests() = control;
+  v1::StreamMotionRequest* resume = many.mutable_steer_many()->add_requests();
+  resume->mutable_resume();
+  resume->set_at_frame(5);
+  s = SteeringRequests(many, &out);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(s.message()), HasSubstr("steer_many.requests[1].at_frame"));
+  resume->clear_at_frame();
+  EXPECT_TRUE(SteeringRequests(many, &out).ok());
+  many.set_at_frame(5);
+  EXPECT_EQ(SteeringRequests(many, &out).code(), absl::StatusCode::kInvalidArgument);
+
+  v1::StreamMotionRequest attach;
+  attach.mutable_attach()->set_session_id("s");
+  attach.set_at_frame(5);
+  s = ValidateAttachMessage(attach);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(s.message()), HasSubstr("at_frame"));
+}
+
 }  // namespace
 }  // namespace tdbn::server
