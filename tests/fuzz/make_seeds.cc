@@ -109,6 +109,23 @@ int main(int argc, char** argv) {
   Add(1, resume_attach, &mix);
   Write(dir + "/server_request/mix_resume", mix);
 
+  std::string scheduled;
+  Add(0, create, &scheduled);
+  v1::UpdateControlRequest run_later;
+  run_later.set_session_id("s");
+  run_later.mutable_control()->set_named("run");
+  run_later.set_at_frame(3);
+  Add(2, run_later, &scheduled);
+  Add(1, attach, &scheduled);
+  v1::StreamMotionRequest walk_later;
+  walk_later.mutable_set_control()->set_named("walk");
+  walk_later.set_at_frame(7);
+  Add(1, walk_later, &scheduled);
+  v1::StreamMotionRequest perturb_later = perturb;
+  perturb_later.set_at_frame(5);
+  Add(1, perturb_later, &scheduled);
+  Write(dir + "/server_request/scheduled", scheduled);
+
   std::string many;
   Add(0, create, &many);
   v1::StreamMotionRequest attach_many;
