@@ -176,6 +176,9 @@ class StreamReactor final : public StreamReactorBase {
       }
     }
     if (registered_) service_->Unregister(handle_);
+    // gRPC's Server::Shutdown returns only after every reactor's OnDone has (TdbnServer::Shutdown
+    // acquires this), through gRPC's own synchronisation, which TSan cannot see.
+    TDBN_HAPPENS_BEFORE(service_);
     delete this;
   }
 

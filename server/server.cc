@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/tsan_annotations.h"
 
 namespace tdbn::server {
 
@@ -152,6 +153,9 @@ void TdbnServer::Shutdown(absl::Duration deadline) {
   if (server_ != nullptr) {
     server_->Shutdown(std::chrono::system_clock::now() +
                       std::chrono::milliseconds(absl::ToInt64Milliseconds(deadline)));
+    // Every stream reactor's OnDone has returned (StreamReactor::OnDone releases this): the
+    // service's stream set may be destroyed.
+    TDBN_HAPPENS_AFTER(service_.get());
   }
   for (auto& loop : loops_) loop->Stop();
 }
