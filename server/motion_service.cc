@@ -395,8 +395,7 @@ class StreamReactor final : public StreamReactorBase {
     }
     Session& session = *sessions_[slot];
     absl::StatusOr<int64_t> applies;
-    const std::optional<int64_t> at_frame =
-        request.has_at_frame() ? std::optional<int64_t>(request.at_frame()) : std::nullopt;
+    const std::optional<int64_t> at_frame = AtFrame(request);
     switch (request.kind_case()) {
       case v1::StreamMotionRequest::kSetControl:
         applies = session.SetControl(request.set_control(), "set_control", now, at_frame);
@@ -808,9 +807,8 @@ grpc::Status MotionServiceImpl::HandleUpdateControl(grpc::CallbackServerContext*
   absl::StatusOr<std::shared_ptr<Session>> session = registry_->Get(req->session_id());
   if (!session.ok()) return ToGrpcStatus(session.status());
   if (!req->has_control()) return Invalid("control", "required");
-  absl::StatusOr<int64_t> applies = (*session)->SetControl(
-      req->control(), "control", MonotonicNowNs(),
-      req->has_at_frame() ? std::optional<int64_t>(req->at_frame()) : std::nullopt);
+  absl::StatusOr<int64_t> applies =
+      (*session)->SetControl(req->control(), "control", MonotonicNowNs(), AtFrame(*req));
   if (!applies.ok()) return ToGrpcStatus(applies.status());
   resp->set_applies_from_frame(*applies);
   return grpc::Status::OK;

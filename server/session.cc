@@ -99,15 +99,14 @@ void Session::WakeLoopLocked() {
 }
 
 absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::string_view field,
-                                            int64_t now_ns, std::optional<int64_t> at_frame,
-                                            absl::string_view at_field) {
+                                            int64_t now_ns, std::optional<int64_t> at_frame) {
   absl::StatusOr<ResolvedControl> resolved = ResolveControl(control, *model_, field);
   if (!resolved.ok()) return resolved.status();
   auto shared = std::make_shared<const ResolvedControl>(*std::move(resolved));
   tdbn::MutexLock lock(&mu_);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   if (at_frame.has_value()) {
-    if (absl::Status s = ScheduleLocked({*at_frame, std::move(shared), {}}, at_field); !s.ok()) {
+    if (absl::Status s = ScheduleLocked({*at_frame, std::move(shared), {}}); !s.ok()) {
       return s;
     }
     return *at_frame;
@@ -117,8 +116,7 @@ absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::st
 }
 
 absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::string_view field,
-                                         int64_t now_ns, std::optional<int64_t> at_frame,
-                                         absl::string_view at_field) {
+                                         int64_t now_ns, std::optional<int64_t> at_frame) {
   absl::StatusOr<data::BodyPart> part = ToBodyPart(perturb.part(), absl::StrCat(field, ".part"));
   if (!part.ok()) return part.status();
   if (perturb.delay_frames() < 1 || perturb.delay_frames() > 10000) {
@@ -131,26 +129,26 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
   tdbn::MutexLock lock(&mu_);
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   if (at_frame.has_value()) {
-    if (absl::Status s = ScheduleLocked({*at_frame, nullptr, pending}, at_field); !s.ok()) return s;
+    if (absl::Status s = ScheduleLocked({*at_frame, nullptr, pending}); !s.ok()) return s;
     return *at_frame;
   }
   pending_perturbs_.push_back(pending);
   return NextUnsteppedLocked();
 }
 
-absl::Status Session::ScheduleLocked(ScheduledChange change, absl::string_view at_field) {
+absl::Status Session::ScheduleLocked(ScheduledChange change) {
   if (change.frame < 0) {
-    return Invalid(at_field, absl::StrCat("must be >= 0, got ", change.frame));
+    return Invalid("at_frame", absl::StrCat("must be >= 0, got ", change.frame));
   }
   const int64_t reachable = NextUnsteppedLocked();
   if (change.frame < reachable) {
     return absl::OutOfRangeError(
-        absl::StrCat(at_field, ": frame ", change.frame,
+        absl::StrCat("at_frame: frame ", change.frame,
                      " is already generated; the first frame a change can reach is ", reachable));
   }
   if (scheduled_.size() >= static_cast<size_t>(kMaxScheduledChanges)) {
     return absl::ResourceExhaustedError(absl::StrCat(
-        at_field, ": ", kMaxScheduledChanges, " changes are already scheduled on this session"));
+        "at_frame: ", kMaxScheduledChanges, " changes are already scheduled on this session"));
   }
   auto after = std::upper_bound(
       scheduled_.begin(), scheduled_.end(), change.frame,

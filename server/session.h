@@ -81,13 +81,13 @@ class Session : public std::enable_shared_from_this<Session> {
   // Control: each returns the index of the first frame generated with the change in effect.
   // With `at_frame` the change is scheduled: it applies from that frame (a control replaces
   // whatever is then in force). INVALID_ARGUMENT if negative, OUT_OF_RANGE if that frame is made
-  // or being made, RESOURCE_EXHAUSTED beyond kMaxScheduledChanges pending; errors name `at_field`.
+  // or being made, RESOURCE_EXHAUSTED beyond kMaxScheduledChanges pending; those errors name
+  // "at_frame".
   absl::StatusOr<int64_t> SetControl(const v1::Control& control, absl::string_view field,
-                                     int64_t now_ns, std::optional<int64_t> at_frame = std::nullopt,
-                                     absl::string_view at_field = "at_frame");
+                                     int64_t now_ns,
+                                     std::optional<int64_t> at_frame = std::nullopt);
   absl::StatusOr<int64_t> Perturb(const v1::Perturb& perturb, absl::string_view field,
-                                  int64_t now_ns, std::optional<int64_t> at_frame = std::nullopt,
-                                  absl::string_view at_field = "at_frame");
+                                  int64_t now_ns, std::optional<int64_t> at_frame = std::nullopt);
   int64_t Pause(int64_t now_ns);
   int64_t Resume(int64_t now_ns);
 
@@ -213,9 +213,8 @@ class Session : public std::enable_shared_from_this<Session> {
   void ApplyChangesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CheckpointIfDueLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void DropOldestCheckpointLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // Checks `at_frame` and queues `change` for it (at_frame's error named `at_field`).
-  absl::Status ScheduleLocked(ScheduledChange change, absl::string_view at_field)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Checks `change.frame` (errors name "at_frame") and queues `change` for it.
+  absl::Status ScheduleLocked(ScheduledChange change) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Records a change for replay while there is a checkpoint to replay it from.
   void RecordChangeLocked(AppliedChange change) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void ApplyPerturbLocked(const PendingPerturb& p) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

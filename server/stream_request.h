@@ -4,6 +4,8 @@
 #ifndef TDBN_SERVER_STREAM_REQUEST_H_
 #define TDBN_SERVER_STREAM_REQUEST_H_
 
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -40,6 +42,14 @@ std::string SteeringField(const v1::StreamMotionRequest& request, int index);
 // failure, so a request that applies costs no string.
 absl::Status WithSteeringField(const v1::StreamMotionRequest& request, int index,
                                absl::Status status);
+
+// The frame a change is scheduled for (`at_frame` of a StreamMotionRequest or an
+// UpdateControlRequest), or nullopt when it applies from the next generated frame.
+template <class Request>
+std::optional<int64_t> AtFrame(const Request& request) {
+  if (!request.has_at_frame()) return std::nullopt;
+  return request.at_frame();
+}
 
 }  // namespace tdbn::server
 

@@ -114,8 +114,7 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
                                              absl::InvalidArgumentError("slot: must be 0"));
     }
     absl::Status s;
-    const std::optional<int64_t> at_frame =
-        r.has_at_frame() ? std::optional<int64_t>(r.at_frame()) : std::nullopt;
+    const std::optional<int64_t> at_frame = tdbn::server::AtFrame(r);
     switch (r.kind_case()) {
       case Request::kSetControl:
         s = session->SetControl(r.set_control(), "set_control", now_ns, at_frame).status();
@@ -181,11 +180,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     } else {
       tdbn::v1::UpdateControlRequest request;
       if (!request.ParseFromArray(bytes, static_cast<int>(length))) continue;
-      const std::optional<int64_t> at_frame =
-          request.has_at_frame() ? std::optional<int64_t>(request.at_frame()) : std::nullopt;
-      status = request.has_control()
-                   ? session->SetControl(request.control(), "control", now_ns, at_frame).status()
-                   : absl::InvalidArgumentError("control");
+      status = request.has_control() ? session
+                                           ->SetControl(request.control(), "control", now_ns,
+                                                        tdbn::server::AtFrame(request))
+                                           .status()
+                                     : absl::InvalidArgumentError("control");
     }
     tdbn::fuzz::CheckRejection(status);
     if (session != nullptr) {

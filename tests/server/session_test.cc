@@ -439,9 +439,9 @@ TEST_F(SessionTest, SchedulingErrorsNameTheFieldAndChangeNothing) {
   ASSERT_NE(s, nullptr);
   v1::Control run;
   run.set_named("run");
-  absl::StatusOr<int64_t> r = s->SetControl(run, "set_control", now_, -1, "steer.at_frame");
+  absl::StatusOr<int64_t> r = s->SetControl(run, "set_control", now_, -1);
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr("steer.at_frame"));
+  EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr("at_frame"));
   v1::Control fly;
   fly.set_named("fly");
   r = s->SetControl(fly, "set_control", now_, 10);
