@@ -338,6 +338,7 @@ class StreamReactor final : public StreamReactorBase {
     if (attach.has_from_frame()) options.from_frame = attach.from_frame();
     options.pacing = attach.pacing();
     options.shard = service_->registry()->ShardFor(attach.pacing());
+    options.steering_id = attach.steering_id();
     options.max_frames_per_chunk =
         static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
     absl::StatusOr<Session::Attachment> attachment =
@@ -394,8 +395,12 @@ class StreamReactor final : public StreamReactorBase {
       }
     }
     Session& session = *sessions_[slot];
-    absl::StatusOr<int64_t> applies;
     const std::optional<int64_t> at_frame = AtFrame(request);
+    if (!session.ClaimSteering(request.sequence())) {
+      QueueAck(request, slot, at_frame.value_or(0), /*duplicate=*/true);
+      return grpc::Status::OK;
+    }
+    absl::StatusOr<int64_t> applies;
     switch (request.kind_case()) {
       case v1::StreamMotionRequest::kSetControl:
         applies = session.SetControl(request.set_control(), "set_control", now, at_frame);
@@ -413,15 +418,22 @@ class StreamReactor final : public StreamReactorBase {
         return grpc::Status(grpc::StatusCode::INTERNAL, "unexpected steering request");
     }
     if (!applies.ok()) return ToGrpcStatus(WithSteeringField(request_, index, applies.status()));
-    if (request.sequence() != 0) {
-      v1::StreamMotionResponse response;
-      response.mutable_ack()->set_sequence(request.sequence());
-      response.mutable_ack()->set_applies_from_frame(*applies);
-      if (multi_) response.mutable_ack()->set_slot(slot);
-      tdbn::MutexLock lock(&mu_);
-      pending_.push_back(std::move(response));
-    }
+    QueueAck(request, slot, *applies, /*duplicate=*/false);
     return grpc::Status::OK;
+  }
+
+  // An Ack for `request` if it asked for one (a sequence).
+  void QueueAck(const v1::StreamMotionRequest& request, uint32_t slot, int64_t applies_from,
+                bool duplicate) ABSL_LOCKS_EXCLUDED(mu_) {
+    if (request.sequence() == 0) return;
+    v1::StreamMotionResponse response;
+    v1::Ack* ack = response.mutable_ack();
+    ack->set_sequence(request.sequence());
+    ack->set_applies_from_frame(applies_from);
+    if (multi_) ack->set_slot(slot);
+    ack->set_duplicate(duplicate);
+    tdbn::MutexLock lock(&mu_);
+    pending_.push_back(std::move(response));
   }
 
   // Writes are started outside mu_: gRPC may complete a write (OnWriteDone on another thread)

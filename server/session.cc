@@ -157,6 +157,14 @@ absl::Status Session::ScheduleLocked(ScheduledChange change) {
   return absl::OkStatus();
 }
 
+bool Session::ClaimSteering(uint64_t sequence) {
+  tdbn::MutexLock lock(&mu_);
+  if (sequence == 0 || steering_id_ == 0) return true;
+  if (sequence <= steering_claimed_) return false;
+  steering_claimed_ = sequence;
+  return true;
+}
+
 int64_t Session::Pause(int64_t now_ns) {
   tdbn::MutexLock lock(&mu_);
   paused_ = true;
@@ -219,6 +227,10 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
     if (!stepping_) RewindLocked();
   }
   deliver_from_ = first;
+  if (options.steering_id == 0 || options.steering_id != steering_id_) {
+    steering_id_ = options.steering_id;
+    steering_claimed_ = 0;
+  }
   sink_ = std::move(sink);
   pacing_ = options.pacing == v1::PACING_UNSPECIFIED ? v1::PACING_REALTIME : options.pacing;
   chunk_ = options.max_frames_per_chunk == 0

@@ -90,6 +90,11 @@ class Session : public std::enable_shared_from_this<Session> {
                                   int64_t now_ns, std::optional<int64_t> at_frame = std::nullopt);
   int64_t Pause(int64_t now_ns);
   int64_t Resume(int64_t now_ns);
+  // Exactly-once steering across re-attaches: false if the attached series (its steering_id,
+  // nonzero) has already claimed `sequence` or a later one, i.e. the message is a resend to be
+  // acknowledged, not applied again. Otherwise records `sequence` and returns true; a sequence of
+  // 0, or a series of id 0, is always applied.
+  bool ClaimSteering(uint64_t sequence);
 
   // Attaches a stream. FAILED_PRECONDITION if one is attached, OUT_OF_RANGE if `from_frame` is
   // outside [Info().retained_from(), next frame]. Returns the first frame index the stream will
@@ -103,6 +108,9 @@ class Session : public std::enable_shared_from_this<Session> {
     // >= 0: be paced by that loop from now on (the service asks SessionRegistry::ShardFor);
     // -1: stay where it is.
     int shard = -1;
+    // Attach.steering_id: the same nonzero id as the previous attach continues its series of
+    // steering sequences (ClaimSteering); any other value starts a new one.
+    uint64_t steering_id = 0;
   };
   struct Attachment {
     int64_t first_frame = 0;
@@ -238,6 +246,9 @@ class Session : public std::enable_shared_from_this<Session> {
   std::shared_ptr<const ResolvedControl> control_ ABSL_GUARDED_BY(mu_);
   // Between BeginStep and EndStep; the step uses last_control_, which only changes between steps.
   bool stepping_ ABSL_GUARDED_BY(mu_) = false;
+  // The steering series of the latest attach, and the highest sequence it has claimed.
+  uint64_t steering_id_ ABSL_GUARDED_BY(mu_) = 0;
+  uint64_t steering_claimed_ ABSL_GUARDED_BY(mu_) = 0;
   std::vector<PendingPerturb> pending_perturbs_ ABSL_GUARDED_BY(mu_);
   std::deque<ScheduledChange> scheduled_ ABSL_GUARDED_BY(mu_);
   int64_t perturbed_until_ ABSL_GUARDED_BY(mu_) = -1;  // exclusive frame index

@@ -126,6 +126,22 @@ int main(int argc, char** argv) {
   Add(1, perturb_later, &scheduled);
   Write(dir + "/server_request/scheduled", scheduled);
 
+  // A series of steering messages (Attach.steering_id) with a resend in it.
+  std::string series;
+  Add(0, create, &series);
+  v1::StreamMotionRequest series_attach = attach;
+  series_attach.mutable_attach()->set_steering_id(77);
+  Add(1, series_attach, &series);
+  v1::StreamMotionRequest run_at = walk_later;
+  run_at.mutable_set_control()->set_named("run");
+  run_at.set_sequence(1);
+  Add(1, run_at, &series);
+  Add(1, run_at, &series);
+  v1::StreamMotionRequest perturb_next = perturb;
+  perturb_next.set_sequence(2);
+  Add(1, perturb_next, &series);
+  Write(dir + "/server_request/steering_series", series);
+
   std::string many;
   Add(0, create, &many);
   v1::StreamMotionRequest attach_many;

@@ -97,6 +97,7 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
     Session::AttachOptions options;
     if (attach.has_from_frame()) options.from_frame = attach.from_frame();
     options.pacing = attach.pacing();
+    options.steering_id = attach.steering_id();
     options.max_frames_per_chunk =
         static_cast<int>(std::min<uint32_t>(attach.max_frames_per_chunk(), 1 << 20));
     auto attachment = session->Attach(sink, options, now_ns);
@@ -113,6 +114,7 @@ absl::Status HandleStream(const tdbn::v1::StreamMotionRequest& request, Session*
       return tdbn::server::WithSteeringField(request, index,
                                              absl::InvalidArgumentError("slot: must be 0"));
     }
+    if (!session->ClaimSteering(r.sequence())) continue;  // a resend: acknowledged only
     absl::Status s;
     const std::optional<int64_t> at_frame = tdbn::server::AtFrame(r);
     switch (r.kind_case()) {

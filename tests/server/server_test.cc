@@ -95,6 +95,39 @@ double MeanSpeed(const std::vector<v1::Frame>& frames, int channel, size_t begin
   return sum / (end - begin - 1);
 }
 
+// The next frame of a session whose AS_FAST_AS_READ reader has stopped reading, once flow
+// control has stopped its generation (the frame made stays the same for 50 ms).
+int64_t HeldNextFrame(v1::MotionService::Stub* stub, const std::string& id) {
+  int64_t last = -1;
+  for (int i = 0; i < 500; ++i) {
+    grpc::ClientContext gctx;
+    v1::GetSessionRequest gr;
+    gr.set_session_id(id);
+    v1::GetSessionResponse gs;
+    EXPECT_TRUE(stub->GetSession(&gctx, gr, &gs).ok());
+    if (gs.session().next_frame() == last) return last;
+    last = gs.session().next_frame();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ADD_FAILURE() << "generation never stopped";
+  return last;
+}
+
+// Waits until the session has no stream attached (detach is asynchronous: OnDone).
+bool WaitDetached(v1::MotionService::Stub* stub, const std::string& id, v1::SessionInfo* info) {
+  for (int i = 0; i < 500; ++i) {
+    grpc::ClientContext gctx;
+    v1::GetSessionRequest gr;
+    gr.set_session_id(id);
+    v1::GetSessionResponse gs;
+    if (!stub->GetSession(&gctx, gr, &gs).ok()) return false;
+    *info = gs.session();
+    if (!info->attached()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
 class ServerTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -266,11 +299,9 @@ TEST_F(ServerTest, ScheduledChangesLandOnTheirFramesOverTheWire) {
   ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
   std::vector<v1::Frame> frames = ReadFrames(stream.get(), 50);
   // Not reading meanwhile, the stream is held by flow control: frame made + 200 is still ahead.
-  grpc::ClientContext g2;
-  ASSERT_TRUE(other->GetSession(&g2, gr, &gs).ok());
-  const int64_t back_to_walk = std::max<int64_t>(gs.session().next_frame() + 200, 450);
-  EXPECT_EQ(update(gs.session().next_frame() - 1, "walk", &ur).error_code(),
-            grpc::StatusCode::OUT_OF_RANGE);
+  const int64_t held = HeldNextFrame(other.get(), id);
+  const int64_t back_to_walk = std::max<int64_t>(held + 200, 450);
+  EXPECT_EQ(update(held - 1, "walk", &ur).error_code(), grpc::StatusCode::OUT_OF_RANGE);
   v1::StreamMotionRequest set;
   set.mutable_set_control()->set_named("walk");
   set.set_at_frame(back_to_walk);
@@ -309,6 +340,115 @@ TEST_F(ServerTest, ScheduledChangesLandOnTheirFramesOverTheWire) {
   const grpc::Status ended = stream->Finish();
   EXPECT_EQ(ended.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(ended.error_message(), ::testing::HasSubstr("at_frame"));
+}
+
+TEST_F(ServerTest, ResentSteeringUnderOneSteeringIdAppliesOnce) {
+  const std::string id = CreateSession(stub_.get());
+  constexpr uint64_t kSteeringId = 0x5eed5eed;
+  constexpr int kDuration = 20;
+  v1::StreamMotionRequest attach;
+  attach.mutable_attach()->set_session_id(id);
+  attach.mutable_attach()->set_pacing(v1::PACING_AS_FAST_AS_READ);
+  attach.mutable_attach()->set_steering_id(kSteeringId);
+  v1::StreamMotionRequest run;  // sequence 1: run from a frame not yet made (below)
+  run.mutable_set_control()->set_named("run");
+  run.set_sequence(1);
+  v1::StreamMotionRequest perturb;  // sequence 2: the left leg replayed from the next frame
+  perturb.mutable_perturb()->set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.mutable_perturb()->set_delay_frames(22);
+  perturb.mutable_perturb()->set_duration_frames(kDuration);
+  perturb.set_sequence(2);
+
+  int64_t run_from = -1, perturbed_from = -1;
+  {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    auto stream = stub_->StreamMotion(&ctx);
+    ASSERT_TRUE(stream->Write(attach));
+    std::vector<v1::Ack> acks;
+    std::vector<v1::Frame> frames = ReadFrames(stream.get(), 50, &acks);
+    run_from = HeldNextFrame(stub_.get(), id) + 200;
+    run.set_at_frame(run_from);
+    ASSERT_TRUE(stream->Write(run));
+    ASSERT_TRUE(stream->Write(perturb));
+    while (acks.size() < 2 || frames.back().index() < run_from + 10) {
+      std::vector<v1::Frame> more = ReadFrames(stream.get(), 1, &acks);
+      ASSERT_FALSE(more.empty()) << "stream ended early";
+      frames.insert(frames.end(), more.begin(), more.end());
+    }
+    ASSERT_EQ(acks[1].sequence(), 2u);
+    EXPECT_FALSE(acks[0].duplicate());
+    EXPECT_FALSE(acks[1].duplicate());
+    perturbed_from = acks[1].applies_from_frame();
+    ctx.TryCancel();  // the connection breaks; the client did not see (say) the acks
+    v1::StreamMotionResponse r;
+    while (stream->Read(&r)) {
+    }
+    stream->Finish();
+  }
+  v1::SessionInfo info;
+  ASSERT_TRUE(WaitDetached(stub_.get(), id, &info));
+  const int64_t made = info.next_frame();
+  ASSERT_GT(made, run_from);
+
+  // The same series resends both from frame 0: acknowledged as duplicates, applied once.
+  {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    auto stream = stub_->StreamMotion(&ctx);
+    v1::StreamMotionRequest resume = attach;
+    resume.mutable_attach()->set_from_frame(0);
+    ASSERT_TRUE(stream->Write(resume));
+    ASSERT_TRUE(stream->Write(run));
+    ASSERT_TRUE(stream->Write(perturb));
+    std::vector<v1::Ack> acks;
+    std::vector<v1::Frame> frames;
+    while (frames.size() < 100000 && (acks.size() < 2 || frames.back().index() < made + 60)) {
+      std::vector<v1::Frame> more = ReadFrames(stream.get(), 50, &acks);
+      ASSERT_FALSE(more.empty()) << "stream ended: " << stream->Finish().error_message();
+      frames.insert(frames.end(), more.begin(), more.end());
+    }
+    ASSERT_EQ(acks.size(), 2u);
+    EXPECT_TRUE(acks[0].duplicate());
+    EXPECT_EQ(acks[0].applies_from_frame(), run_from);
+    EXPECT_TRUE(acks[1].duplicate());
+    int64_t first_perturbed = -1, last_perturbed = -1, perturbed = 0;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      ASSERT_EQ(frames[i].index(), static_cast<int64_t>(i));
+      EXPECT_EQ(frames[i].control().named(), frames[i].index() >= run_from ? "run" : "walk") << i;
+      if (frames[i].perturbed()) {
+        if (first_perturbed < 0) first_perturbed = frames[i].index();
+        last_perturbed = frames[i].index();
+        ++perturbed;
+      }
+    }
+    // Applied twice, the replay would go on from the second application (after frame `made`).
+    EXPECT_EQ(first_perturbed, perturbed_from);
+    EXPECT_EQ(perturbed, kDuration);
+    EXPECT_EQ(last_perturbed, perturbed_from + kDuration - 1);
+    ctx.TryCancel();
+    v1::StreamMotionResponse r;
+    while (stream->Read(&r)) {
+    }
+    stream->Finish();
+  }
+  ASSERT_TRUE(WaitDetached(stub_.get(), id, &info));
+
+  // Without the series the resend is a new request: its frame is made, so it ends the stream.
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  v1::StreamMotionRequest plain = attach;
+  plain.mutable_attach()->clear_steering_id();
+  ASSERT_TRUE(stream->Write(plain));
+  ASSERT_TRUE(stream->Write(run));
+  v1::StreamMotionResponse r;
+  while (stream->Read(&r)) {
+    ASSERT_FALSE(r.has_ack()) << "the resend was applied again";
+  }
+  const grpc::Status ended = stream->Finish();
+  EXPECT_EQ(ended.error_code(), grpc::StatusCode::OUT_OF_RANGE);
+  EXPECT_THAT(ended.error_message(), HasSubstr("at_frame"));
 }
 
 TEST_F(ServerTest, DisconnectAndResumeFromFrameNWithoutGapOrRepeat) {

@@ -466,6 +466,43 @@ TEST_F(SessionTest, SchedulingErrorsNameTheFieldAndChangeNothing) {
   EXPECT_EQ(*s->SetControl(run, "set_control", now_), 0);
 }
 
+TEST_F(SessionTest, SteeringSequencesAreClaimedOncePerSeries) {
+  auto s = NewSession();
+  ASSERT_NE(s, nullptr);
+  auto attach = [&](uint64_t steering_id) {
+    auto sink = std::make_shared<FakeSink>();
+    Session::AttachOptions options;
+    options.steering_id = steering_id;
+    EXPECT_TRUE(s->Attach(sink, options, now_).ok());
+    return sink;
+  };
+  auto first = attach(42);
+  EXPECT_TRUE(s->ClaimSteering(1));
+  EXPECT_TRUE(s->ClaimSteering(2));
+  EXPECT_FALSE(s->ClaimSteering(2));  // the same message again
+  EXPECT_FALSE(s->ClaimSteering(1));
+  EXPECT_TRUE(s->ClaimSteering(0));  // no sequence: never deduplicated
+  EXPECT_TRUE(s->ClaimSteering(0));
+  s->Detach(first.get(), now_);
+
+  auto resumed = attach(42);  // the same series after a reconnect: resends are claimed already
+  EXPECT_FALSE(s->ClaimSteering(2));
+  EXPECT_TRUE(s->ClaimSteering(3));
+  s->Detach(resumed.get(), now_);
+
+  auto other = attach(7);  // another client: its own numbering from 1
+  EXPECT_TRUE(s->ClaimSteering(1));
+  EXPECT_FALSE(s->ClaimSteering(1));
+  s->Detach(other.get(), now_);
+
+  auto plain = attach(0);  // no series: every message applies
+  EXPECT_TRUE(s->ClaimSteering(1));
+  EXPECT_TRUE(s->ClaimSteering(1));
+  s->Detach(plain.get(), now_);
+  auto back = attach(7);  // a series is not resumed across an attach of another one
+  EXPECT_TRUE(s->ClaimSteering(1));
+}
+
 TEST_F(SessionTest, AttachErrors) {
   auto s = NewSession();
   auto sink = std::make_shared<FakeSink>();
