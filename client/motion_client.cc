@@ -11,12 +11,14 @@
 #include <thread>
 #include <utility>
 
+#include "absl/random/random.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "client/frame_copy.h"
 #include "client/multi_stream.h"
 #include "client/read_arena.h"
+#include "client/steering.h"
 #include "core/util/file.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
@@ -150,9 +152,14 @@ struct MotionStream::State {
   // Outgoing steering messages not yet acknowledged, in send order (sequence > 0).
   std::deque<StreamRequest> unacked ABSL_GUARDED_BY(mu);
   uint64_t next_sequence ABSL_GUARDED_BY(mu) = 1;
+  // Attach.steering_id of every attempt: the server applies a resent message only once.
+  uint64_t steering_id = 0;
 
   StreamCounters counters ABSL_GUARDED_BY(mu);
   v1::Attached attached ABSL_GUARDED_BY(mu);
+  // The first frame of the first attach that the server accepted: where a re-attach starts while
+  // no frame has been delivered yet (the frames made meanwhile are not lost).
+  std::optional<int64_t> first_attached_frame ABSL_GUARDED_BY(mu);
   int64_t schedule_origin_ns ABSL_GUARDED_BY(mu) = 0;  // when schedule_first was due
   int64_t schedule_first ABSL_GUARDED_BY(mu) = 0;
   uint64_t resume_sequence ABSL_GUARDED_BY(mu) = 0;     // Resume re-starts the schedule
@@ -366,6 +373,9 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     switch (read_->kind_case()) {
       case StreamResponse::kAttached:
         s.attached = read_->attached();
+        if (!s.first_attached_frame.has_value()) {
+          s.first_attached_frame = read_->attached().first_frame();
+        }
         s.schedule_origin_ns = ScheduleOriginNs(read_->attached(), now, now);
         s.schedule_first = read_->attached().first_frame();
         if (resuming_) ++s.counters.reconnects;
@@ -377,7 +387,8 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
         while (!s.unacked.empty() && s.unacked.front().sequence() <= sequence) {
           s.unacked.pop_front();
         }
-        if (sequence != 0 && sequence == s.resume_sequence) {
+        // A duplicate's Resume was applied (and its schedule restarted) before the reconnect.
+        if (sequence != 0 && sequence == s.resume_sequence && !read_->ack().duplicate()) {
           s.schedule_origin_ns = now;
           s.schedule_first = read_->ack().applies_from_frame();
         }
@@ -455,9 +466,12 @@ void MotionStream::State::StartAttempt(std::shared_ptr<State> self) {
     a->set_session_id(session_id);
     a->set_pacing(options.pacing);
     a->set_max_frames_per_chunk(options.max_frames_per_chunk);
+    a->set_steering_id(steering_id);
     const bool resuming = counters.first_frame >= 0 || attempts > 0;
     if (counters.first_frame >= 0) {
       a->set_from_frame(counters.next_frame);
+    } else if (first_attached_frame.has_value()) {
+      a->set_from_frame(*first_attached_frame);
     } else if (options.from_frame.has_value()) {
       a->set_from_frame(*options.from_frame);
     }
@@ -498,29 +512,24 @@ void MotionStream::State::Finalize(absl::Status status) {
 
 MotionStream::~MotionStream() { Finish().IgnoreError(); }
 
-absl::Status MotionStream::SetControl(const v1::Control& control) {
-  if (control.kind_case() == v1::Control::KIND_NOT_SET) {
-    return absl::InvalidArgumentError("SetControl: control has no kind set");
-  }
-  StreamRequest request;
-  *request.mutable_set_control() = control;
-  state_->Enqueue(std::move(request));
+absl::Status MotionStream::SetControl(const v1::Control& control, std::optional<int64_t> at_frame) {
+  absl::StatusOr<StreamRequest> request = client::SetControlRequest(control, at_frame);
+  if (!request.ok()) return request.status();
+  state_->Enqueue(*std::move(request));
   return absl::OkStatus();
 }
 
-absl::Status MotionStream::SetControl(const client::ControlSpec& control) {
-  return SetControl(ToProto(control));
+absl::Status MotionStream::SetControl(const client::ControlSpec& control,
+                                      std::optional<int64_t> at_frame) {
+  return SetControl(ToProto(control), at_frame);
 }
 
-absl::Status MotionStream::Perturb(v1::BodyPart part, int delay_frames, int duration_frames) {
-  if (part == v1::BODY_PART_UNSPECIFIED) {
-    return absl::InvalidArgumentError("Perturb: body part unspecified");
-  }
-  StreamRequest request;
-  request.mutable_perturb()->set_part(part);
-  request.mutable_perturb()->set_delay_frames(delay_frames);
-  request.mutable_perturb()->set_duration_frames(duration_frames);
-  state_->Enqueue(std::move(request));
+absl::Status MotionStream::Perturb(v1::BodyPart part, int delay_frames, int duration_frames,
+                                   std::optional<int64_t> at_frame) {
+  absl::StatusOr<StreamRequest> request =
+      client::PerturbRequest(part, delay_frames, duration_frames, at_frame);
+  if (!request.ok()) return request.status();
+  state_->Enqueue(*std::move(request));
   return absl::OkStatus();
 }
 
@@ -754,6 +763,7 @@ absl::StatusOr<std::unique_ptr<MotionStream>> MotionClient::Stream(const std::st
   state->client = impl_;
   state->session_id = session_id;
   state->options = std::move(options);
+  state->steering_id = absl::Uniform<uint64_t>(absl::BitGen(), 1, UINT64_MAX);
   {
     tdbn::MutexLock lock(&state->mu);
     state->backoff = impl_->options.reconnect_initial_backoff;

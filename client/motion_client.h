@@ -16,7 +16,9 @@
 //   reported in StreamCounters so callers and tests can verify.
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network:
 //   messages are queued and written in order. A message sent while reconnecting, or not yet
-//   acknowledged when the connection broke, is (re)sent on the next attach: at least once.
+//   acknowledged when the connection broke, is (re)sent on the next attach, and applied once: the
+//   stream's attaches carry one random Attach.steering_id, under which the server acknowledges a
+//   message it already applied (Ack.duplicate) instead of applying it again.
 // - Frames go either to a callback (called on a gRPC thread, one call at a time per stream; keep it
 //   short, never call Finish() from it) or, without a callback, to an internal bounded queue read
 //   with Next(); a full queue stops reading from the network, so the server's flow control paces
@@ -116,9 +118,17 @@ class MotionStream {
   MotionStream(const MotionStream&) = delete;
   MotionStream& operator=(const MotionStream&) = delete;
 
-  absl::Status SetControl(const v1::Control& control);
-  absl::Status SetControl(const client::ControlSpec& control);
-  absl::Status Perturb(v1::BodyPart part, int delay_frames, int duration_frames);
+  // INVALID_ARGUMENT for a control without a kind, an unspecified part or a negative `at_frame`.
+  // With `at_frame` the change is scheduled for that frame (StreamMotionRequest.at_frame); a
+  // frame already made when the server reads it ends the stream with OUT_OF_RANGE, so schedule
+  // ahead of what an AS_FAST_AS_READ stream has generated (or use MotionClient::UpdateControl,
+  // whose status says so).
+  absl::Status SetControl(const v1::Control& control,
+                          std::optional<int64_t> at_frame = std::nullopt);
+  absl::Status SetControl(const client::ControlSpec& control,
+                          std::optional<int64_t> at_frame = std::nullopt);
+  absl::Status Perturb(v1::BodyPart part, int delay_frames, int duration_frames,
+                       std::optional<int64_t> at_frame = std::nullopt);
   absl::Status Pause();
   absl::Status Resume();
 

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/frame_copy.h"
 #include "client/read_arena.h"
+#include "client/steering.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
 
@@ -298,19 +299,19 @@ MultiStream::~MultiStream() {
   delete call_;
 }
 
-absl::Status MultiStream::SetControl(uint32_t slot, const v1::Control& control) {
-  v1::StreamMotionRequest request;
-  *request.mutable_set_control() = control;
-  return call_->Send(slot, std::move(request));
+absl::Status MultiStream::SetControl(uint32_t slot, const v1::Control& control,
+                                     std::optional<int64_t> at_frame) {
+  absl::StatusOr<v1::StreamMotionRequest> request = client::SetControlRequest(control, at_frame);
+  if (!request.ok()) return request.status();
+  return call_->Send(slot, *std::move(request));
 }
 
 absl::Status MultiStream::Perturb(uint32_t slot, v1::BodyPart part, int delay_frames,
-                                  int duration_frames) {
-  v1::StreamMotionRequest request;
-  request.mutable_perturb()->set_part(part);
-  request.mutable_perturb()->set_delay_frames(delay_frames);
-  request.mutable_perturb()->set_duration_frames(duration_frames);
-  return call_->Send(slot, std::move(request));
+                                  int duration_frames, std::optional<int64_t> at_frame) {
+  absl::StatusOr<v1::StreamMotionRequest> request =
+      client::PerturbRequest(part, delay_frames, duration_frames, at_frame);
+  if (!request.ok()) return request.status();
+  return call_->Send(slot, *std::move(request));
 }
 
 absl::Status MultiStream::Pause(uint32_t slot) {

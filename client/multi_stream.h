@@ -51,10 +51,14 @@ class MultiStream {
   MultiStream(const MultiStream&) = delete;
   MultiStream& operator=(const MultiStream&) = delete;
 
-  // INVALID_ARGUMENT for a slot out of range; otherwise queued for the server (errors there end
-  // the stream, naming the field).
-  absl::Status SetControl(uint32_t slot, const v1::Control& control);
-  absl::Status Perturb(uint32_t slot, v1::BodyPart part, int delay_frames, int duration_frames);
+  // INVALID_ARGUMENT for a slot out of range, a control without a kind, an unspecified part or a
+  // negative `at_frame`; otherwise queued for the server (errors there end the stream, naming the
+  // field). With `at_frame` the change is scheduled for that frame of the slot's session
+  // (StreamMotionRequest.at_frame): OUT_OF_RANGE from the server if that frame is already made.
+  absl::Status SetControl(uint32_t slot, const v1::Control& control,
+                          std::optional<int64_t> at_frame = std::nullopt);
+  absl::Status Perturb(uint32_t slot, v1::BodyPart part, int delay_frames, int duration_frames,
+                       std::optional<int64_t> at_frame = std::nullopt);
   absl::Status Pause(uint32_t slot);
   absl::Status Resume(uint32_t slot);
 

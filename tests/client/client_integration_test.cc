@@ -171,6 +171,47 @@ TEST(MotionClientTest, StreamsContiguousFramesAndSteers) {
   EXPECT_TRUE(client->CloseSession(session).ok());
 }
 
+// Scheduled steering on the stream itself: the control and the perturbation land on the frames
+// asked for, also when the connection breaks right after they were sent (they are resent, and
+// the server applies each once).
+TEST(MotionClientTest, ScheduledSteeringLandsOnItsFramesThroughABreak) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames = 60;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok());
+  v1::Control run;
+  run.set_named("run");
+  EXPECT_EQ((*stream)->SetControl(run, -1).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ((*stream)->Perturb(v1::BODY_PART_UNSPECIFIED, 22, 10, 30).code(),
+            absl::StatusCode::kInvalidArgument);
+  ASSERT_TRUE((*stream)->SetControl(run, 20).ok());
+  ASSERT_TRUE((*stream)->Perturb(v1::BODY_PART_LEFT_LEG, 22, 10, 30).ok());
+  (*stream)->BreakConnectionForTesting();
+  std::vector<v1::Frame> frames;
+  while (frames.size() < 60) {
+    auto f = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(f.has_value()) << (*stream)->Finish();
+    frames.push_back(std::move(f->frame));
+  }
+  EXPECT_TRUE((*stream)->Finish().ok());
+  const StreamCounters c = (*stream)->counters();
+  EXPECT_GE(c.reconnects, 1);
+  EXPECT_EQ(c.gaps, 0);
+  EXPECT_EQ(c.repeats, 0);
+  // A break before the first Attached came back starts the stream where the session then is.
+  ASSERT_LE(frames.front().index(), 10);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const int64_t index = frames[i].index();
+    ASSERT_EQ(index, frames.front().index() + static_cast<int64_t>(i));
+    EXPECT_EQ(frames[i].control().named(), index < 20 ? "walk" : "run") << index;
+    EXPECT_EQ(frames[i].perturbed(), index >= 30 && index < 40) << index;
+  }
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
 // The frames a reader gets do not depend on how it reads: pulled through a queue so small that
 // reads pause and resume (the message each read parses into is renewed meanwhile), or pushed to
 // on_frame (whose frames are reused read after read). Two sessions with the same seed generate the
@@ -255,6 +296,9 @@ TEST(MotionClientTest, StreamManyDeliversEverySessionAndSteersBySlot) {
   v1::Control run;
   run.set_named("run");
   ASSERT_TRUE((*stream)->SetControl(1, run).ok());
+  // Slot 0 scheduled: REALTIME, frame 40 is a second ahead of what is made.
+  EXPECT_EQ((*stream)->SetControl(0, run, -3).code(), absl::StatusCode::kInvalidArgument);
+  ASSERT_TRUE((*stream)->SetControl(0, run, 40).ok());
   ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(20)));
   EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
   const std::vector<StreamCounters> counters = (*stream)->counters();
@@ -267,7 +311,9 @@ TEST(MotionClientTest, StreamManyDeliversEverySessionAndSteersBySlot) {
     ASSERT_EQ(frames[i].size(), 60u) << i;
     for (size_t t = 0; t < frames[i].size(); ++t) EXPECT_EQ(frames[i][t].index(), t) << i;
   }
-  EXPECT_EQ(frames[0].back().control().named(), "walk");
+  for (size_t t = 0; t < frames[0].size(); ++t) {
+    EXPECT_EQ(frames[0][t].control().named(), t < 40 ? "walk" : "run") << t;
+  }
   EXPECT_EQ(frames[1].front().control().named(), "walk");
   EXPECT_EQ(frames[1].back().control().named(), "run");
   EXPECT_EQ(frames[2].front().control().named(), "run");

@@ -1,0 +1,47 @@
+#include "client/steering.h"
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+
+namespace tdbn::client {
+namespace {
+
+absl::Status SetAtFrame(absl::string_view method, std::optional<int64_t> at_frame,
+                        v1::StreamMotionRequest* request) {
+  if (!at_frame.has_value()) return absl::OkStatus();
+  if (*at_frame < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(method, ": at_frame must be >= 0, got ", *at_frame));
+  }
+  request->set_at_frame(*at_frame);
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<v1::StreamMotionRequest> SetControlRequest(const v1::Control& control,
+                                                          std::optional<int64_t> at_frame) {
+  if (control.kind_case() == v1::Control::KIND_NOT_SET) {
+    return absl::InvalidArgumentError("SetControl: control has no kind set");
+  }
+  v1::StreamMotionRequest request;
+  *request.mutable_set_control() = control;
+  if (absl::Status s = SetAtFrame("SetControl", at_frame, &request); !s.ok()) return s;
+  return request;
+}
+
+absl::StatusOr<v1::StreamMotionRequest> PerturbRequest(v1::BodyPart part, int delay_frames,
+                                                       int duration_frames,
+                                                       std::optional<int64_t> at_frame) {
+  if (part == v1::BODY_PART_UNSPECIFIED) {
+    return absl::InvalidArgumentError("Perturb: body part unspecified");
+  }
+  v1::StreamMotionRequest request;
+  request.mutable_perturb()->set_part(part);
+  request.mutable_perturb()->set_delay_frames(delay_frames);
+  request.mutable_perturb()->set_duration_frames(duration_frames);
+  if (absl::Status s = SetAtFrame("Perturb", at_frame, &request); !s.ok()) return s;
+  return request;
+}
+
+}  // namespace tdbn::client

@@ -1,0 +1,27 @@
+// The steering messages of StreamMotion (set_control, perturb), built and checked on the client
+// for MotionStream and MultiStream: a mistake is the error of the call that made it instead of
+// the end of the stream.
+#ifndef TDBN_CLIENT_STEERING_H_
+#define TDBN_CLIENT_STEERING_H_
+
+#include <cstdint>
+#include <optional>
+
+#include "absl/status/statusor.h"
+#include "tdbn/v1/motion_service.pb.h"
+
+namespace tdbn::client {
+
+// INVALID_ARGUMENT if the control has no kind or `at_frame` is negative. With `at_frame` the
+// change is scheduled for that frame (StreamMotionRequest.at_frame).
+absl::StatusOr<v1::StreamMotionRequest> SetControlRequest(const v1::Control& control,
+                                                          std::optional<int64_t> at_frame);
+// INVALID_ARGUMENT if the part is unspecified or `at_frame` is negative; the frame counts are
+// checked by the server (which names the field).
+absl::StatusOr<v1::StreamMotionRequest> PerturbRequest(v1::BodyPart part, int delay_frames,
+                                                       int duration_frames,
+                                                       std::optional<int64_t> at_frame);
+
+}  // namespace tdbn::client
+
+#endif  // TDBN_CLIENT_STEERING_H_
