@@ -100,6 +100,16 @@ std::string CreateSession(MotionClient& client, const std::string& control = "wa
   return created.ok() ? created->session_id() : "";
 }
 
+// A pull-mode REALTIME stream that ends after `frames` frames.
+absl::StatusOr<std::unique_ptr<MotionStream>> RealtimeStream(MotionClient& client,
+                                                             const std::string& session,
+                                                             int frames) {
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames = frames;
+  return client.Stream(session, options);
+}
+
 TEST(MotionClientTest, DescribesTheModel) {
   auto client = ConnectTo(Environment::Get().in_process_address());
   auto models = client->ListModels();
@@ -136,10 +146,7 @@ TEST(MotionClientTest, UnaryCallsFailFastWithoutAServer) {
 TEST(MotionClientTest, StreamsContiguousFramesAndSteers) {
   auto client = ConnectTo(Environment::Get().in_process_address());
   const std::string session = CreateSession(*client);
-  StreamOptions options;
-  options.pacing = v1::PACING_REALTIME;
-  options.max_frames = 60;
-  auto stream = client->Stream(session, options);
+  auto stream = RealtimeStream(*client, session, 60);
   ASSERT_TRUE(stream.ok());
   std::vector<v1::Frame> frames;
   // Steer from another thread while this one reads.
@@ -177,10 +184,7 @@ TEST(MotionClientTest, StreamsContiguousFramesAndSteers) {
 TEST(MotionClientTest, ScheduledSteeringLandsOnItsFramesThroughABreak) {
   auto client = ConnectTo(Environment::Get().in_process_address());
   const std::string session = CreateSession(*client);
-  StreamOptions options;
-  options.pacing = v1::PACING_REALTIME;
-  options.max_frames = 60;
-  auto stream = client->Stream(session, options);
+  auto stream = RealtimeStream(*client, session, 60);
   ASSERT_TRUE(stream.ok());
   v1::Control run;
   run.set_named("run");
