@@ -631,6 +631,13 @@ absl::StatusOr<std::unique_ptr<MotionClient>> MotionClient::Connect(const Client
   if (options.rpc_timeout <= absl::ZeroDuration()) {
     return absl::InvalidArgumentError("Connect: rpc_timeout must be positive");
   }
+  if (options.keepalive_time != absl::ZeroDuration() &&
+      (options.keepalive_time < absl::Seconds(5) || options.keepalive_time > absl::Hours(24))) {
+    return absl::InvalidArgumentError("Connect: keepalive_time must be 0 or in [5s, 24h]");
+  }
+  if (options.keepalive_timeout < absl::Seconds(1) || options.keepalive_timeout > absl::Hours(1)) {
+    return absl::InvalidArgumentError("Connect: keepalive_timeout must be in [1s, 1h]");
+  }
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   if (options.tls_ca_file.empty()) {
     credentials = grpc::InsecureChannelCredentials();
@@ -647,6 +654,14 @@ absl::StatusOr<std::unique_ptr<MotionClient>> MotionClient::Connect(const Client
   grpc::ChannelArguments args;
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
+  if (options.keepalive_time > absl::ZeroDuration()) {
+    args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS,
+                static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_time)));
+    args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS,
+                static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_timeout)));
+    // A stream's client sends no data while it only reads: ping anyway.
+    args.SetInt(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
+  }
   // Each MotionClient gets its own connection (tdbn-load spreads streams over several).
   static std::atomic<int> instances{0};
   args.SetInt("tdbn.client_instance", instances.fetch_add(1));

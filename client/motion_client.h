@@ -46,6 +46,12 @@ struct ClientOptions {
   std::string tls_ca_file;  // PEM CA bundle; empty = plaintext
   std::string token;        // bearer token; empty = none
   absl::Duration rpc_timeout = absl::Seconds(5);
+  // HTTP/2 keepalive: with calls open, the connection is pinged after this long without traffic
+  // and counted broken when no answer comes within keepalive_timeout, so a stream whose network
+  // vanished silently reconnects instead of waiting for frames that never come. 0 = no pings; at
+  // least 5 s otherwise (tdbn-server refuses pings more often than that).
+  absl::Duration keepalive_time = absl::Seconds(30);
+  absl::Duration keepalive_timeout = absl::Seconds(10);
   // Reconnection of streams: consecutive failed attempts before giving up, and the backoff
   // (doubling from initial to max, reset after an attempt that delivered a frame).
   int max_reconnect_attempts = 8;

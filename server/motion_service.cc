@@ -347,6 +347,13 @@ class StreamReactor final : public StreamReactorBase {
       return absl::Status(attachment.status().code(),
                           absl::StrCat(field, ": ", attachment.status().message()));
     }
+    if (attachment->displaced != nullptr) {
+      service_->registry()->LogEvent(**session, "replaced",
+                                     "the attached stream's client attached again");
+      attachment->displaced->OnSessionEnded(absl::AbortedError(absl::StrCat(
+          "session ", attach.session_id(),
+          ": attached again by this stream's client (same attach.steering_id) on another call")));
+    }
     AttachedSession out;
     out.session = *std::move(session);
     out.chunk = attachment->max_frames_per_chunk;

@@ -76,6 +76,13 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.stall_timeout < absl::ZeroDuration()) {
     return absl::InvalidArgumentError("stall_timeout must be >= 0");
   }
+  if (options.keepalive_time != absl::ZeroDuration() &&
+      (options.keepalive_time < absl::Seconds(1) || options.keepalive_time > absl::Hours(24))) {
+    return absl::InvalidArgumentError("keepalive_time must be 0 or in [1s, 24h]");
+  }
+  if (options.keepalive_timeout < absl::Seconds(1) || options.keepalive_timeout > absl::Hours(1)) {
+    return absl::InvalidArgumentError("keepalive_timeout must be in [1s, 1h]");
+  }
   if (options.max_receive_message_bytes < 1024) {
     return absl::InvalidArgumentError("max_receive_message_bytes must be >= 1024");
   }
@@ -112,6 +119,17 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.SetMaxReceiveMessageSize(options.max_receive_message_bytes);
+  if (options.keepalive_time > absl::ZeroDuration()) {
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS,
+                               static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_time)));
+    builder.AddChannelArgument(
+        GRPC_ARG_KEEPALIVE_TIMEOUT_MS,
+        static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_timeout)));
+    // A paused stream sends no data; by default gRPC stops pinging after two pings without any.
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
+  }
+  // Clients' own keepalive pings (MotionClient's: 30 s by default) are welcome from every 5 s.
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
   std::shared_ptr<grpc::ServerCredentials> creds;
   if (options.tls_reload_interval > absl::ZeroDuration()) {
     // gRPC's file watcher reads the pair again every interval, off the serving threads.

@@ -49,6 +49,12 @@ ABSL_FLAG(absl::Duration, stall_timeout, absl::Seconds(20),
           "with DEADLINE_EXCEEDED; the session stays resumable. 0 = never");
 ABSL_FLAG(int, max_receive_message_bytes, 4 << 20,
           "Largest request message accepted; larger ones fail with RESOURCE_EXHAUSTED");
+ABSL_FLAG(absl::Duration, keepalive_time, absl::Seconds(30),
+          "Ping a connection with calls open after this long without traffic, so that a client "
+          "gone without closing its connection (even one whose stream is paused) is detached; "
+          "0 = never");
+ABSL_FLAG(absl::Duration, keepalive_timeout, absl::Seconds(10),
+          "Close a pinged connection that has not answered within this");
 ABSL_FLAG(absl::Duration, shutdown_deadline, absl::Seconds(5),
           "On SIGINT/SIGTERM, open calls are cancelled after this");
 
@@ -88,6 +94,8 @@ int main(int argc, char** argv) {
   options.auth_token = absl::GetFlag(FLAGS_auth_token);
   options.stall_timeout = absl::GetFlag(FLAGS_stall_timeout);
   options.max_receive_message_bytes = absl::GetFlag(FLAGS_max_receive_message_bytes);
+  options.keepalive_time = absl::GetFlag(FLAGS_keepalive_time);
+  options.keepalive_timeout = absl::GetFlag(FLAGS_keepalive_timeout);
   if (options.auth_token.empty()) {
     if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.auth_token = env;
   }

@@ -198,12 +198,13 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
                                                     const AttachOptions& options, int64_t now_ns) {
   tdbn::MutexLock lock(&mu_);
   if (closed_) return absl::NotFoundError(absl::StrCat("session ", id_, " is closed"));
-  if (sink_ != nullptr) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("session ", id_, " already has a stream attached"));
+  const bool replacing = sink_ != nullptr;
+  if (replacing && (options.steering_id == 0 || options.steering_id != steering_id_)) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "session ", id_,
+        " already has a stream attached (only its own client, re-attaching with the same "
+        "attach.steering_id, can replace it)"));
   }
-  // A rewind decided by an attach that has gone again before it took effect is decided anew.
-  rewind_to_ = -1;
   const int64_t retained_from = RetainedFromLocked();
   // While frames are being made again, those up to replay_until_ have been made before.
   const int64_t made_until = MadeUntilLocked();
@@ -217,6 +218,8 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   if (options.max_frames_per_chunk < 0) {
     return Invalid("attach.max_frames_per_chunk", "must be >= 0");
   }
+  // A rewind decided by an attach that has gone again before it took effect is decided anew.
+  rewind_to_ = -1;
   const bool rewinding = first < retained_from;
   if (rewinding) {
     // The latest checkpoint at or before `first`: the frames from it to `first` are made again
@@ -227,6 +230,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
     if (!stepping_) RewindLocked();
   }
   deliver_from_ = first;
+  std::shared_ptr<StreamSink> displaced = replacing ? std::move(sink_) : nullptr;
   if (options.steering_id == 0 || options.steering_id != steering_id_) {
     steering_id_ = options.steering_id;
     steering_claimed_ = 0;
@@ -265,6 +269,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   a.max_frames_per_chunk = chunk_;
   a.info = InfoLocked(now_ns);
   if (pacing_ == v1::PACING_REALTIME) a.first_frame_due_ns = ScheduleNs(first);
+  a.displaced = std::move(displaced);
   return a;
 }
 

@@ -96,7 +96,9 @@ class Session : public std::enable_shared_from_this<Session> {
   // 0, or a series of id 0, is always applied.
   bool ClaimSteering(uint64_t sequence);
 
-  // Attaches a stream. FAILED_PRECONDITION if one is attached, OUT_OF_RANGE if `from_frame` is
+  // Attaches a stream. FAILED_PRECONDITION if one is attached under another steering series
+  // (an attach of the attached stream's own nonzero steering_id replaces it: its client is back on
+  // a new connection before this one was noticed dead), OUT_OF_RANGE if `from_frame` is
   // outside [Info().retained_from(), next frame]. Returns the first frame index the stream will
   // get. Frames from before the retained ones are generated again from a checkpoint, as they were
   // (only their server_time_unix_ns differs); a change made meanwhile applies from the first
@@ -117,6 +119,8 @@ class Session : public std::enable_shared_from_this<Session> {
     int max_frames_per_chunk = 0;
     v1::SessionInfo info;
     int64_t first_frame_due_ns = 0;  // REALTIME: when first_frame is due (monotonic); else 0
+    // The stream this attach replaced (same steering series), for the caller to end, unlocked.
+    std::shared_ptr<StreamSink> displaced;
   };
   absl::StatusOr<Attachment> Attach(std::shared_ptr<StreamSink> sink, const AttachOptions& options,
                                     int64_t now_ns);

@@ -447,6 +447,45 @@ TEST(MotionClientTest, ResumesAfterTheConnectionIsReset) {
   for (size_t i = 0; i < frames.size(); ++i) ASSERT_EQ(frames[i].index(), static_cast<int64_t>(i));
 }
 
+// The network path dies silently (no reset, no close): the client's keepalive notices, and its
+// re-attach on a new connection replaces the stream the server still thinks is open (same
+// steering series), so the stream goes on without a gap instead of failing FAILED_PRECONDITION.
+TEST(MotionClientTest, ResumesThroughAConnectionThatWentSilent) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  ClientOptions client_options;
+  client_options.target = absl::StrCat("127.0.0.1:", proxy.port());
+  client_options.keepalive_time = absl::Seconds(5);
+  client_options.keepalive_timeout = absl::Seconds(1);
+  auto client = MotionClient::Connect(client_options);
+  ASSERT_TRUE(client.ok()) << client.status();
+  const std::string session = CreateSession(**client);
+  StreamOptions options;
+  options.pacing = v1::PACING_AS_FAST_AS_READ;
+  options.max_frames = 2000;
+  options.queue_capacity = 64;
+  auto stream = (*client)->Stream(session, options);
+  ASSERT_TRUE(stream.ok());
+  std::vector<int64_t> indices;
+  const auto start = std::chrono::steady_clock::now();
+  while (indices.size() < 2000) {
+    auto f = (*stream)->Next(absl::Seconds(30));
+    ASSERT_TRUE(f.has_value()) << "after " << indices.size() << " frames: " << (*stream)->Finish();
+    indices.push_back(f->frame.index());
+    if (indices.size() == 100) proxy.BlackholeAll();
+  }
+  std::printf("silent connection: 2000 frames in %.1f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  EXPECT_TRUE((*stream)->Finish().ok());
+  const StreamCounters c = (*stream)->counters();
+  EXPECT_GE(c.reconnects, 1);
+  EXPECT_EQ(c.gaps, 0);
+  EXPECT_EQ(c.repeats, 0);
+  for (size_t i = 0; i < indices.size(); ++i) ASSERT_EQ(indices[i], static_cast<int64_t>(i));
+  ClientOptions bad = client_options;
+  bad.keepalive_time = absl::Seconds(1);  // more often than the server accepts
+  EXPECT_EQ(MotionClient::Connect(bad).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 // AS_FAST_AS_READ through a proxy: while the reader dawdles, the server fills the HTTP/2 window
 // and four socket buffers, thousands of frames beyond what was read and far more than the 256
 // it retains. After the reset the client resumes from the frame after the last one it got; the

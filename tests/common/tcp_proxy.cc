@@ -58,8 +58,17 @@ void TcpProxy::ResetAll() {
   while (reset_) std::this_thread::sleep_for(std::chrono::milliseconds(1));
 }
 
+void TcpProxy::BlackholeAll() {
+  blackhole_ = true;
+  char c = 0;
+  (void)!write(wake_[1], &c, 1);
+  while (blackhole_) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+}
+
 void TcpProxy::Run() {
   std::vector<std::pair<int, int>> pairs;  // (client side, server side)
+  std::vector<bool> dropping;              // per pair: blackholed
+  std::vector<int> hung;                   // the open sides of blackholed pairs whose peer left
   char buffer[65536];
   while (!stop_) {
     std::vector<pollfd> fds = {{listen_fd_, POLLIN, 0}, {wake_[0], POLLIN, 0}};
@@ -78,7 +87,13 @@ void TcpProxy::Run() {
         Reset(b);
       }
       pairs.clear();
+      dropping.clear();
       reset_ = false;
+      continue;
+    }
+    if (blackhole_) {
+      dropping.assign(pairs.size(), true);
+      blackhole_ = false;
       continue;
     }
     // Only the pairs that were polled have entries in fds; one accepted below waits a round.
@@ -96,6 +111,7 @@ void TcpProxy::Run() {
           setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &one, sizeof(one));
           setsockopt(server, IPPROTO_TCP, TCP_NODELAY, &one, sizeof(one));
           pairs.emplace_back(client, server);
+          dropping.push_back(false);
           ++accepted_;
         } else {
           close(server);
@@ -104,6 +120,7 @@ void TcpProxy::Run() {
       }
     }
     std::vector<size_t> dead;
+    std::vector<int> dead_side;  // the fd that closed or failed
     for (size_t i = 0; i < polled; ++i) {
       for (int side = 0; side < 2; ++side) {
         const pollfd& p = fds[2 + 2 * i + side];
@@ -112,27 +129,38 @@ void TcpProxy::Run() {
         const int to = side == 0 ? pairs[i].second : pairs[i].first;
         const ssize_t n = read(from, buffer, sizeof(buffer));
         bool ok = n > 0;
-        for (ssize_t off = 0; ok && off < n;) {
+        for (ssize_t off = 0; ok && !dropping[i] && off < n;) {
           const ssize_t w = write(to, buffer + off, static_cast<size_t>(n - off));
           if (w <= 0) ok = false;
           off += w;
         }
         if (!ok) {
           dead.push_back(i);
+          dead_side.push_back(from);
           break;
         }
       }
     }
-    for (auto it = dead.rbegin(); it != dead.rend(); ++it) {
-      close(pairs[*it].first);
-      close(pairs[*it].second);
+    for (size_t d = dead.size(); d-- > 0;) {
+      const auto it = dead.begin() + static_cast<std::ptrdiff_t>(d);
+      if (dropping[*it]) {
+        // A dead path tells the other side nothing: its connection stays open, unanswered.
+        const int other = dead_side[d] == pairs[*it].first ? pairs[*it].second : pairs[*it].first;
+        close(dead_side[d]);
+        hung.push_back(other);
+      } else {
+        close(pairs[*it].first);
+        close(pairs[*it].second);
+      }
       pairs.erase(pairs.begin() + static_cast<std::ptrdiff_t>(*it));
+      dropping.erase(dropping.begin() + static_cast<std::ptrdiff_t>(*it));
     }
   }
   for (const auto& [a, b] : pairs) {
     close(a);
     close(b);
   }
+  for (int fd : hung) close(fd);
 }
 
 }  // namespace tdbn::testing

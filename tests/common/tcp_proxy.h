@@ -19,6 +19,9 @@ class TcpProxy {
   int port() const { return port_; }
   // Resets (SO_LINGER 0 + close) every relayed connection; new ones are still accepted.
   void ResetAll();
+  // The connections open now stop relaying: what either side sends is read and dropped, and
+  // nothing is closed, as when a network path goes dead silently. New ones relay as before.
+  void BlackholeAll();
   int connections_accepted() const { return accepted_; }
 
  private:
@@ -30,6 +33,7 @@ class TcpProxy {
   int wake_[2] = {-1, -1};
   std::atomic<bool> stop_{false};
   std::atomic<bool> reset_{false};
+  std::atomic<bool> blackhole_{false};
   std::atomic<int> accepted_{0};
   std::thread thread_;
 };

@@ -22,6 +22,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "gtest/gtest.h"
 #include "tdbn/v1/motion_service.grpc.pb.h"
+#include "tests/common/tcp_proxy.h"
 #include "tests/common/test_model.h"
 
 namespace tdbn::server {
@@ -449,6 +450,110 @@ TEST_F(ServerTest, ResentSteeringUnderOneSteeringIdAppliesOnce) {
   const grpc::Status ended = stream->Finish();
   EXPECT_EQ(ended.error_code(), grpc::StatusCode::OUT_OF_RANGE);
   EXPECT_THAT(ended.error_message(), HasSubstr("at_frame"));
+}
+
+// A client whose old connection the server has not noticed gone re-attaches on a new one: with
+// the old stream's steering_id it takes the session over; anyone else is refused.
+TEST_F(ServerTest, AttachWithTheAttachedStreamsSteeringIdReplacesIt) {
+  const std::string id = CreateSession(stub_.get());
+  auto attach_request = [&](uint64_t steering_id, std::optional<int64_t> from) {
+    v1::StreamMotionRequest req;
+    req.mutable_attach()->set_session_id(id);
+    req.mutable_attach()->set_pacing(v1::PACING_AS_FAST_AS_READ);
+    req.mutable_attach()->set_steering_id(steering_id);
+    if (from) req.mutable_attach()->set_from_frame(*from);
+    return req;
+  };
+  grpc::ClientContext old_ctx;
+  SetDeadline(&old_ctx);
+  auto old_stream = stub_->StreamMotion(&old_ctx);
+  ASSERT_TRUE(old_stream->Write(attach_request(77, std::nullopt)));
+  const std::vector<v1::Frame> first = ReadFrames(old_stream.get(), 40);
+  ASSERT_GE(first.size(), 40u);
+
+  for (uint64_t other : {uint64_t{0}, uint64_t{78}}) {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    auto stream = stub_->StreamMotion(&ctx);
+    ASSERT_TRUE(stream->Write(attach_request(other, std::nullopt)));
+    v1::StreamMotionResponse r;
+    EXPECT_FALSE(stream->Read(&r));
+    const grpc::Status refused = stream->Finish();
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << other;
+    EXPECT_THAT(refused.error_message(), HasSubstr("steering_id"));
+  }
+
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  ASSERT_TRUE(stream->Write(attach_request(77, 40)));
+  v1::StreamMotionResponse r;
+  ASSERT_TRUE(stream->Read(&r));
+  ASSERT_TRUE(r.has_attached());
+  EXPECT_EQ(r.attached().first_frame(), 40);
+  const std::vector<v1::Frame> resumed = ReadFrames(stream.get(), 100);
+  ASSERT_GE(resumed.size(), 100u);
+  for (size_t i = 0; i < resumed.size(); ++i) {
+    ASSERT_EQ(resumed[i].index(), static_cast<int64_t>(40 + i));
+  }
+  // The replaced stream ends, saying why.
+  while (old_stream->Read(&r)) {
+  }
+  const grpc::Status replaced = old_stream->Finish();
+  EXPECT_EQ(replaced.error_code(), grpc::StatusCode::ABORTED);
+  EXPECT_THAT(replaced.error_message(), HasSubstr("steering_id"));
+  ctx.TryCancel();
+}
+
+// The network path to a paused stream's client dies silently: nothing is written to it, so only
+// keepalive can tell, and the session is detached (resumable, idle-evictable) within seconds.
+TEST(ServerKeepaliveTest, APausedStreamWhoseNetworkWentSilentIsDetached) {
+  ServerOptions options;
+  options.keepalive_time = absl::Seconds(1);
+  options.keepalive_timeout = absl::Seconds(1);
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  auto direct = Connect(server->port());
+  testing::TcpProxy proxy(server->port());
+  auto through_proxy = Connect(proxy.port());
+  const std::string id = CreateSession(direct.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, 60);
+  auto stream = through_proxy->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME));
+  v1::StreamMotionRequest pause;
+  pause.mutable_pause();
+  pause.set_sequence(1);
+  ASSERT_TRUE(stream->Write(pause));
+  v1::StreamMotionResponse response;
+  do {
+    ASSERT_TRUE(stream->Read(&response));
+  } while (!response.has_ack());
+  proxy.BlackholeAll();
+  const auto silent = std::chrono::steady_clock::now();
+  v1::SessionInfo info;
+  bool detached = false;
+  while (!detached && std::chrono::steady_clock::now() - silent < std::chrono::seconds(20)) {
+    grpc::ClientContext gctx;
+    v1::GetSessionRequest gr;
+    gr.set_session_id(id);
+    v1::GetSessionResponse gs;
+    ASSERT_TRUE(direct->GetSession(&gctx, gr, &gs).ok());
+    detached = !gs.session().attached();
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - silent).count();
+  std::printf("keepalive: detached %.1f s after the path went silent\n", seconds);
+  EXPECT_TRUE(detached);
+  EXPECT_LT(seconds, 10);
+  // The client comes back on another path and resumes its paused session.
+  grpc::ClientContext again;
+  SetDeadline(&again);
+  auto resumed = direct->StreamMotion(&again);
+  ASSERT_TRUE(Attach(resumed.get(), id, v1::PACING_AS_FAST_AS_READ));
+  again.TryCancel();
+  ctx.TryCancel();
 }
 
 TEST_F(ServerTest, DisconnectAndResumeFromFrameNWithoutGapOrRepeat) {
@@ -1182,6 +1287,9 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
       {"tls_reload_interval",
        [](ServerOptions* o) { o->tls_reload_interval = absl::Milliseconds(500); }},
       {"tls_reload_interval", [](ServerOptions* o) { o->tls_reload_interval = absl::Hours(25); }},
+      {"keepalive_time", [](ServerOptions* o) { o->keepalive_time = absl::Milliseconds(500); }},
+      {"keepalive_time", [](ServerOptions* o) { o->keepalive_time = absl::Hours(25); }},
+      {"keepalive_timeout", [](ServerOptions* o) { o->keepalive_timeout = absl::ZeroDuration(); }},
   };
   for (const Case& c : cases) {
     ServerOptions options;
