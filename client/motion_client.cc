@@ -659,8 +659,11 @@ absl::StatusOr<std::unique_ptr<MotionClient>> MotionClient::Connect(const Client
                 static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_time)));
     args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS,
                 static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_timeout)));
-    // A stream's client sends no data while it only reads: ping anyway.
+    // A stream's client sends no data while it only reads: no limit on pings without data
+    // applies (as on the server).
     args.SetInt(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
+    args.SetInt(GRPC_ARG_HTTP2_MIN_SENT_PING_INTERVAL_WITHOUT_DATA_MS,
+                static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_time)));
   }
   // Each MotionClient gets its own connection (tdbn-load spreads streams over several).
   static std::atomic<int> instances{0};

@@ -46,8 +46,8 @@ struct ClientOptions {
   std::string tls_ca_file;  // PEM CA bundle; empty = plaintext
   std::string token;        // bearer token; empty = none
   absl::Duration rpc_timeout = absl::Seconds(5);
-  // HTTP/2 keepalive: with calls open, the connection is pinged after this long without traffic
-  // and counted broken when no answer comes within keepalive_timeout, so a stream whose network
+  // HTTP/2 keepalive: with calls open, the connection is pinged every keepalive_time and counted
+  // broken when a ping is not answered within keepalive_timeout, so a stream whose network
   // vanished silently reconnects instead of waiting for frames that never come. 0 = no pings; at
   // least 5 s otherwise (tdbn-server refuses pings more often than that).
   absl::Duration keepalive_time = absl::Seconds(30);

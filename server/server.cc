@@ -125,8 +125,11 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
     builder.AddChannelArgument(
         GRPC_ARG_KEEPALIVE_TIMEOUT_MS,
         static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_timeout)));
-    // A paused stream sends no data; by default gRPC stops pinging after two pings without any.
+    // A paused stream sends no data: no limit on pings without data (gRPC's defaults: two, 5
+    // minutes apart; 1.51 does not apply them to keepalive, later versions may) applies to it.
     builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_SENT_PING_INTERVAL_WITHOUT_DATA_MS,
+                               static_cast<int>(absl::ToInt64Milliseconds(options.keepalive_time)));
   }
   // Clients' own keepalive pings (MotionClient's: 30 s by default) are welcome from every 5 s.
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);

@@ -58,8 +58,8 @@ struct ServerOptions {
   absl::Duration stall_timeout = absl::Seconds(20);
   // Largest request message accepted; a larger one fails with RESOURCE_EXHAUSTED.
   int max_receive_message_bytes = 4 << 20;
-  // HTTP/2 keepalive: a connection with calls open is pinged after this long without traffic
-  // and closed when no answer comes within keepalive_timeout, so a client whose host or network
+  // HTTP/2 keepalive: a connection with calls open is pinged every keepalive_time and closed
+  // when a ping is not answered within keepalive_timeout, so a client whose host or network
   // vanished without closing its connection (a paused stream writes nothing) is detached and its
   // session becomes resumable and idle-evictable. Zero = no pings. Clients may ping every 5 s or
   // less often.

@@ -50,9 +50,8 @@ ABSL_FLAG(absl::Duration, stall_timeout, absl::Seconds(20),
 ABSL_FLAG(int, max_receive_message_bytes, 4 << 20,
           "Largest request message accepted; larger ones fail with RESOURCE_EXHAUSTED");
 ABSL_FLAG(absl::Duration, keepalive_time, absl::Seconds(30),
-          "Ping a connection with calls open after this long without traffic, so that a client "
-          "gone without closing its connection (even one whose stream is paused) is detached; "
-          "0 = never");
+          "Ping a connection with calls open this often, so that a client gone without closing "
+          "its connection (even one whose stream is paused) is detached; 0 = never");
 ABSL_FLAG(absl::Duration, keepalive_timeout, absl::Seconds(10),
           "Close a pinged connection that has not answered within this");
 ABSL_FLAG(absl::Duration, shutdown_deadline, absl::Seconds(5),

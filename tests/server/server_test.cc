@@ -506,7 +506,8 @@ TEST_F(ServerTest, AttachWithTheAttachedStreamsSteeringIdReplacesIt) {
 }
 
 // The network path to a paused stream's client dies silently: nothing is written to it, so only
-// keepalive can tell, and the session is detached (resumable, idle-evictable) within seconds.
+// keepalive can tell, and the session is detached (resumable, idle-evictable) within seconds,
+// also after the pause has lasted several pings.
 TEST(ServerKeepaliveTest, APausedStreamWhoseNetworkWentSilentIsDetached) {
   ServerOptions options;
   options.keepalive_time = absl::Seconds(1);
@@ -529,6 +530,14 @@ TEST(ServerKeepaliveTest, APausedStreamWhoseNetworkWentSilentIsDetached) {
   do {
     ASSERT_TRUE(stream->Read(&response));
   } while (!response.has_ack());
+  // Paused for a while first: every ping is answered, and the pings go on without data.
+  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  grpc::ClientContext still_ctx;
+  v1::GetSessionRequest still_req;
+  still_req.set_session_id(id);
+  v1::GetSessionResponse still;
+  ASSERT_TRUE(direct->GetSession(&still_ctx, still_req, &still).ok());
+  EXPECT_TRUE(still.session().attached());
   proxy.BlackholeAll();
   const auto silent = std::chrono::steady_clock::now();
   v1::SessionInfo info;
