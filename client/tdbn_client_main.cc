@@ -47,6 +47,11 @@ ABSL_FLAG(double, transition_halflife, -1,
           "Half-life (s) of the blend over control changes, in [0, 10] (0 = the model's raw "
           "frames); negative = the model's default");
 ABSL_FLAG(bool, interactive, false, "Read steering commands from stdin while streaming");
+ABSL_FLAG(std::string, session, "",
+          "An existing session (its id): stream attaches to it and leaves it open; steer and "
+          "session act on it");
+ABSL_FLAG(int64_t, at_frame, -1,
+          "steer: apply from this frame of the session instead of its next one (-1 = next)");
 
 namespace {
 
@@ -84,6 +89,102 @@ int RunModels() {
     std::printf("%-20s %6.1f  %-24s %8d  %-11s  %s\n", m.name().c_str(), m.fps(),
                 absl::StrJoin(controls, ",").c_str(), m.joint_channels_size(),
                 m.root_motion() ? "yes" : "no", control_layer.c_str());
+  }
+  return kExitOk;
+}
+
+// The named controls of `model_name`, to refuse a typo before it is sent.
+absl::StatusOr<std::vector<std::string>> ControlNames(MotionClient& client,
+                                                      const std::string& model_name) {
+  absl::StatusOr<tdbn::v1::ModelInfo> model = client.GetModel(model_name);
+  if (!model.ok()) return model.status();
+  std::vector<std::string> names;
+  for (const auto& control : model->controls()) names.push_back(control.name());
+  return names;
+}
+
+// `tdbn-client steer --session ID CONTROL`: UpdateControl from this connection while another
+// streams the session.
+int RunSteer(const std::vector<std::string>& words) {
+  const std::string session_id = absl::GetFlag(FLAGS_session);
+  const int64_t at_frame = absl::GetFlag(FLAGS_at_frame);
+  if (session_id.empty() || words.empty() || at_frame < -1) {
+    std::fprintf(stderr,
+                 "usage: tdbn-client steer --session ID [--at_frame N] CONTROL (e.g. run, gait "
+                 "0.4, walk=0.7,run=0.3)\n");
+    return kExitUsage;
+  }
+  absl::StatusOr<tdbn::client::ControlSpec> control =
+      tdbn::client::ParseControlSpec(absl::StrJoin(words, " "));
+  if (!control.ok()) {
+    std::fprintf(stderr, "tdbn-client: steer: %s\n",
+                 std::string(control.status().message()).c_str());
+    return kExitUsage;
+  }
+  auto client = ConnectFromFlags();
+  if (!client.ok()) return Fail(client.status());
+  absl::StatusOr<tdbn::v1::SessionInfo> info = (*client)->GetSession(session_id);
+  if (!info.ok()) return Fail(info.status());
+  absl::StatusOr<std::vector<std::string>> names = ControlNames(**client, info->model());
+  if (!names.ok()) return Fail(names.status());
+  if (absl::Status s = tdbn::client::CheckControlNames(*control, *names); !s.ok()) {
+    std::fprintf(stderr, "tdbn-client: steer: %s\n", std::string(s.message()).c_str());
+    return kExitUsage;
+  }
+  absl::StatusOr<int64_t> applies =
+      (*client)->UpdateControl(session_id, tdbn::ToProto(*control),
+                               at_frame >= 0 ? std::optional<int64_t>(at_frame) : std::nullopt);
+  if (!applies.ok()) return Fail(applies.status());
+  std::printf("session %s: %s from frame %lld\n", session_id.c_str(), control->ToString().c_str(),
+              static_cast<long long>(*applies));
+  return kExitOk;
+}
+
+int RunSession() {
+  const std::string session_id = absl::GetFlag(FLAGS_session);
+  if (session_id.empty()) {
+    std::fprintf(stderr, "usage: tdbn-client session --session ID\n");
+    return kExitUsage;
+  }
+  auto client = ConnectFromFlags();
+  if (!client.ok()) return Fail(client.status());
+  absl::StatusOr<tdbn::v1::SessionInfo> info = (*client)->GetSession(session_id);
+  if (!info.ok()) return Fail(info.status());
+  std::printf("session            %s\n", info->session_id().c_str());
+  std::printf("model              %s\n", info->model().c_str());
+  std::printf("next_frame         %lld\n", static_cast<long long>(info->next_frame()));
+  std::printf("control            %s\n", tdbn::ControlToString(info->control()).c_str());
+  std::printf("attached           %s\n", info->attached() ? "yes" : "no");
+  std::printf("pacing             %s\n", tdbn::v1::Pacing_Name(info->pacing()).c_str());
+  std::printf("paused             %s\n", info->paused() ? "yes" : "no");
+  std::printf("retained_from      %lld\n", static_cast<long long>(info->retained_from()));
+  std::printf("scheduled_changes  %d\n", info->scheduled_changes());
+  std::printf("idle_seconds       %.1f\n", info->idle_seconds());
+  std::printf("seed               %llu\n", static_cast<unsigned long long>(info->seed()));
+  return kExitOk;
+}
+
+int RunStats() {
+  auto client = ConnectFromFlags();
+  if (!client.ok()) return Fail(client.status());
+  absl::StatusOr<tdbn::v1::GetStatsResponse> stats = (*client)->GetStats();
+  if (!stats.ok()) return Fail(stats.status());
+  std::printf(
+      "sessions %d (attached %d, created %lld, evicted %lld)  frames sent %lld  late %lld  "
+      "uptime %.0f s\n",
+      stats->sessions(), stats->attached_sessions(),
+      static_cast<long long>(stats->sessions_created()),
+      static_cast<long long>(stats->sessions_evicted()),
+      static_cast<long long>(stats->frames_sent()), static_cast<long long>(stats->late_frames()),
+      stats->uptime_seconds());
+  if (stats->streams_size() == 0) return kExitOk;
+  std::printf("%-34s %-12s %-16s %12s %8s %9s %9s\n", "SESSION", "MODEL", "PACING", "FRAMES",
+              "LATE", "LAG_MS", "MAX_LAG");
+  for (const tdbn::v1::StreamStats& st : stats->streams()) {
+    std::printf("%-34s %-12s %-16s %12lld %8lld %9.2f %9.2f\n", st.session_id().c_str(),
+                st.model().c_str(), tdbn::v1::Pacing_Name(st.pacing()).c_str(),
+                static_cast<long long>(st.frames_sent()), static_cast<long long>(st.late_frames()),
+                st.lag_ms(), st.max_lag_ms());
   }
   return kExitOk;
 }
@@ -193,7 +294,30 @@ int RunStream() {
 
   auto client = ConnectFromFlags();
   if (!client.ok()) return Fail(client.status());
-  auto model = (*client)->GetModel(absl::GetFlag(FLAGS_model));
+  // With --session the stream attaches to a session someone else made (and may steer).
+  const std::string existing = absl::GetFlag(FLAGS_session);
+  std::optional<tdbn::v1::SessionInfo> existing_info;
+  if (!existing.empty() &&
+      (absl::GetFlag(FLAGS_seed) != 0 || !absl::GetFlag(FLAGS_start_clip).empty() ||
+       absl::GetFlag(FLAGS_transition_halflife) >= 0)) {
+    std::fprintf(stderr,
+                 "tdbn-client: --seed, --start_clip and --transition_halflife make a new session; "
+                 "they do not go with --session\n");
+    return kExitUsage;
+  }
+  if (!existing.empty()) {
+    absl::StatusOr<tdbn::v1::SessionInfo> info = (*client)->GetSession(existing);
+    if (!info.ok()) return Fail(info.status());
+    existing_info = *std::move(info);
+    const std::string model_flag = absl::GetFlag(FLAGS_model);
+    if (model_flag != "default" && model_flag != existing_info->model()) {
+      std::fprintf(stderr, "tdbn-client: --model %s: session %s streams model %s\n",
+                   model_flag.c_str(), existing.c_str(), existing_info->model().c_str());
+      return kExitUsage;
+    }
+  }
+  auto model =
+      (*client)->GetModel(existing_info ? existing_info->model() : absl::GetFlag(FLAGS_model));
   if (!model.ok()) return Fail(model.status());
   // Check exportability before streaming, not after.
   auto mapper = tdbn::client::ChannelMapper::Create(*model);
@@ -210,6 +334,7 @@ int RunStream() {
     }
   }
 
+  tdbn::v1::SessionInfo session_info;
   tdbn::v1::CreateSessionRequest create;
   create.set_model(model->name());
   create.set_seed(absl::GetFlag(FLAGS_seed));
@@ -218,20 +343,27 @@ int RunStream() {
     create.set_transition_halflife_s(static_cast<float>(h));  // the server checks the range
   }
   size_t next_entry = 0;
-  if (!schedule->empty() && (*schedule)[0].at_seconds == 0) {
-    *create.mutable_initial_control() = tdbn::ToProto((*schedule)[0].control);
-    next_entry = 1;
+  if (existing_info) {
+    session_info = *existing_info;
+  } else {
+    if (!schedule->empty() && (*schedule)[0].at_seconds == 0) {
+      *create.mutable_initial_control() = tdbn::ToProto((*schedule)[0].control);
+      next_entry = 1;
+    }
+    auto session = (*client)->CreateSession(create);
+    if (!session.ok()) return Fail(session.status());
+    session_info = session->session();
   }
-  auto session = (*client)->CreateSession(create);
-  if (!session.ok()) return Fail(session.status());
-  const std::string session_id = session->session_id();
+  const std::string session_id = session_info.session_id();
+  // Another terminal can steer it while this one streams: tdbn-client steer --session ID run.
+  std::fprintf(stderr, "session %s\n", session_id.c_str());
   // The rest of the schedule is sent before attaching, each change for its exact frame: switches
   // then land where the schedule says whatever the pacing (with AS_FAST_AS_READ the server
   // generates far ahead of what this loop has read).
   for (; next_entry < schedule->size(); ++next_entry) {
     const tdbn::client::ScheduledControl& entry = (*schedule)[next_entry];
-    const int64_t at_frame = session->session().next_frame() +
-                             static_cast<int64_t>(std::llround(entry.at_seconds * fps));
+    const int64_t at_frame =
+        session_info.next_frame() + static_cast<int64_t>(std::llround(entry.at_seconds * fps));
     if (auto applies = (*client)->UpdateControl(session_id, tdbn::ToProto(entry.control), at_frame);
         !applies.ok()) {
       return Fail(applies.status());
@@ -253,7 +385,7 @@ int RunStream() {
   auto last_status = start;
   int64_t frames_at_last_status = 0;
   double last_lateness = 0;
-  std::string current_control = tdbn::ControlToString(session->session().control());
+  std::string current_control = tdbn::ControlToString(session_info.control());
   bool quit = false;
   auto say = [&](const std::string& line) {
     std::fprintf(stderr, "%s%s\n", tty ? "\r\033[K" : "", line.c_str());
@@ -336,8 +468,10 @@ int RunStream() {
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   stream->reset();
-  if (auto closed = (*client)->CloseSession(session_id); !closed.ok()) {
-    std::fprintf(stderr, "tdbn-client: warning: %s\n", closed.status().ToString().c_str());
+  if (!existing_info) {  // a session given by --session is its owner's to close
+    if (auto closed = (*client)->CloseSession(session_id); !closed.ok()) {
+      std::fprintf(stderr, "tdbn-client: warning: %s\n", closed.status().ToString().c_str());
+    }
   }
 
   int exit_code = stream_status.ok() ? kExitOk : Fail(stream_status);
@@ -382,18 +516,22 @@ int RunStream() {
 int main(int argc, char** argv) {
   tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage(
-      "tdbn-client models | health | stream [--model M --seconds S --control SCHEDULE --bvh F "
-      "--csv F --pacing realtime|fast --seed N --interactive] [--server host:port --token T "
+      "tdbn-client models | health | stats | stream [--model M --seconds S --control SCHEDULE "
+      "--bvh F --csv F --pacing realtime|fast --seed N --interactive --session ID] | steer "
+      "--session ID [--at_frame N] CONTROL | session --session ID [--server host:port --token T "
       "--tls_ca F]");
   std::vector<char*> args = absl::ParseCommandLine(argc, argv);
+  const std::string command = args.size() >= 2 ? args[1] : "";
+  if (command == "steer") return RunSteer(std::vector<std::string>(args.begin() + 2, args.end()));
   if (args.size() != 2) {
     std::fprintf(stderr, "%s\n", absl::ProgramUsageMessage().data());
     return kExitUsage;
   }
-  const std::string command = args[1];
   if (command == "models") return RunModels();
   if (command == "health") return RunHealth();
   if (command == "stream") return RunStream();
+  if (command == "session") return RunSession();
+  if (command == "stats") return RunStats();
   std::fprintf(stderr, "tdbn-client: unknown command '%s'\n%s\n", command.c_str(),
                absl::ProgramUsageMessage().data());
   return kExitUsage;

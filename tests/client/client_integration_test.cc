@@ -739,6 +739,78 @@ TEST(TdbnClientCliTest, StreamWritesBvhAndCsvThatReadBack) {
   EXPECT_EQ(first_run, 40);
 }
 
+// The renderer streams a session it was given; another process steers it by id, as a game's
+// logic server would; `session` and `stats` show it from a third.
+TEST(TdbnClientCliTest, SteerASessionAnotherProcessStreams) {
+  Environment& env = Environment::Get();
+  auto client = ConnectTo(env.address());
+  const std::string session = CreateSession(*client);
+  const fs::path csv = env.dir / "steered.csv";
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--session", session,
+                  "--seconds", "3", "--pacing", "realtime", "--csv", csv.string()},
+                 env.dir);
+  // Wait until it streams.
+  for (int i = 0; i < 200; ++i) {
+    auto info = client->GetSession(session);
+    ASSERT_TRUE(info.ok()) << info.status();
+    if (info->attached() && info->next_frame() > 10) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  Process steer({ClientBinary(), "steer", "--server", env.address(), "--session", session, "run"},
+                env.dir);
+  ASSERT_EQ(steer.Wait(), 0) << steer.Stderr();
+  int64_t applies = -1;
+  {
+    const std::string out = steer.Stdout();
+    const size_t at = out.find("run from frame ");
+    ASSERT_NE(at, std::string::npos) << out;
+    applies = std::stoll(out.substr(at + 15));
+  }
+  Process later({ClientBinary(), "steer", "--server", env.address(), "--session", session,
+                 "--at_frame", std::to_string(applies + 20), "gait", "0.5"},
+                env.dir);
+  ASSERT_EQ(later.Wait(), 0) << later.Stderr();
+  EXPECT_THAT(later.Stdout(), HasSubstr(absl::StrCat("from frame ", applies + 20)));
+  Process info({ClientBinary(), "session", "--server", env.address(), "--session", session},
+               env.dir);
+  ASSERT_EQ(info.Wait(), 0) << info.Stderr();
+  EXPECT_THAT(info.Stdout(), HasSubstr("attached           yes"));
+  EXPECT_THAT(info.Stdout(), HasSubstr("model              default"));
+  Process stats({ClientBinary(), "stats", "--server", env.address()}, env.dir);
+  ASSERT_EQ(stats.Wait(), 0) << stats.Stderr();
+  EXPECT_THAT(stats.Stdout(), HasSubstr(session));
+  // Mistakes are refused before anything is sent.
+  Process typo({ClientBinary(), "steer", "--server", env.address(), "--session", session, "rnu"},
+               env.dir);
+  EXPECT_EQ(typo.Wait(), 2);
+  EXPECT_THAT(typo.Stderr(), HasSubstr("rnu"));
+  Process unknown(
+      {ClientBinary(), "steer", "--server", env.address(), "--session", "no-such", "run"}, env.dir);
+  EXPECT_EQ(unknown.Wait(), 1);
+  EXPECT_THAT(unknown.Stderr(), HasSubstr("NOT_FOUND"));
+  Process seeded(
+      {ClientBinary(), "stream", "--server", env.address(), "--session", session, "--seed", "3"},
+      env.dir);
+  EXPECT_EQ(seeded.Wait(), 2);
+
+  ASSERT_EQ(stream.Wait(), 0) << stream.Stderr();
+  EXPECT_THAT(stream.Stderr(), HasSubstr(absl::StrCat("session ", session)));
+  auto rows = ReadCsv(csv);
+  ASSERT_EQ(rows.size(), 121u);
+  const int64_t first = std::stoll(rows[1][0]);
+  for (size_t i = 1; i < rows.size(); ++i) {
+    const int64_t index = std::stoll(rows[i][0]);
+    ASSERT_EQ(index, first + static_cast<int64_t>(i) - 1);
+    const char* expected = index < applies ? "walk" : index < applies + 20 ? "run" : "gait=0.5";
+    EXPECT_EQ(rows[i][2], expected) << index;
+  }
+  // The stream left the session it was given open.
+  auto after = client->GetSession(session);
+  ASSERT_TRUE(after.ok()) << after.status();
+  EXPECT_FALSE(after->attached());
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
 // With the schedule sent ahead for exact frames, the pacing changes only when frames arrive: one
 // seed and one schedule give the same CSV, row for row, streamed in real time and as fast as read
 // (where the server generates far ahead of the reader, so switches sent on arrival landed late).
