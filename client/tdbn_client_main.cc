@@ -69,6 +69,12 @@ int Fail(const absl::Status& status) {
   return kExitFailure;
 }
 
+// A mistake in the command line, said before anything is sent: "tdbn-client: <message>", exit 2.
+int UsageError(absl::string_view message) {
+  std::fprintf(stderr, "tdbn-client: %s\n", std::string(message).c_str());
+  return kExitUsage;
+}
+
 absl::StatusOr<std::unique_ptr<MotionClient>> ConnectFromFlags() {
   return MotionClient::Connect(tdbn::ClientOptionsFromFlags(absl::GetFlag(FLAGS_timeout)));
 }
@@ -117,9 +123,7 @@ int RunSteer(const std::vector<std::string>& words) {
   absl::StatusOr<tdbn::client::ControlSpec> control =
       tdbn::client::ParseControlSpec(absl::StrJoin(words, " "));
   if (!control.ok()) {
-    std::fprintf(stderr, "tdbn-client: steer: %s\n",
-                 std::string(control.status().message()).c_str());
-    return kExitUsage;
+    return UsageError(absl::StrCat("steer: ", control.status().message()));
   }
   auto client = ConnectFromFlags();
   if (!client.ok()) return Fail(client.status());
@@ -128,8 +132,7 @@ int RunSteer(const std::vector<std::string>& words) {
   absl::StatusOr<std::vector<std::string>> names = ControlNames(**client, info->model());
   if (!names.ok()) return Fail(names.status());
   if (absl::Status s = tdbn::client::CheckControlNames(*control, *names); !s.ok()) {
-    std::fprintf(stderr, "tdbn-client: steer: %s\n", std::string(s.message()).c_str());
-    return kExitUsage;
+    return UsageError(absl::StrCat("steer: ", s.message()));
   }
   absl::StatusOr<int64_t> applies =
       (*client)->UpdateControl(session_id, tdbn::ToProto(*control),
@@ -270,9 +273,7 @@ int RunStream() {
   const bool interactive = absl::GetFlag(FLAGS_interactive);
   const double seconds = absl::GetFlag(FLAGS_seconds);
   if (!(seconds >= 0) || seconds > 24 * 3600 || (seconds == 0 && !interactive)) {
-    std::fprintf(stderr,
-                 "tdbn-client: --seconds must be in (0, 86400] (0 only with --interactive)\n");
-    return kExitUsage;
+    return UsageError("--seconds must be in (0, 86400] (0 only with --interactive)");
   }
   const std::string pacing_name = absl::GetFlag(FLAGS_pacing);
   tdbn::v1::Pacing pacing;
@@ -281,15 +282,11 @@ int RunStream() {
   } else if (pacing_name == "fast") {
     pacing = tdbn::v1::PACING_AS_FAST_AS_READ;
   } else {
-    std::fprintf(stderr, "tdbn-client: --pacing must be realtime or fast, not '%s'\n",
-                 pacing_name.c_str());
-    return kExitUsage;
+    return UsageError(absl::StrCat("--pacing must be realtime or fast, not '", pacing_name, "'"));
   }
   auto schedule = tdbn::client::ParseControlSchedule(absl::GetFlag(FLAGS_control));
   if (!schedule.ok()) {
-    std::fprintf(stderr, "tdbn-client: --control: %s\n",
-                 std::string(schedule.status().message()).c_str());
-    return kExitUsage;
+    return UsageError(absl::StrCat("--control: ", schedule.status().message()));
   }
 
   auto client = ConnectFromFlags();
@@ -300,10 +297,9 @@ int RunStream() {
   if (!existing.empty() &&
       (absl::GetFlag(FLAGS_seed) != 0 || !absl::GetFlag(FLAGS_start_clip).empty() ||
        absl::GetFlag(FLAGS_transition_halflife) >= 0)) {
-    std::fprintf(stderr,
-                 "tdbn-client: --seed, --start_clip and --transition_halflife make a new session; "
-                 "they do not go with --session\n");
-    return kExitUsage;
+    return UsageError(
+        "--seed, --start_clip and --transition_halflife make a new session; they do not go with "
+        "--session");
   }
   if (!existing.empty()) {
     absl::StatusOr<tdbn::v1::SessionInfo> info = (*client)->GetSession(existing);
@@ -311,9 +307,8 @@ int RunStream() {
     existing_info = *std::move(info);
     const std::string model_flag = absl::GetFlag(FLAGS_model);
     if (model_flag != "default" && model_flag != existing_info->model()) {
-      std::fprintf(stderr, "tdbn-client: --model %s: session %s streams model %s\n",
-                   model_flag.c_str(), existing.c_str(), existing_info->model().c_str());
-      return kExitUsage;
+      return UsageError(absl::StrCat("--model ", model_flag, ": session ", existing,
+                                     " streams model ", existing_info->model()));
     }
   }
   auto model =
@@ -328,9 +323,7 @@ int RunStream() {
   for (const auto& control : model->controls()) control_names.push_back(control.name());
   for (const tdbn::client::ScheduledControl& entry : *schedule) {
     if (absl::Status s = tdbn::client::CheckControlNames(entry.control, control_names); !s.ok()) {
-      std::fprintf(stderr, "tdbn-client: --control: at %gs: %s\n", entry.at_seconds,
-                   std::string(s.message()).c_str());
-      return kExitUsage;
+      return UsageError(absl::StrCat("--control: at ", entry.at_seconds, "s: ", s.message()));
     }
   }
 

@@ -96,36 +96,42 @@ double MeanSpeed(const std::vector<v1::Frame>& frames, int channel, size_t begin
   return sum / (end - begin - 1);
 }
 
+// GetSession's answer, or a default SessionInfo (with a test failure) if the call fails.
+v1::SessionInfo SessionState(v1::MotionService::Stub* stub, const std::string& id) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::GetSessionRequest request;
+  request.set_session_id(id);
+  v1::GetSessionResponse response;
+  const grpc::Status status = stub->GetSession(&ctx, request, &response);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return response.session();
+}
+
 // The next frame of a session whose AS_FAST_AS_READ reader has stopped reading, once flow
 // control has stopped its generation (the frame made stays the same for 50 ms).
 int64_t HeldNextFrame(v1::MotionService::Stub* stub, const std::string& id) {
   int64_t last = -1;
   for (int i = 0; i < 500; ++i) {
-    grpc::ClientContext gctx;
-    v1::GetSessionRequest gr;
-    gr.set_session_id(id);
-    v1::GetSessionResponse gs;
-    EXPECT_TRUE(stub->GetSession(&gctx, gr, &gs).ok());
-    if (gs.session().next_frame() == last) return last;
-    last = gs.session().next_frame();
+    const int64_t next = SessionState(stub, id).next_frame();
+    if (next == last) return last;
+    last = next;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   ADD_FAILURE() << "generation never stopped";
   return last;
 }
 
-// Waits until the session has no stream attached (detach is asynchronous: OnDone).
-bool WaitDetached(v1::MotionService::Stub* stub, const std::string& id, v1::SessionInfo* info) {
-  for (int i = 0; i < 500; ++i) {
-    grpc::ClientContext gctx;
-    v1::GetSessionRequest gr;
-    gr.set_session_id(id);
-    v1::GetSessionResponse gs;
-    if (!stub->GetSession(&gctx, gr, &gs).ok()) return false;
-    *info = gs.session();
+// Waits up to `timeout` until the session has no stream attached (detach is asynchronous:
+// OnDone); its state then is in `info`.
+bool WaitDetached(v1::MotionService::Stub* stub, const std::string& id, v1::SessionInfo* info,
+                  std::chrono::milliseconds timeout = std::chrono::seconds(5)) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  do {
+    *info = SessionState(stub, id);
     if (!info->attached()) return true;
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
+  } while (std::chrono::steady_clock::now() < deadline);
   return false;
 }
 
@@ -532,25 +538,11 @@ TEST(ServerKeepaliveTest, APausedStreamWhoseNetworkWentSilentIsDetached) {
   } while (!response.has_ack());
   // Paused for a while first: every ping is answered, and the pings go on without data.
   std::this_thread::sleep_for(std::chrono::milliseconds(3500));
-  grpc::ClientContext still_ctx;
-  v1::GetSessionRequest still_req;
-  still_req.set_session_id(id);
-  v1::GetSessionResponse still;
-  ASSERT_TRUE(direct->GetSession(&still_ctx, still_req, &still).ok());
-  EXPECT_TRUE(still.session().attached());
+  EXPECT_TRUE(SessionState(direct.get(), id).attached());
   proxy.BlackholeAll();
   const auto silent = std::chrono::steady_clock::now();
   v1::SessionInfo info;
-  bool detached = false;
-  while (!detached && std::chrono::steady_clock::now() - silent < std::chrono::seconds(20)) {
-    grpc::ClientContext gctx;
-    v1::GetSessionRequest gr;
-    gr.set_session_id(id);
-    v1::GetSessionResponse gs;
-    ASSERT_TRUE(direct->GetSession(&gctx, gr, &gs).ok());
-    detached = !gs.session().attached();
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  const bool detached = WaitDetached(direct.get(), id, &info, std::chrono::seconds(20));
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - silent).count();
   std::printf("keepalive: detached %.1f s after the path went silent\n", seconds);
@@ -584,18 +576,9 @@ TEST_F(ServerTest, DisconnectAndResumeFromFrameNWithoutGapOrRepeat) {
   }
   ASSERT_GE(first.size(), 30u);
   first.resize(30);  // what the client got before it vanished (the rest of the chunk was lost)
-  // Detach is asynchronous (OnDone): wait for it.
-  v1::GetSessionResponse gs;
-  for (int i = 0; i < 200; ++i) {
-    grpc::ClientContext gctx;
-    v1::GetSessionRequest gr;
-    gr.set_session_id(id);
-    ASSERT_TRUE(stub_->GetSession(&gctx, gr, &gs).ok());
-    if (!gs.session().attached()) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  ASSERT_FALSE(gs.session().attached());
-  ASSERT_LE(gs.session().retained_from(), 20);
+  v1::SessionInfo info;
+  ASSERT_TRUE(WaitDetached(stub_.get(), id, &info));
+  ASSERT_LE(info.retained_from(), 20);
   grpc::ClientContext ctx;
   SetDeadline(&ctx);
   auto stream = stub_->StreamMotion(&ctx);
