@@ -800,6 +800,13 @@ absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
   if (options.max_frames_per_session < 0) {
     return absl::InvalidArgumentError("StreamMany: max_frames_per_session < 0");
   }
+  for (size_t size : {options.from_frames.size(), options.steering_ids.size()}) {
+    if (size != 0 && size != session_ids.size()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("StreamMany: from_frames and steering_ids need one entry per session (",
+                       session_ids.size(), ") or none, got ", size));
+    }
+  }
   auto context = std::make_unique<grpc::ClientContext>();
   impl_->Prepare(context.get(), /*with_deadline=*/false);
   return internal::StartMultiStream(impl_->stub.get(), std::move(context), session_ids,

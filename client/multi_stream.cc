@@ -7,6 +7,7 @@
 #include <memory>
 #include <utility>
 
+#include "absl/random/random.h"
 #include "absl/strings/str_cat.h"
 #include "client/frame_copy.h"
 #include "client/read_arena.h"
@@ -20,6 +21,16 @@ namespace {
 // The server's limit on requests per steer_many (server/stream_request.h).
 constexpr size_t kMaxSteeringPerMessage = 16384;
 
+// `options` with a steering id for each of `n` slots: those given, random for the rest.
+MultiStreamOptions WithSteeringIds(MultiStreamOptions options, int n) {
+  options.steering_ids.resize(n, 0);
+  absl::BitGen random;
+  for (uint64_t& id : options.steering_ids) {
+    if (id == 0) id = absl::Uniform<uint64_t>(random, 1, UINT64_MAX);
+  }
+  return options;
+}
+
 }  // namespace
 
 class MultiStream::Call final
@@ -27,7 +38,7 @@ class MultiStream::Call final
  public:
   Call(std::unique_ptr<grpc::ClientContext> context, int num_sessions, MultiStreamOptions options)
       : context_(std::move(context)),
-        options_(std::move(options)),
+        options_(WithSteeringIds(std::move(options), num_sessions)),
         read_arena_(256 << 10),  // a 100-frame message fits the first block
         read_(read_arena_.Next()),
         counters_(num_sessions),
@@ -41,6 +52,7 @@ class MultiStream::Call final
       a->set_session_id(session_ids[i]);
       a->set_pacing(options_.pacing);
       a->set_max_frames_per_chunk(options_.max_frames_per_chunk);
+      a->set_steering_id(options_.steering_ids[i]);
       if (i < options_.from_frames.size() && options_.from_frames[i].has_value()) {
         a->set_from_frame(*options_.from_frames[i]);
       }
@@ -264,6 +276,22 @@ class MultiStream::Call final
   }
   int num_sessions() const { return static_cast<int>(counters_.size()); }
 
+  MultiStreamOptions ResumeOptions() const {
+    MultiStreamOptions next = options_;
+    next.from_frames.assign(counters_.size(), std::nullopt);
+    tdbn::MutexLock lock(&mu_);
+    for (size_t i = 0; i < counters_.size(); ++i) {
+      if (counters_[i].first_frame >= 0) {
+        next.from_frames[i] = counters_[i].next_frame;
+      } else if (static_cast<int>(i) < attached_.sessions_size()) {
+        next.from_frames[i] = attached_.sessions(static_cast<int>(i)).first_frame();
+      } else if (i < options_.from_frames.size()) {
+        next.from_frames[i] = options_.from_frames[i];
+      }
+    }
+    return next;
+  }
+
  private:
   const std::unique_ptr<grpc::ClientContext> context_;
   const MultiStreamOptions options_;
@@ -331,6 +359,7 @@ bool MultiStream::WaitDone(absl::Duration timeout) { return call_->WaitDone(time
 std::vector<StreamCounters> MultiStream::counters() const { return call_->counters(); }
 v1::AttachedMany MultiStream::attached() const { return call_->attached(); }
 int MultiStream::num_sessions() const { return call_->num_sessions(); }
+MultiStreamOptions MultiStream::ResumeOptions() const { return call_->ResumeOptions(); }
 
 namespace internal {
 

@@ -6,8 +6,10 @@
 // - Slots are the indices of the session ids given to MotionClient::StreamMany. Each slot's
 //   frames arrive in index order; StreamCounters per slot count gaps and repeats like MotionStream.
 // - No automatic reconnection (unlike MotionStream): when the call breaks, the stream ends with
-//   the error, and counters()[slot].next_frame is where each session resumes (a new StreamMany
-//   with from_frames, within the server's retained window).
+//   the error. A new StreamMany of the same sessions with ResumeOptions() goes on where each
+//   session stopped (counters()[slot].next_frame, within the server's resumable window) and, with
+//   this stream's steering ids, takes the sessions over even while the server still thinks this
+//   call open (a path that died silently). Steering is not resent.
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network;
 //   what queues while a write is in flight goes as one steer_many message, in order (steering every
 //   session at once costs one message, not one per session).
@@ -43,6 +45,9 @@ struct MultiStreamOptions {
   std::function<void(uint32_t slot, const ReceivedFrame&)> on_frame;
   // A session ended on the server (closed, evicted); the others go on. Optional.
   std::function<void(uint32_t slot, const absl::Status&)> on_session_ended;
+  // Per slot (empty, or one entry per session): Attach.steering_id; a missing or 0 entry gets a
+  // random one. ResumeOptions() carries them to the next call.
+  std::vector<uint64_t> steering_ids;
 };
 
 class MultiStream {
@@ -70,6 +75,10 @@ class MultiStream {
 
   std::vector<StreamCounters> counters() const;  // one per slot
   v1::AttachedMany attached() const;             // empty until the server's reply
+  // This stream's options for a new StreamMany of the same sessions that resumes them: from_frames
+  // where each stopped (the first frame attached when none was delivered), the same steering ids
+  // and callbacks; max_frames_per_session counts afresh.
+  MultiStreamOptions ResumeOptions() const;
   int num_sessions() const;
 
   class Call;  // the gRPC reactor

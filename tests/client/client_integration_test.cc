@@ -372,6 +372,75 @@ TEST(MotionClientTest, StreamManySteersEverySessionAtOnceInOrder) {
   for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
 }
 
+// A MultiStream whose path dies silently ends (the client's keepalive), and a new StreamMany with
+// its ResumeOptions() takes the sessions back from the call the server still has open and goes on
+// where each stopped.
+TEST(MotionClientTest, StreamManyResumesThroughAConnectionThatWentSilent) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  ClientOptions client_options;
+  client_options.target = absl::StrCat("127.0.0.1:", proxy.port());
+  client_options.keepalive_time = absl::Seconds(5);
+  client_options.keepalive_timeout = absl::Seconds(1);
+  auto client = MotionClient::Connect(client_options);
+  ASSERT_TRUE(client.ok()) << client.status();
+  const std::vector<std::string> sessions = {CreateSession(**client), CreateSession(**client)};
+  std::mutex mu;
+  std::vector<std::vector<int64_t>> indices(2);
+  MultiStreamOptions options;
+  options.pacing = v1::PACING_AS_FAST_AS_READ;
+  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
+    std::lock_guard<std::mutex> lock(mu);
+    indices[slot].push_back(f.frame.index());
+  };
+  options.max_frames_per_session = 100;
+  EXPECT_EQ((*client)
+                ->StreamMany(sessions,
+                             [&] {
+                               MultiStreamOptions bad = options;
+                               bad.steering_ids = {1};
+                               return bad;
+                             }())
+                .status()
+                .code(),
+            absl::StatusCode::kInvalidArgument);
+  auto first = (*client)->StreamMany(sessions, options);
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE((*first)->WaitDone(absl::Seconds(20)));
+  ASSERT_TRUE((*first)->Finish().ok());
+  // The next call streams on until the path goes silent under it.
+  options = (*first)->ResumeOptions();
+  ASSERT_EQ(options.from_frames.size(), 2u);
+  EXPECT_EQ(options.from_frames[0], 100);
+  options.max_frames_per_session = 0;
+  auto broken = (*client)->StreamMany(sessions, options);
+  ASSERT_TRUE(broken.ok()) << broken.status();
+  for (int i = 0; i < 1000; ++i) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (indices[0].size() > 300 && indices[1].size() > 300) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  proxy.BlackholeAll();
+  ASSERT_TRUE((*broken)->WaitDone(absl::Seconds(20)));
+  EXPECT_EQ((*broken)->Finish().code(), absl::StatusCode::kUnavailable);
+  MultiStreamOptions resume = (*broken)->ResumeOptions();
+  resume.max_frames_per_session = 200;
+  auto resumed = (*client)->StreamMany(sessions, resume);
+  ASSERT_TRUE(resumed.ok()) << resumed.status();
+  ASSERT_TRUE((*resumed)->WaitDone(absl::Seconds(20)));
+  ASSERT_TRUE((*resumed)->Finish().ok()) << (*resumed)->Finish();
+  std::lock_guard<std::mutex> lock(mu);
+  for (int slot = 0; slot < 2; ++slot) {
+    // Slot by slot, every frame from 0 once, across the three calls.
+    for (size_t i = 0; i < indices[slot].size(); ++i) {
+      ASSERT_EQ(indices[slot][i], static_cast<int64_t>(i)) << "slot " << slot;
+    }
+    EXPECT_GT(indices[slot].size(), 500u);
+  }
+  for (const std::string& s : sessions) EXPECT_TRUE((*client)->CloseSession(s).ok());
+}
+
 TEST(TdbnLoadTest, SessionsPerStreamShareCallsWithoutGaps) {
   Environment& env = Environment::Get();
   Process load(
