@@ -9,7 +9,9 @@
 //   the error. A new StreamMany of the same sessions with ResumeOptions() goes on where each
 //   session stopped (counters()[slot].next_frame, within the server's resumable window) and, with
 //   this stream's steering ids, takes the sessions over even while the server still thinks this
-//   call open (a path that died silently). Steering is not resent.
+//   call open (a path that died silently); if that call fails UNAVAILABLE too (the channel was
+//   still dropping the dead connection), resume again with its ResumeOptions(). Steering is not
+//   resent.
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network;
 //   what queues while a write is in flight goes as one steer_many message, in order (steering every
 //   session at once costs one message, not one per session).

@@ -424,12 +424,23 @@ TEST(MotionClientTest, StreamManyResumesThroughAConnectionThatWentSilent) {
   proxy.BlackholeAll();
   ASSERT_TRUE((*broken)->WaitDone(absl::Seconds(20)));
   EXPECT_EQ((*broken)->Finish().code(), absl::StatusCode::kUnavailable);
+  // As a game server would: resume, and if the channel is still dropping the dead connection
+  // (UNAVAILABLE), resume again from what that call left.
   MultiStreamOptions resume = (*broken)->ResumeOptions();
-  resume.max_frames_per_session = 200;
-  auto resumed = (*client)->StreamMany(sessions, resume);
-  ASSERT_TRUE(resumed.ok()) << resumed.status();
-  ASSERT_TRUE((*resumed)->WaitDone(absl::Seconds(20)));
-  ASSERT_TRUE((*resumed)->Finish().ok()) << (*resumed)->Finish();
+  absl::Status resumed_status;
+  int attempts = 0;
+  while (attempts++ < 5) {
+    resume.max_frames_per_session = 200;
+    auto resumed = (*client)->StreamMany(sessions, resume);
+    ASSERT_TRUE(resumed.ok()) << resumed.status();
+    ASSERT_TRUE((*resumed)->WaitDone(absl::Seconds(20)));
+    resumed_status = (*resumed)->Finish();
+    if (resumed_status.code() != absl::StatusCode::kUnavailable) break;
+    resume = (*resumed)->ResumeOptions();
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::printf("multi-stream resumed on attempt %d\n", attempts);
+  ASSERT_TRUE(resumed_status.ok()) << resumed_status;
   std::lock_guard<std::mutex> lock(mu);
   for (int slot = 0; slot < 2; ++slot) {
     // Slot by slot, every frame from 0 once, across the three calls.
