@@ -11,7 +11,6 @@
 #include <thread>
 #include <utility>
 
-#include "absl/random/random.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
@@ -781,7 +780,7 @@ absl::StatusOr<std::unique_ptr<MotionStream>> MotionClient::Stream(const std::st
   state->client = impl_;
   state->session_id = session_id;
   state->options = std::move(options);
-  state->steering_id = absl::Uniform<uint64_t>(absl::BitGen(), 1, UINT64_MAX);
+  state->steering_id = client::NewSteeringId();
   {
     tdbn::MutexLock lock(&state->mu);
     state->backoff = impl_->options.reconnect_initial_backoff;

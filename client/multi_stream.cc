@@ -7,7 +7,6 @@
 #include <memory>
 #include <utility>
 
-#include "absl/random/random.h"
 #include "absl/strings/str_cat.h"
 #include "client/frame_copy.h"
 #include "client/read_arena.h"
@@ -24,9 +23,8 @@ constexpr size_t kMaxSteeringPerMessage = 16384;
 // `options` with a steering id for each of `n` slots: those given, random for the rest.
 MultiStreamOptions WithSteeringIds(MultiStreamOptions options, int n) {
   options.steering_ids.resize(n, 0);
-  absl::BitGen random;
   for (uint64_t& id : options.steering_ids) {
-    if (id == 0) id = absl::Uniform<uint64_t>(random, 1, UINT64_MAX);
+    if (id == 0) id = client::NewSteeringId();
   }
   return options;
 }

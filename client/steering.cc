@@ -1,5 +1,6 @@
 #include "client/steering.h"
 
+#include "absl/random/random.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 
@@ -43,5 +44,7 @@ absl::StatusOr<v1::StreamMotionRequest> PerturbRequest(v1::BodyPart part, int de
   if (absl::Status s = SetAtFrame("Perturb", at_frame, &request); !s.ok()) return s;
   return request;
 }
+
+uint64_t NewSteeringId() { return absl::Uniform<uint64_t>(absl::BitGen(), 1, UINT64_MAX); }
 
 }  // namespace tdbn::client

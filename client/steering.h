@@ -22,6 +22,9 @@ absl::StatusOr<v1::StreamMotionRequest> PerturbRequest(v1::BodyPart part, int de
                                                        int duration_frames,
                                                        std::optional<int64_t> at_frame);
 
+// A random nonzero Attach.steering_id (64 bits: two clients never pick the same).
+uint64_t NewSteeringId();
+
 }  // namespace tdbn::client
 
 #endif  // TDBN_CLIENT_STEERING_H_

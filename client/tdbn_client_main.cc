@@ -99,13 +99,11 @@ int RunModels() {
   return kExitOk;
 }
 
-// The named controls of `model_name`, to refuse a typo before it is sent.
-absl::StatusOr<std::vector<std::string>> ControlNames(MotionClient& client,
-                                                      const std::string& model_name) {
-  absl::StatusOr<tdbn::v1::ModelInfo> model = client.GetModel(model_name);
-  if (!model.ok()) return model.status();
+// The model's named controls, to refuse a typo before it is sent (the server would end the
+// stream on it).
+std::vector<std::string> ControlNames(const tdbn::v1::ModelInfo& model) {
   std::vector<std::string> names;
-  for (const auto& control : model->controls()) names.push_back(control.name());
+  for (const auto& control : model.controls()) names.push_back(control.name());
   return names;
 }
 
@@ -115,10 +113,9 @@ int RunSteer(const std::vector<std::string>& words) {
   const std::string session_id = absl::GetFlag(FLAGS_session);
   const int64_t at_frame = absl::GetFlag(FLAGS_at_frame);
   if (session_id.empty() || words.empty() || at_frame < -1) {
-    std::fprintf(stderr,
-                 "usage: tdbn-client steer --session ID [--at_frame N] CONTROL (e.g. run, gait "
-                 "0.4, walk=0.7,run=0.3)\n");
-    return kExitUsage;
+    return UsageError(
+        "usage: tdbn-client steer --session ID [--at_frame N] CONTROL (e.g. run, gait 0.4, "
+        "walk=0.7,run=0.3)");
   }
   absl::StatusOr<tdbn::client::ControlSpec> control =
       tdbn::client::ParseControlSpec(absl::StrJoin(words, " "));
@@ -129,9 +126,9 @@ int RunSteer(const std::vector<std::string>& words) {
   if (!client.ok()) return Fail(client.status());
   absl::StatusOr<tdbn::v1::SessionInfo> info = (*client)->GetSession(session_id);
   if (!info.ok()) return Fail(info.status());
-  absl::StatusOr<std::vector<std::string>> names = ControlNames(**client, info->model());
-  if (!names.ok()) return Fail(names.status());
-  if (absl::Status s = tdbn::client::CheckControlNames(*control, *names); !s.ok()) {
+  absl::StatusOr<tdbn::v1::ModelInfo> model = (*client)->GetModel(info->model());
+  if (!model.ok()) return Fail(model.status());
+  if (absl::Status s = tdbn::client::CheckControlNames(*control, ControlNames(*model)); !s.ok()) {
     return UsageError(absl::StrCat("steer: ", s.message()));
   }
   absl::StatusOr<int64_t> applies =
@@ -145,10 +142,7 @@ int RunSteer(const std::vector<std::string>& words) {
 
 int RunSession() {
   const std::string session_id = absl::GetFlag(FLAGS_session);
-  if (session_id.empty()) {
-    std::fprintf(stderr, "usage: tdbn-client session --session ID\n");
-    return kExitUsage;
-  }
+  if (session_id.empty()) return UsageError("usage: tdbn-client session --session ID");
   auto client = ConnectFromFlags();
   if (!client.ok()) return Fail(client.status());
   absl::StatusOr<tdbn::v1::SessionInfo> info = (*client)->GetSession(session_id);
@@ -294,14 +288,13 @@ int RunStream() {
   // With --session the stream attaches to a session someone else made (and may steer).
   const std::string existing = absl::GetFlag(FLAGS_session);
   std::optional<tdbn::v1::SessionInfo> existing_info;
-  if (!existing.empty() &&
-      (absl::GetFlag(FLAGS_seed) != 0 || !absl::GetFlag(FLAGS_start_clip).empty() ||
-       absl::GetFlag(FLAGS_transition_halflife) >= 0)) {
-    return UsageError(
-        "--seed, --start_clip and --transition_halflife make a new session; they do not go with "
-        "--session");
-  }
   if (!existing.empty()) {
+    if (absl::GetFlag(FLAGS_seed) != 0 || !absl::GetFlag(FLAGS_start_clip).empty() ||
+        absl::GetFlag(FLAGS_transition_halflife) >= 0) {
+      return UsageError(
+          "--seed, --start_clip and --transition_halflife make a new session; they do not go "
+          "with --session");
+    }
     absl::StatusOr<tdbn::v1::SessionInfo> info = (*client)->GetSession(existing);
     if (!info.ok()) return Fail(info.status());
     existing_info = *std::move(info);
@@ -319,8 +312,7 @@ int RunStream() {
   if (!mapper.ok() && !absl::GetFlag(FLAGS_bvh).empty()) return Fail(mapper.status());
   const double fps = model->fps() > 0 ? model->fps() : 40.0;
   // A control this model does not have would end the stream when its time came: refuse it now.
-  std::vector<std::string> control_names;
-  for (const auto& control : model->controls()) control_names.push_back(control.name());
+  const std::vector<std::string> control_names = ControlNames(*model);
   for (const tdbn::client::ScheduledControl& entry : *schedule) {
     if (absl::Status s = tdbn::client::CheckControlNames(entry.control, control_names); !s.ok()) {
       return UsageError(absl::StrCat("--control: at ", entry.at_seconds, "s: ", s.message()));
@@ -328,17 +320,17 @@ int RunStream() {
   }
 
   tdbn::v1::SessionInfo session_info;
-  tdbn::v1::CreateSessionRequest create;
-  create.set_model(model->name());
-  create.set_seed(absl::GetFlag(FLAGS_seed));
-  create.set_start_clip(absl::GetFlag(FLAGS_start_clip));
-  if (const double h = absl::GetFlag(FLAGS_transition_halflife); h >= 0) {
-    create.set_transition_halflife_s(static_cast<float>(h));  // the server checks the range
-  }
   size_t next_entry = 0;
   if (existing_info) {
     session_info = *existing_info;
   } else {
+    tdbn::v1::CreateSessionRequest create;
+    create.set_model(model->name());
+    create.set_seed(absl::GetFlag(FLAGS_seed));
+    create.set_start_clip(absl::GetFlag(FLAGS_start_clip));
+    if (const double h = absl::GetFlag(FLAGS_transition_halflife); h >= 0) {
+      create.set_transition_halflife_s(static_cast<float>(h));  // the server checks the range
+    }
     if (!schedule->empty() && (*schedule)[0].at_seconds == 0) {
       *create.mutable_initial_control() = tdbn::ToProto((*schedule)[0].control);
       next_entry = 1;

@@ -231,7 +231,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   }
   deliver_from_ = first;
   std::shared_ptr<StreamSink> displaced = replacing ? std::move(sink_) : nullptr;
-  if (options.steering_id == 0 || options.steering_id != steering_id_) {
+  if (options.steering_id != steering_id_) {  // a series of id 0 claims nothing
     steering_id_ = options.steering_id;
     steering_claimed_ = 0;
   }

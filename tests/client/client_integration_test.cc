@@ -110,6 +110,16 @@ absl::StatusOr<std::unique_ptr<MotionStream>> RealtimeStream(MotionClient& clien
   return client.Stream(session, options);
 }
 
+// Through `proxy`, with the quickest keepalive the server accepts (5 s) and a 1 s timeout, so
+// that a path the proxy silences is noticed within seconds.
+ClientOptions KeepaliveThrough(const testing::TcpProxy& proxy) {
+  ClientOptions options;
+  options.target = absl::StrCat("127.0.0.1:", proxy.port());
+  options.keepalive_time = absl::Seconds(5);
+  options.keepalive_timeout = absl::Seconds(1);
+  return options;
+}
+
 TEST(MotionClientTest, DescribesTheModel) {
   auto client = ConnectTo(Environment::Get().in_process_address());
   auto models = client->ListModels();
@@ -377,10 +387,7 @@ TEST(MotionClientTest, StreamManySteersEverySessionAtOnceInOrder) {
 // where each stopped.
 TEST(MotionClientTest, StreamManyResumesThroughAConnectionThatWentSilent) {
   testing::TcpProxy proxy(Environment::Get().in_process->port());
-  ClientOptions client_options;
-  client_options.target = absl::StrCat("127.0.0.1:", proxy.port());
-  client_options.keepalive_time = absl::Seconds(5);
-  client_options.keepalive_timeout = absl::Seconds(1);
+  const ClientOptions client_options = KeepaliveThrough(proxy);
   auto client = MotionClient::Connect(client_options);
   ASSERT_TRUE(client.ok()) << client.status();
   const std::vector<std::string> sessions = {CreateSession(**client), CreateSession(**client)};
@@ -532,10 +539,7 @@ TEST(MotionClientTest, ResumesAfterTheConnectionIsReset) {
 // steering series), so the stream goes on without a gap instead of failing FAILED_PRECONDITION.
 TEST(MotionClientTest, ResumesThroughAConnectionThatWentSilent) {
   testing::TcpProxy proxy(Environment::Get().in_process->port());
-  ClientOptions client_options;
-  client_options.target = absl::StrCat("127.0.0.1:", proxy.port());
-  client_options.keepalive_time = absl::Seconds(5);
-  client_options.keepalive_timeout = absl::Seconds(1);
+  const ClientOptions client_options = KeepaliveThrough(proxy);
   auto client = MotionClient::Connect(client_options);
   ASSERT_TRUE(client.ok()) << client.status();
   const std::string session = CreateSession(**client);
