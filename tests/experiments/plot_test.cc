@@ -56,6 +56,30 @@ TEST(PlotTest, MarkLabelsNearTheRightEdgeGoLeftOfTheirLine) {
   EXPECT_THAT(script, HasSubstr("set label \"late\" at 1.9, graph 0.92 offset -0.5,0 right"));
 }
 
+TEST(PlotTest, LabelsOfCloseMarksGoOnTheirOuterSides) {
+  Plot p = TwoSeries();             // x from 0 to 2
+  p.vertical_marks = {1.64, 1.42};  // the hysteresis picture's two switch points
+  p.mark_labels = {"mean walk->run", "mean run->walk"};
+  const std::string script = GnuplotScript(p, "marks", "pngcairo");
+  EXPECT_THAT(script,
+              HasSubstr("set label \"mean walk->run\" at 1.64, graph 0.97 offset 0.5,0 left"));
+  EXPECT_THAT(script,
+              HasSubstr("set label \"mean run->walk\" at 1.42, graph 0.92 offset -0.5,0 right"));
+  // Next to the left edge there is no room on the left, whatever the neighbour.
+  p.vertical_marks = {0.05, 0.15};
+  p.mark_labels = {"run (0.4 s)", "run (1 s)"};
+  const std::string edge = GnuplotScript(p, "marks", "pngcairo");
+  EXPECT_THAT(edge, HasSubstr("set label \"run (0.4 s)\" at 0.05, graph 0.97 offset 0.5,0 left"));
+  EXPECT_THAT(edge, HasSubstr("set label \"run (1 s)\" at 0.15, graph 0.92 offset 0.5,0 left"));
+}
+
+TEST(PlotTest, ALegendOfLongTitlesWidensThePictureNotSqueezesThePlot) {
+  Plot p = TwoSeries();
+  EXPECT_THAT(GnuplotScript(p, "key", "pngcairo"), HasSubstr("size 1000,700"));
+  p.series[1].title = "sooner: run after 0.1 / 0.2 / 0.3 s (not judged)";  // 48 characters
+  EXPECT_THAT(GnuplotScript(p, "key", "pngcairo"), HasSubstr("size 1192,700"));
+}
+
 TEST(PlotTest, RendersPngWhenGnuplotIsInstalled) {
   const std::string terminal = DetectTerminal();
   if (terminal.empty()) GTEST_SKIP() << "gnuplot not installed (scripts/install-deps.sh)";

@@ -1,9 +1,11 @@
 #include "tools/experiments/plot.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -34,6 +36,36 @@ std::string ShellQuote(const std::string& s) {
     }
   }
   return out + "'";
+}
+
+// Legend titles up to this long fit beside the plot at its default width; each character more
+// widens the picture by about one character of the legend's font.
+constexpr size_t kLongestTitleBeside = 24;
+constexpr int kPixelsPerLegendChar = 8;
+
+// Whether mark i's label is drawn on its line's left. Of two marks closer than a label's width,
+// the left one's label goes left and the right one's right, so that each label sits by its own
+// line; otherwise a label goes left only where the right edge would cut it. A label never goes
+// where it would leave the plot.
+bool LabelGoesLeft(const std::vector<double>& marks, size_t i, size_t label_chars, double x_min,
+                   double x_max, bool any_x) {
+  if (!any_x || x_max <= x_min) return false;
+  // A character is about 1.1 % of the plot's width at the default size and font.
+  const double width = (0.011 * static_cast<double>(label_chars) + 0.01) * (x_max - x_min);
+  const double x = marks[i];
+  const bool fits_left = x - width >= x_min, fits_right = x + width <= x_max;
+  double nearest = std::numeric_limits<double>::infinity(), nearest_x = x;
+  for (size_t j = 0; j < marks.size(); ++j) {
+    if (j != i && std::abs(marks[j] - x) < nearest) {
+      nearest = std::abs(marks[j] - x);
+      nearest_x = marks[j];
+    }
+  }
+  if (nearest < width) {
+    if (nearest_x > x && fits_left) return true;
+    if (nearest_x < x && fits_right) return false;
+  }
+  return !fits_right && fits_left;
 }
 
 }  // namespace
@@ -77,7 +109,16 @@ std::string GnuplotData(const Plot& plot) {
 std::string GnuplotScript(const Plot& plot, const std::string& stem, const std::string& terminal) {
   std::string out =
       absl::StrCat("# Rendered by tdbn-experiments; re-run with: gnuplot ", stem, ".gp\n");
-  absl::StrAppend(&out, "set terminal ", terminal, " size ", plot.width, ",", plot.height,
+  // The legend beside the plot is as wide as its longest title: a long one would squeeze the plot
+  // to half the picture (and push a title centred over it off the left edge), so the picture
+  // grows by the legend's extra width instead. (gnuplot 5.4's legend below the plot covers the
+  // x label.)
+  size_t longest_title = 0;
+  for (const Series& s : plot.series) longest_title = std::max(longest_title, s.title.size());
+  const int width = plot.width + kPixelsPerLegendChar *
+                                     static_cast<int>(std::max(longest_title, kLongestTitleBeside) -
+                                                      kLongestTitleBeside);
+  absl::StrAppend(&out, "set terminal ", terminal, " size ", width, ",", plot.height,
                   terminal == "pngcairo" ? " enhanced font 'Sans,11'" : "", "\n");
   absl::StrAppend(&out, "set output ", Quote(stem + ".png"), "\n");
   absl::StrAppend(&out, "set title ", Quote(plot.title), " noenhanced\n");
@@ -89,8 +130,10 @@ std::string GnuplotScript(const Plot& plot, const std::string& stem, const std::
   if (plot.three_d) {
     absl::StrAppend(&out, "set zlabel ", Quote(plot.zlabel), " noenhanced\nset view 60, 30\n");
   }
-  absl::StrAppend(&out, "set grid\nset key outside right top box opaque noenhanced\n");
-  // The data's x range, so that a mark's label near the right edge goes on the line's left.
+  // gnuplot sizes the legend from a character width wider than the font's average, which leaves the
+  // box of a long title a quarter too wide.
+  absl::StrAppend(&out, "set grid\nset key outside right top box opaque noenhanced width ",
+                  -static_cast<int>((std::max<size_t>(longest_title, 20) - 20) / 3), "\n");
   double x_min = 0, x_max = 0;
   bool any_x = false;
   for (const Series& s : plot.series) {
@@ -101,16 +144,18 @@ std::string GnuplotScript(const Plot& plot, const std::string& stem, const std::
       any_x = true;
     }
   }
-  for (size_t i = 0; i < plot.vertical_marks.size(); ++i) {
-    const double x = plot.vertical_marks[i];
-    const bool near_right = any_x && x_max > x_min && x > x_min + 0.75 * (x_max - x_min);
-    absl::StrAppend(&out, "set arrow from ", x, ", graph 0 to ", x,
+  const std::vector<double>& marks = plot.vertical_marks;
+  for (size_t i = 0; i < marks.size(); ++i) {
+    absl::StrAppend(&out, "set arrow from ", marks[i], ", graph 0 to ", marks[i],
                     ", graph 1 nohead dashtype 2 lc rgb '#555555' lw 1.5\n");
     if (i < plot.mark_labels.size()) {
       // Staggered heights so labels of nearby marks do not overlap.
-      absl::StrAppend(&out, "set label ", Quote(plot.mark_labels[i]), " at ", x, ", graph ",
+      absl::StrAppend(&out, "set label ", Quote(plot.mark_labels[i]), " at ", marks[i], ", graph ",
                       0.97 - 0.05 * static_cast<double>(i % 3),
-                      near_right ? " offset -0.5,0 right" : " offset 0.5,0 left", " noenhanced\n");
+                      LabelGoesLeft(marks, i, plot.mark_labels[i].size(), x_min, x_max, any_x)
+                          ? " offset -0.5,0 right"
+                          : " offset 0.5,0 left",
+                      " noenhanced\n");
     }
   }
   std::string plots;
