@@ -11,13 +11,13 @@
 #include <thread>
 #include <utility>
 
-#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "client/frame_copy.h"
 #include "client/multi_stream.h"
 #include "client/read_arena.h"
 #include "client/steering.h"
+#include "client/transient.h"
 #include "core/util/file.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
@@ -34,21 +34,6 @@ absl::Status ToAbsl(const grpc::Status& status, absl::string_view method) {
   if (status.ok()) return absl::OkStatus();
   return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
                       absl::StrCat(method, ": ", status.error_message()));
-}
-
-// A broken connection shows up as UNAVAILABLE, or (depending on where the transport noticed it)
-// as INTERNAL/UNKNOWN naming the reset; anything else is the server's considered answer.
-bool IsTransient(const grpc::Status& status) {
-  if (status.error_code() == grpc::StatusCode::UNAVAILABLE) return true;
-  if (status.error_code() != grpc::StatusCode::INTERNAL &&
-      status.error_code() != grpc::StatusCode::UNKNOWN) {
-    return false;
-  }
-  for (const char* needle :
-       {"Stream removed", "reset", "Socket closed", "RST_STREAM", "GOAWAY", "Broken pipe", "EOF"}) {
-    if (absl::StrContains(status.error_message(), needle)) return true;
-  }
-  return false;
 }
 
 // One thread that runs delayed tasks (stream reconnection backoff) so that gRPC's callback
@@ -308,7 +293,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       delete_now = in_use_ == 0;
       if (state->finishing) {
         state->Finalize(absl::OkStatus());
-      } else if (break_for_testing_ || IsTransient(status)) {
+      } else if (break_for_testing_ || client::IsTransient(status)) {
         if (state->consecutive_failures >= state->client->options.max_reconnect_attempts) {
           state->Finalize(
               absl::Status(static_cast<absl::StatusCode>(status.error_code()),
@@ -806,10 +791,18 @@ absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
                        session_ids.size(), ") or none, got ", size));
     }
   }
-  auto context = std::make_unique<grpc::ClientContext>();
-  impl_->Prepare(context.get(), /*with_deadline=*/false);
-  return internal::StartMultiStream(impl_->stub.get(), std::move(context), session_ids,
-                                    std::move(options));
+  internal::MultiStreamHost host;
+  host.keep_alive = impl_;
+  Impl* const impl = impl_.get();  // kept alive by keep_alive as long as the host
+  host.stub = impl->stub.get();
+  host.prepare = [impl](grpc::ClientContext* context) { impl->Prepare(context, false); };
+  host.run_after = [impl](absl::Duration delay, std::function<void()> task) {
+    impl->timer.After(delay, std::move(task));
+  };
+  host.max_reconnect_attempts = impl->options.max_reconnect_attempts;
+  host.initial_backoff = impl->options.reconnect_initial_backoff;
+  host.max_backoff = impl->options.reconnect_max_backoff;
+  return internal::StartMultiStream(std::move(host), session_ids, std::move(options));
 }
 
 int64_t SteadyNowNs() {

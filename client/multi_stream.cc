@@ -5,17 +5,24 @@
 #include <algorithm>
 #include <deque>
 #include <memory>
+#include <optional>
+#include <string>
 #include <utility>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "client/frame_copy.h"
 #include "client/read_arena.h"
 #include "client/steering.h"
+#include "client/transient.h"
 #include "core/util/mutex.h"
 #include "core/util/tsan_annotations.h"
 
 namespace tdbn {
 namespace {
+
+using StreamRequest = v1::StreamMotionRequest;
+using StreamResponse = v1::StreamMotionResponse;
 
 // The server's limit on requests per steer_many (server/stream_request.h).
 constexpr size_t kMaxSteeringPerMessage = 16384;
@@ -31,345 +38,552 @@ MultiStreamOptions WithSteeringIds(MultiStreamOptions options, int n) {
 
 }  // namespace
 
-class MultiStream::Call final
-    : public grpc::ClientBidiReactor<v1::StreamMotionRequest, v1::StreamMotionResponse> {
- public:
-  Call(std::unique_ptr<grpc::ClientContext> context, int num_sessions, MultiStreamOptions options)
-      : context_(std::move(context)),
-        options_(WithSteeringIds(std::move(options), num_sessions)),
-        read_arena_(256 << 10),  // a 100-frame message fits the first block
-        read_(read_arena_.Next()),
-        counters_(num_sessions),
-        origin_ns_(num_sessions, 0) {}
+struct MultiStream::State {
+  State(internal::MultiStreamHost h, std::vector<std::string> ids, MultiStreamOptions o)
+      : host(std::move(h)),
+        session_ids(std::move(ids)),
+        n(static_cast<int>(session_ids.size())),
+        options(WithSteeringIds(std::move(o), n)),
+        backoff(host.initial_backoff),
+        counters(n),
+        first_attached_frame(n),
+        origin_ns(n, 0),
+        schedule_first(n, 0),
+        complete(n, false),
+        ended(n, false),
+        next_sequence(n, 1),
+        resume_sequence(n, 0),
+        unacked(n) {}
 
-  void Start(v1::MotionService::Stub* stub, const std::vector<std::string>& session_ids) {
-    v1::StreamMotionRequest attach;
-    v1::AttachMany* many = attach.mutable_attach_many();
-    for (size_t i = 0; i < session_ids.size(); ++i) {
-      v1::Attach* a = many->add_sessions();
-      a->set_session_id(session_ids[i]);
-      a->set_pacing(options_.pacing);
-      a->set_max_frames_per_chunk(options_.max_frames_per_chunk);
-      a->set_steering_id(options_.steering_ids[i]);
-      if (i < options_.from_frames.size() && options_.from_frames[i].has_value()) {
-        a->set_from_frame(*options_.from_frames[i]);
-      }
-    }
-    stub->async()->StreamMotion(context_.get(), this);
-    {
-      tdbn::MutexLock lock(&mu_);
-      write_ = std::move(attach);
-      writing_ = true;
-      // The schedule's origin for lateness if the server does not report one: it attaches every
-      // session (and starts their schedules) after this, so the figure can only err late.
-      sent_ns_ = SteadyNowNs();
-    }
-    v1::StreamMotionResponse* const read = read_;  // before the hand-off (OnReadDone renews it)
+  const internal::MultiStreamHost host;
+  const std::vector<std::string> session_ids;
+  const int n;
+  const MultiStreamOptions options;  // every slot with a steering id
+
+  mutable tdbn::Mutex mu;
+  tdbn::CondVar cv;
+  Call* call ABSL_GUARDED_BY(mu) = nullptr;    // null while reconnecting or done
+  bool finishing ABSL_GUARDED_BY(mu) = false;  // Finish() or max_frames_per_session
+  bool done ABSL_GUARDED_BY(mu) = false;
+  absl::Status final_status ABSL_GUARDED_BY(mu);
+  int attempts ABSL_GUARDED_BY(mu) = 0;
+  int consecutive_failures ABSL_GUARDED_BY(mu) = 0;
+  absl::Duration backoff ABSL_GUARDED_BY(mu);
+
+  // Per slot:
+  std::vector<StreamCounters> counters ABSL_GUARDED_BY(mu);
+  v1::AttachedMany attached ABSL_GUARDED_BY(mu);  // one per slot once the first reply is in
+  // The first frame of the first attach the server accepted: where a re-attach starts while no
+  // frame has been delivered yet (the frames made meanwhile are not lost).
+  std::vector<std::optional<int64_t>> first_attached_frame ABSL_GUARDED_BY(mu);
+  std::vector<int64_t> origin_ns ABSL_GUARDED_BY(mu);       // when schedule_first was due
+  std::vector<int64_t> schedule_first ABSL_GUARDED_BY(mu);  // (REALTIME lateness)
+  std::vector<bool> complete ABSL_GUARDED_BY(mu);           // delivered max_frames_per_session
+  std::vector<bool> ended ABSL_GUARDED_BY(mu);              // its session ended on the server
+  int completed ABSL_GUARDED_BY(mu) = 0;
+  int settled ABSL_GUARDED_BY(mu) = 0;  // slots complete or ended
+  std::vector<uint64_t> next_sequence ABSL_GUARDED_BY(mu);
+  std::vector<uint64_t> resume_sequence ABSL_GUARDED_BY(mu);  // a Resume restarts the schedule
+  // Steering sent and not yet acknowledged, in send order (slot unset: each call sets its own).
+  std::vector<std::deque<StreamRequest>> unacked ABSL_GUARDED_BY(mu);
+
+  void StartCall(const std::shared_ptr<State>& self);
+  absl::Status Send(uint32_t slot, StreamRequest request);
+  absl::Status Finish();
+  bool WaitDone(absl::Duration timeout);
+  MultiStreamOptions ResumeOptions() const;
+
+  // Where slot `s` goes on: after its last delivered frame, else from the first frame attached.
+  std::optional<int64_t> ResumeFromLocked(int s) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+    if (counters[s].first_frame >= 0) return counters[s].next_frame;
+    if (first_attached_frame[s].has_value()) return first_attached_frame[s];
+    if (static_cast<size_t>(s) < options.from_frames.size()) return options.from_frames[s];
+    return std::nullopt;
+  }
+  void Finalize(absl::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+    if (done) return;
+    done = true;
+    call = nullptr;
+    final_status = std::move(status);
+    cv.SignalAll();
+  }
+};
+
+// One StreamMotion call of the stream, attaching the sessions of `slots` (call slot i is the
+// stream's slot slots[i]). Lives until OnDone and until no other thread uses it (in_use_ == 0).
+// gRPC may run reactions inline from Start*/TryCancel, so those are never called with the state's
+// mutex held; in_use_ and the hold keep the reactor alive across such calls, and nothing is
+// started after the read side has ended (the hold goes only then).
+class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
+ public:
+  // `first_writes` = the attach, then the steering to send again (in this call's slots);
+  // constructed with the state's mutex held so that no steering overtakes them.
+  Call(std::shared_ptr<State> state, std::vector<uint32_t> slots, bool resuming,
+       std::deque<StreamRequest> first_writes)
+      : state_(std::move(state)),
+        slots_(std::move(slots)),
+        call_slot_(state_->n, -1),
+        resuming_(resuming),
+        sent_ns_(SteadyNowNs()),
+        to_write_(std::move(first_writes)),
+        read_arena_(256 << 10),  // a 100-frame message fits the first block
+        read_(read_arena_.Next()) {
+    for (size_t i = 0; i < slots_.size(); ++i) call_slot_[slots_[i]] = static_cast<int>(i);
+    write_ = std::move(to_write_.front());
+    to_write_.pop_front();
+    writing_ = true;
+  }
+
+  // Called with the state's mutex NOT held.
+  void Start() {
+    state_->host.prepare(&context_);
+    state_->host.stub->async()->StreamMotion(&context_, this);
+    StreamResponse* const read = read_;  // before the hand-off (OnReadDone renews it)
     TDBN_HAPPENS_BEFORE(this);
+    AddHold();
     StartWrite(&write_);
     StartRead(read);
     StartCall();
   }
 
-  absl::Status Send(uint32_t slot, v1::StreamMotionRequest request) {
-    if (slot >= counters_.size()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("slot ", slot, " out of range (", counters_.size(), " sessions)"));
-    }
-    request.set_slot(slot);
-    {
-      tdbn::MutexLock lock(&mu_);
-      if (done_ || write_side_closed_) {
-        return absl::FailedPreconditionError("the stream has ended");
-      }
-      if (writing_) {
-        queued_.push_back(std::move(request));
-        return absl::OkStatus();
-      }
-      write_ = std::move(request);
-      writing_ = true;
-      starting_ = true;
-    }
-    PumpWrites();
-    return absl::OkStatus();
+  // This call's slot for the stream's `slot`, or -1 if this call did not attach it.
+  int CallSlot(uint32_t slot) const { return call_slot_[slot]; }
+
+  // Called with the state's mutex held; they return what to do once it is released (Perform).
+  struct Action {
+    bool write = false;
+    bool cancel = false;
+    Call* call = nullptr;
+  };
+  Action QueueWriteLocked(StreamRequest request) ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (closing_ || write_failed_) return {};
+    to_write_.push_back(std::move(request));
+    return NextWriteLocked();
+  }
+  Action CancelLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    Action action;
+    action.cancel = true;
+    action.call = this;
+    ++in_use_;
+    return action;
+  }
+  static void Perform(const Action& action) {
+    Call* const call = action.call;
+    if (call == nullptr) return;
+    TDBN_HAPPENS_BEFORE(call);
+    if (action.cancel) call->context_.TryCancel();
+    if (action.write) call->StartWrite(&call->write_);
+    call->Release();
   }
 
-  // gRPC hands the reactor from the thread that called Start*/TryCancel to the one that runs the
-  // reaction through its own (uninstrumented) queues: each reaction acquires what was released
-  // before those calls, and releases on return for OnDone (core/util/tsan_annotations.h).
+  // gRPC hands the reactor from the thread that called Start*/TryCancel/RemoveHold to the one that
+  // runs the reaction through its own (uninstrumented) queues: each reaction acquires what was
+  // released before those calls, and releases on return for OnDone
+  // (core/util/tsan_annotations.h).
   void OnWriteDone(bool ok) override {
     TDBN_TSAN_REACTION(this);
+    Action action;
     {
-      tdbn::MutexLock lock(&mu_);
+      tdbn::MutexLock lock(&state_->mu);
       writing_ = false;
-      // A write can complete inside StartWrite (gRPC runs completions at the end of the call that
-      // started them): the starting thread, still in PumpWrites, does the follow-up.
-      if (starting_) {
-        last_write_ok_ = ok;
-        return;
+      if (ok) {
+        action = NextWriteLocked();
+      } else {
+        write_failed_ = true;  // the call is ending; OnDone follows
+        to_write_.clear();
       }
-      if (!NextWriteLocked(ok)) return;
     }
-    PumpWrites();
+    Perform(action);
   }
+
   void OnReadDone(bool ok) override {
     TDBN_TSAN_REACTION(this);
-    if (!ok) return;  // the server finished: OnDone follows
-    size_t delivered = 0;
-    std::vector<std::pair<uint32_t, absl::Status>> ended;
-    bool finish = false;
-    const int64_t now = SteadyNowNs();
-    {
-      tdbn::MutexLock lock(&mu_);
-      switch (read_->kind_case()) {
-        case v1::StreamMotionResponse::kAttachedMany:
-          attached_ = read_->attached_many();
-          for (int i = 0; i < attached_.sessions_size() && i < static_cast<int>(origin_ns_.size());
-               ++i) {
-            origin_ns_[i] = ScheduleOriginNs(attached_.sessions(i), now, sent_ns_);
-          }
-          break;
-        case v1::StreamMotionResponse::kSessionFrames:
-          for (const v1::SlotChunk& chunk : read_->session_frames().chunks()) {
-            const uint32_t slot = chunk.slot();
-            if (slot >= counters_.size()) continue;
-            const bool known = slot < static_cast<uint32_t>(attached_.sessions_size());
-            const double fps =
-                known && attached_.sessions(slot).fps() > 0 ? attached_.sessions(slot).fps() : 40.0;
-            const int64_t first = known ? attached_.sessions(slot).first_frame() : 0;
-            StreamCounters& c = counters_[slot];
-            for (const v1::Frame& frame : chunk.chunk().frames()) {
-              // A session that has its max_frames_per_session waits for the others silently.
-              if (options_.max_frames_per_session > 0 &&
-                  c.frames >= options_.max_frames_per_session) {
-                break;
-              }
-              const int64_t index = frame.index();
-              if (!c.Count(index)) continue;
-              if (c.frames == options_.max_frames_per_session) ++sessions_complete_;
-              if (delivered == deliver_.size()) deliver_.emplace_back();
-              Delivery& d = deliver_[delivered++];
-              d.slot = slot;
-              d.frame.arrival_ns = now;
-              d.frame.lateness_ms = options_.pacing != v1::PACING_AS_FAST_AS_READ
-                                        ? LatenessMs(now, origin_ns_[slot], first, index, fps)
-                                        : 0;
-              OverwriteFrame(frame, &d.frame.frame);
-            }
-          }
-          break;
-        case v1::StreamMotionResponse::kSessionEnded: {
-          const v1::SessionEnded& e = read_->session_ended();
-          ended.push_back(
-              {e.slot(), absl::Status(static_cast<absl::StatusCode>(e.code()), e.message())});
-          break;
-        }
-        default:
-          break;
+    if (!ok) {  // the call is over: OnDone follows once nothing holds it
+      bool remove_hold = false;
+      {
+        tdbn::MutexLock lock(&state_->mu);
+        closing_ = true;
+        remove_hold = MaybeRemoveHoldLocked();
       }
-      if (options_.max_frames_per_session > 0 && !finishing_ &&
-          sessions_complete_ == static_cast<int>(counters_.size())) {
-        finishing_ = true;
-        finish = true;
-      }
-    }
-    for (size_t i = 0; i < delivered; ++i) options_.on_frame(deliver_[i].slot, deliver_[i].frame);
-    if (options_.on_session_ended) {
-      for (auto& [slot, status] : ended) options_.on_session_ended(slot, status);
-    }
-    v1::StreamMotionResponse* const read = read_ = read_arena_.Next();  // before the hand-off
-    TDBN_HAPPENS_BEFORE(this);
-    if (finish) {
-      context_->TryCancel();  // every session has its frames: OnDone reports OK
+      TDBN_HAPPENS_BEFORE(this);
+      if (remove_hold) RemoveHold();
       return;
     }
-    StartRead(read);
+    size_t delivered = 0;
+    ended_now_.clear();
+    bool finish = false;
+    StreamResponse* read_again = nullptr;
+    {
+      tdbn::MutexLock lock(&state_->mu);
+      HandleResponseLocked(&delivered, &finish);
+      read_again = read_ = read_arena_.Next();  // everything was copied out of the last one
+    }
+    const MultiStreamOptions& options = state_->options;
+    for (size_t i = 0; i < delivered; ++i) options.on_frame(deliver_[i].slot, deliver_[i].frame);
+    if (options.on_session_ended) {
+      for (const auto& [slot, status] : ended_now_) options.on_session_ended(slot, status);
+    }
+    TDBN_HAPPENS_BEFORE(this);
+    if (finish) context_.TryCancel();  // every session has its frames: the stream ends OK
+    StartRead(read_again);             // (a read must be outstanding to see the call end)
   }
 
-  // StartWrite outside mu_ (see OnWriteDone), then whatever a write that completed meanwhile left
-  // to do.
-  void PumpWrites() {
-    for (;;) {
-      TDBN_HAPPENS_BEFORE(this);
-      StartWrite(&write_);
-      tdbn::MutexLock lock(&mu_);
-      starting_ = false;
-      if (writing_) return;  // OnWriteDone will follow up
-      if (!NextWriteLocked(last_write_ok_)) return;
+  void OnDone(const grpc::Status& status) override {
+    TDBN_HAPPENS_AFTER(this);
+    std::shared_ptr<State> state = state_;
+    bool delete_now = false;
+    {
+      tdbn::MutexLock lock(&state->mu);
+      if (state->call == this) state->call = nullptr;
+      done_ = true;
+      delete_now = in_use_ == 0;
+      const bool transient =
+          client::IsTransient(status) &&
+          std::find(state->ended.begin(), state->ended.end(), false) != state->ended.end();
+      const auto code = static_cast<absl::StatusCode>(status.error_code());
+      if (state->done) {
+        // Finish() ended the stream between calls.
+      } else if (state->finishing) {
+        state->Finalize(absl::OkStatus());
+      } else if (transient && state->consecutive_failures < state->host.max_reconnect_attempts) {
+        ++state->consecutive_failures;
+        const absl::Duration delay = state->backoff;
+        state->backoff = std::min(state->backoff * 2, state->host.max_backoff);
+        state->host.run_after(delay, [state] { state->StartCall(state); });
+      } else if (transient && state->host.max_reconnect_attempts > 0) {
+        state->Finalize(absl::Status(
+            code,
+            absl::StrCat("StreamMotion(attach_many): gave up after ", state->consecutive_failures,
+                         " reconnection attempts: ", status.error_message())));
+      } else {
+        state->Finalize(absl::Status(
+            code, absl::StrCat("StreamMotion(attach_many): ", status.error_message())));
+      }
     }
+    if (delete_now) delete this;
   }
 
-  // After a write completed: the next queued message into write_ (true: the caller starts it).
-  bool NextWriteLocked(bool ok) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    if (!ok) {
-      write_side_closed_ = true;  // the call is ending; OnDone follows
-      queued_.clear();
-      return false;
-    }
-    if (queued_.empty() || done_) return false;
-    if (queued_.size() == 1) {
-      write_ = std::move(queued_.front());
-      queued_.pop_front();
+ private:
+  Action NextWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (writing_ || closing_ || write_failed_ || to_write_.empty()) return {};
+    if (to_write_.size() == 1) {
+      write_ = std::move(to_write_.front());
+      to_write_.pop_front();
     } else {
       // What queued while the last write was in flight goes as one steer_many: steering all of a
       // stream's sessions at once costs both sides one message, not one per session.
       write_.Clear();
       auto* requests = write_.mutable_steer_many()->mutable_requests();
-      const size_t n = std::min<size_t>(queued_.size(), kMaxSteeringPerMessage);
+      const size_t n = std::min<size_t>(to_write_.size(), kMaxSteeringPerMessage);
       requests->Reserve(static_cast<int>(n));
       for (size_t i = 0; i < n; ++i) {
-        *requests->Add() = std::move(queued_.front());
-        queued_.pop_front();
+        *requests->Add() = std::move(to_write_.front());
+        to_write_.pop_front();
       }
     }
     writing_ = true;
-    starting_ = true;
+    Action action;
+    action.write = true;
+    action.call = this;
+    ++in_use_;
+    return action;
+  }
+
+  bool MaybeRemoveHoldLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    if (!closing_ || hold_removed_ || in_use_ > 0) return false;
+    hold_removed_ = true;
     return true;
   }
 
-  void OnDone(const grpc::Status& status) override {
-    TDBN_HAPPENS_AFTER(this);  // no release on return: Finish() may destroy the call right after
-    tdbn::MutexLock lock(&mu_);
-    if (finishing_ && status.error_code() == grpc::StatusCode::CANCELLED) {
-      status_ = absl::OkStatus();
-    } else {
-      status_ = absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                             absl::StrCat("StreamMotion(attach_many): ", status.error_message()));
-    }
-    done_ = true;
-    done_cv_.SignalAll();
-  }
-
-  absl::Status Finish() {
-    bool cancel = false;
+  void Release() {
+    bool remove_hold = false;
+    bool delete_now = false;
     {
-      tdbn::MutexLock lock(&mu_);
-      if (!done_ && !finishing_) finishing_ = cancel = true;
+      tdbn::MutexLock lock(&state_->mu);
+      --in_use_;
+      remove_hold = MaybeRemoveHoldLocked();
+      delete_now = done_ && in_use_ == 0;
     }
     TDBN_HAPPENS_BEFORE(this);
-    if (cancel) context_->TryCancel();  // unlocked: OnDone may run inside it
-    tdbn::MutexLock lock(&mu_);
-    while (!done_) done_cv_.Wait(&mu_);
-    return status_;
+    if (remove_hold) RemoveHold();
+    if (delete_now) delete this;
   }
 
-  bool WaitDone(absl::Duration timeout) {
-    tdbn::MutexLock lock(&mu_);
-    const absl::Time deadline = absl::Now() + timeout;
-    while (!done_) {
-      const absl::Duration left = deadline - absl::Now();
-      if (left <= absl::ZeroDuration()) return false;
-      done_cv_.WaitWithTimeout(&mu_, left);
-    }
-    return true;
-  }
-
-  std::vector<StreamCounters> counters() const {
-    tdbn::MutexLock lock(&mu_);
-    return counters_;
-  }
-  v1::AttachedMany attached() const {
-    tdbn::MutexLock lock(&mu_);
-    return attached_;
-  }
-  int num_sessions() const { return static_cast<int>(counters_.size()); }
-
-  MultiStreamOptions ResumeOptions() const {
-    MultiStreamOptions next = options_;
-    next.from_frames.assign(counters_.size(), std::nullopt);
-    tdbn::MutexLock lock(&mu_);
-    for (size_t i = 0; i < counters_.size(); ++i) {
-      if (counters_[i].first_frame >= 0) {
-        next.from_frames[i] = counters_[i].next_frame;
-      } else if (static_cast<int>(i) < attached_.sessions_size()) {
-        next.from_frames[i] = attached_.sessions(static_cast<int>(i)).first_frame();
-      } else if (i < options_.from_frames.size()) {
-        next.from_frames[i] = options_.from_frames[i];
+  // Frames for on_frame go to deliver_[0, *delivered), ended sessions to ended_now_.
+  void HandleResponseLocked(size_t* delivered, bool* finish)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    State& s = *state_;
+    const int64_t now = SteadyNowNs();
+    switch (read_->kind_case()) {
+      case StreamResponse::kAttachedMany: {
+        const v1::AttachedMany& reply = read_->attached_many();
+        while (s.attached.sessions_size() < s.n) s.attached.add_sessions();
+        for (int i = 0; i < reply.sessions_size() && i < static_cast<int>(slots_.size()); ++i) {
+          const uint32_t slot = slots_[i];
+          const v1::Attached& attached = reply.sessions(i);
+          *s.attached.mutable_sessions(static_cast<int>(slot)) = attached;
+          if (!s.first_attached_frame[slot].has_value()) {
+            s.first_attached_frame[slot] = attached.first_frame();
+          }
+          s.origin_ns[slot] = ScheduleOriginNs(attached, now, sent_ns_);
+          s.schedule_first[slot] = attached.first_frame();
+          if (resuming_) ++s.counters[slot].reconnects;
+        }
+        s.consecutive_failures = 0;
+        s.backoff = s.host.initial_backoff;
+        break;
       }
+      case StreamResponse::kAck: {
+        const v1::Ack& ack = read_->ack();
+        if (ack.slot() >= slots_.size()) break;
+        const uint32_t slot = slots_[ack.slot()];
+        std::deque<StreamRequest>& pending = s.unacked[slot];
+        while (!pending.empty() && pending.front().sequence() <= ack.sequence()) {
+          pending.pop_front();
+        }
+        // A duplicate's Resume was applied (and its schedule restarted) before the re-attach.
+        if (ack.sequence() == s.resume_sequence[slot] && !ack.duplicate()) {
+          s.origin_ns[slot] = now;
+          s.schedule_first[slot] = ack.applies_from_frame();
+        }
+        break;
+      }
+      case StreamResponse::kSessionFrames: {
+        const int64_t max_frames = s.options.max_frames_per_session;
+        for (const v1::SlotChunk& chunk : read_->session_frames().chunks()) {
+          if (s.finishing) break;
+          if (chunk.slot() >= slots_.size()) continue;
+          const uint32_t slot = slots_[chunk.slot()];
+          const bool known = static_cast<int>(slot) < s.attached.sessions_size();
+          const double fps = known && s.attached.sessions(static_cast<int>(slot)).fps() > 0
+                                 ? s.attached.sessions(static_cast<int>(slot)).fps()
+                                 : 40.0;
+          StreamCounters& c = s.counters[slot];
+          for (const v1::Frame& frame : chunk.chunk().frames()) {
+            // A session that has its max_frames_per_session waits for the others silently.
+            if (max_frames > 0 && c.frames >= max_frames) break;
+            const int64_t index = frame.index();
+            if (!c.Count(index)) continue;
+            if (c.frames == max_frames) {
+              s.complete[slot] = true;
+              ++s.completed;
+              if (!s.ended[slot]) ++s.settled;
+            }
+            if (*delivered == deliver_.size()) deliver_.emplace_back();
+            Delivery& d = deliver_[(*delivered)++];
+            d.slot = slot;
+            d.frame.arrival_ns = now;
+            d.frame.lateness_ms =
+                s.options.pacing != v1::PACING_AS_FAST_AS_READ
+                    ? LatenessMs(now, s.origin_ns[slot], s.schedule_first[slot], index, fps)
+                    : 0;
+            OverwriteFrame(frame, &d.frame.frame);
+          }
+        }
+        break;
+      }
+      case StreamResponse::kSessionEnded: {
+        const v1::SessionEnded& e = read_->session_ended();
+        if (e.slot() >= slots_.size()) break;
+        const uint32_t slot = slots_[e.slot()];
+        if (s.ended[slot]) break;
+        s.ended[slot] = true;
+        s.unacked[slot].clear();
+        if (!s.complete[slot]) ++s.settled;
+        ended_now_.push_back(
+            {slot, absl::Status(static_cast<absl::StatusCode>(e.code()), e.message())});
+        break;
+      }
+      default:
+        break;
     }
-    return next;
+    // Every session has its frames or has ended, and at least one has its frames (when all
+    // ended, the server ends the call and says so).
+    if (s.options.max_frames_per_session > 0 && !s.finishing && s.completed > 0 &&
+        s.settled == s.n) {
+      s.finishing = true;
+      *finish = true;
+    }
   }
 
- private:
-  const std::unique_ptr<grpc::ClientContext> context_;
-  const MultiStreamOptions options_;
-  mutable tdbn::Mutex mu_;
-  tdbn::CondVar done_cv_;
-  v1::StreamMotionRequest write_ ABSL_GUARDED_BY(mu_);
-  std::deque<v1::StreamMotionRequest> queued_ ABSL_GUARDED_BY(mu_);
-  bool writing_ ABSL_GUARDED_BY(mu_) = false;   // a write started and not completed
-  bool starting_ ABSL_GUARDED_BY(mu_) = false;  // a thread is in (or about to call) StartWrite
-  bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
-  bool write_side_closed_ ABSL_GUARDED_BY(mu_) = false;
-  ReadArena<v1::StreamMotionResponse> read_arena_;  // touched only by the reading side
-  v1::StreamMotionResponse* read_;  // one read outstanding; touched only by its callback
-  // The frames of one read, handed to on_frame after mu_ is released; the entries (and their
-  // frames' sub-messages) are reused read after read (OverwriteFrame).
+  const std::shared_ptr<State> state_;
+  const std::vector<uint32_t> slots_;  // this call's slot -> the stream's
+  std::vector<int> call_slot_;         // the stream's slot -> this call's, or -1
+  const bool resuming_;
+  // The schedule's origin for lateness if the server does not report one: it attaches every
+  // session (and starts their schedules) after this, so the figure can only err late.
+  const int64_t sent_ns_;
+  grpc::ClientContext context_;
+  // Guarded by state_->mu:
+  std::deque<StreamRequest> to_write_;
+  StreamRequest write_;
+  bool writing_ = false;
+  bool write_failed_ = false;
+  bool closing_ = false;  // the read side has ended: start nothing more
+  bool hold_removed_ = false;
+  bool done_ = false;
+  int in_use_ = 0;
+  // Touched only by the reading side (one read outstanding):
+  ReadArena<StreamResponse> read_arena_;
+  StreamResponse* read_;  // renewed under the state's mutex
+  // The frames of one read, handed to on_frame after the mutex is released; the entries (and
+  // their frames' sub-messages) are reused read after read (OverwriteFrame).
   struct Delivery {
     uint32_t slot = 0;
     ReceivedFrame frame;
   };
-  std::vector<Delivery> deliver_;  // like read_, touched only by OnReadDone
-  v1::AttachedMany attached_ ABSL_GUARDED_BY(mu_);
-  std::vector<StreamCounters> counters_ ABSL_GUARDED_BY(mu_);
-  std::vector<int64_t> origin_ns_ ABSL_GUARDED_BY(mu_);
-  int64_t sent_ns_ ABSL_GUARDED_BY(mu_) = 0;
-  int sessions_complete_ ABSL_GUARDED_BY(mu_) = 0;
-  bool finishing_ ABSL_GUARDED_BY(mu_) = false;
-  bool done_ ABSL_GUARDED_BY(mu_) = false;
-  absl::Status status_ ABSL_GUARDED_BY(mu_);
+  std::vector<Delivery> deliver_;
+  std::vector<std::pair<uint32_t, absl::Status>> ended_now_;
 };
 
-MultiStream::~MultiStream() {
-  call_->Finish().IgnoreError();
-  delete call_;
+void MultiStream::State::StartCall(const std::shared_ptr<State>& self) {
+  Call* started = nullptr;
+  {
+    tdbn::MutexLock lock(&mu);
+    if (done) return;
+    if (finishing) {
+      Finalize(absl::OkStatus());
+      return;
+    }
+    std::vector<uint32_t> slots;
+    StreamRequest attach;
+    v1::AttachMany* many = attach.mutable_attach_many();
+    for (int s = 0; s < n; ++s) {
+      if (ended[s]) continue;  // attaching it would fail the whole call with NOT_FOUND
+      slots.push_back(static_cast<uint32_t>(s));
+      v1::Attach* a = many->add_sessions();
+      a->set_session_id(session_ids[s]);
+      a->set_pacing(options.pacing);
+      a->set_max_frames_per_chunk(options.max_frames_per_chunk);
+      a->set_steering_id(options.steering_ids[s]);
+      if (const std::optional<int64_t> from = ResumeFromLocked(s)) a->set_from_frame(*from);
+    }
+    std::deque<StreamRequest> first_writes;
+    first_writes.push_back(std::move(attach));
+    for (size_t i = 0; i < slots.size(); ++i) {
+      for (const StreamRequest& pending : unacked[slots[i]]) {
+        first_writes.push_back(pending);
+        first_writes.back().set_slot(static_cast<uint32_t>(i));
+      }
+    }
+    started =
+        new Call(self, std::move(slots), /*resuming=*/attempts++ > 0, std::move(first_writes));
+    call = started;
+  }
+  started->Start();
 }
+
+absl::Status MultiStream::State::Send(uint32_t slot, StreamRequest request) {
+  if (slot >= static_cast<uint32_t>(n)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("slot ", slot, " out of range (", n, " sessions)"));
+  }
+  Call::Action action;
+  {
+    tdbn::MutexLock lock(&mu);
+    if (done) return absl::FailedPreconditionError("the stream has ended");
+    if (ended[slot]) {
+      return absl::FailedPreconditionError(absl::StrCat("slot ", slot, ": its session has ended"));
+    }
+    request.set_sequence(next_sequence[slot]++);
+    if (request.has_resume()) resume_sequence[slot] = request.sequence();
+    unacked[slot].push_back(request);
+    if (call != nullptr && call->CallSlot(slot) >= 0) {
+      request.set_slot(static_cast<uint32_t>(call->CallSlot(slot)));
+      action = call->QueueWriteLocked(std::move(request));
+    }
+  }
+  Call::Perform(action);
+  return absl::OkStatus();
+}
+
+absl::Status MultiStream::State::Finish() {
+  Call::Action action;
+  {
+    tdbn::MutexLock lock(&mu);
+    finishing = true;
+    if (call != nullptr) {
+      action = call->CancelLocked();  // unlocked below: OnDone may run inside TryCancel
+    } else {
+      Finalize(absl::OkStatus());  // between calls: the pending re-attach finds it done
+    }
+  }
+  Call::Perform(action);
+  tdbn::MutexLock lock(&mu);
+  while (!done) cv.Wait(&mu);
+  return final_status;
+}
+
+bool MultiStream::State::WaitDone(absl::Duration timeout) {
+  tdbn::MutexLock lock(&mu);
+  const absl::Time deadline = absl::Now() + timeout;
+  while (!done) {
+    const absl::Duration left = deadline - absl::Now();
+    if (left <= absl::ZeroDuration()) return false;
+    cv.WaitWithTimeout(&mu, left);
+  }
+  return true;
+}
+
+MultiStreamOptions MultiStream::State::ResumeOptions() const {
+  MultiStreamOptions next = options;
+  next.from_frames.assign(n, std::nullopt);
+  tdbn::MutexLock lock(&mu);
+  for (int s = 0; s < n; ++s) next.from_frames[s] = ResumeFromLocked(s);
+  return next;
+}
+
+MultiStream::~MultiStream() { state_->Finish().IgnoreError(); }
 
 absl::Status MultiStream::SetControl(uint32_t slot, const v1::Control& control,
                                      std::optional<int64_t> at_frame) {
-  absl::StatusOr<v1::StreamMotionRequest> request = client::SetControlRequest(control, at_frame);
+  absl::StatusOr<StreamRequest> request = client::SetControlRequest(control, at_frame);
   if (!request.ok()) return request.status();
-  return call_->Send(slot, *std::move(request));
+  return state_->Send(slot, *std::move(request));
 }
 
 absl::Status MultiStream::Perturb(uint32_t slot, v1::BodyPart part, int delay_frames,
                                   int duration_frames, std::optional<int64_t> at_frame) {
-  absl::StatusOr<v1::StreamMotionRequest> request =
+  absl::StatusOr<StreamRequest> request =
       client::PerturbRequest(part, delay_frames, duration_frames, at_frame);
   if (!request.ok()) return request.status();
-  return call_->Send(slot, *std::move(request));
+  return state_->Send(slot, *std::move(request));
 }
 
 absl::Status MultiStream::Pause(uint32_t slot) {
-  v1::StreamMotionRequest request;
+  StreamRequest request;
   request.mutable_pause();
-  return call_->Send(slot, std::move(request));
+  return state_->Send(slot, std::move(request));
 }
 
 absl::Status MultiStream::Resume(uint32_t slot) {
-  v1::StreamMotionRequest request;
+  StreamRequest request;
   request.mutable_resume();
-  return call_->Send(slot, std::move(request));
+  return state_->Send(slot, std::move(request));
 }
 
-absl::Status MultiStream::Finish() { return call_->Finish(); }
-bool MultiStream::WaitDone(absl::Duration timeout) { return call_->WaitDone(timeout); }
-std::vector<StreamCounters> MultiStream::counters() const { return call_->counters(); }
-v1::AttachedMany MultiStream::attached() const { return call_->attached(); }
-int MultiStream::num_sessions() const { return call_->num_sessions(); }
-MultiStreamOptions MultiStream::ResumeOptions() const { return call_->ResumeOptions(); }
+absl::Status MultiStream::Finish() { return state_->Finish(); }
+bool MultiStream::WaitDone(absl::Duration timeout) { return state_->WaitDone(timeout); }
+std::vector<StreamCounters> MultiStream::counters() const {
+  tdbn::MutexLock lock(&state_->mu);
+  return state_->counters;
+}
+v1::AttachedMany MultiStream::attached() const {
+  tdbn::MutexLock lock(&state_->mu);
+  return state_->attached;
+}
+int MultiStream::num_sessions() const { return state_->n; }
+MultiStreamOptions MultiStream::ResumeOptions() const { return state_->ResumeOptions(); }
 
 namespace internal {
 
-std::unique_ptr<MultiStream> StartMultiStream(v1::MotionService::Stub* stub,
-                                              std::unique_ptr<grpc::ClientContext> context,
+std::unique_ptr<MultiStream> StartMultiStream(MultiStreamHost host,
                                               const std::vector<std::string>& session_ids,
                                               MultiStreamOptions options) {
-  auto* call = new MultiStream::Call(std::move(context), static_cast<int>(session_ids.size()),
-                                     std::move(options));
-  auto stream = std::make_unique<MultiStream>(call);
-  call->Start(stub, session_ids);
-  return stream;
+  auto state =
+      std::make_shared<MultiStream::State>(std::move(host), session_ids, std::move(options));
+  state->StartCall(state);
+  return std::unique_ptr<MultiStream>(new MultiStream(std::move(state)));
 }
 
 }  // namespace internal

@@ -5,19 +5,26 @@
 // Contract
 // - Slots are the indices of the session ids given to MotionClient::StreamMany. Each slot's
 //   frames arrive in index order; StreamCounters per slot count gaps and repeats like MotionStream.
-// - No automatic reconnection (unlike MotionStream): when the call breaks, the stream ends with
-//   the error. A new StreamMany of the same sessions with ResumeOptions() goes on where each
-//   session stopped (counters()[slot].next_frame, within the server's resumable window) and, with
-//   this stream's steering ids, takes the sessions over even while the server still thinks this
-//   call open (a path that died silently); if that call fails UNAVAILABLE too (the channel was
-//   still dropping the dead connection), resume again with its ResumeOptions(). Steering is not
-//   resent.
+// - Reconnection as MotionStream's: when the call breaks with a transient error (UNAVAILABLE, or
+//   a reset reported as INTERNAL/UNKNOWN), the sessions are attached again after a backoff
+//   (ClientOptions' reconnect settings; 0 attempts = none), each from the frame after the last it
+//   delivered, so no frame is lost or repeated (within the server's resumable window). The new call
+//   carries the same steering ids, so it also takes the sessions back from a call the server still
+//   holds open (a path that died silently), and steering not yet acknowledged is sent again and
+//   applied once (Ack.duplicate). A session that ended (on_session_ended) is not attached again.
+//   counters()[slot].reconnects counts the re-attaches.
+// - Without reconnection, or after giving up, the stream ends with the error; a new StreamMany of
+//   the same sessions with ResumeOptions() goes on where each session stopped (if it fails
+//   UNAVAILABLE too, because the channel is still dropping the dead connection, resume again with
+//   its ResumeOptions()). That path does not resend steering.
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network;
 //   what queues while a write is in flight goes as one steer_many message, in order (steering every
-//   session at once costs one message, not one per session).
+//   session at once costs one message, not one per session). Steering a session that has ended is
+//   FAILED_PRECONDITION at the call, not the end of the stream.
 // - REALTIME lateness is measured against the schedule the server reports
 //   (Attached.first_frame_due_unix_ns, exact on the server's machine), or else from when the
-//   attach was sent (so it errs late, never early); Pause/Resume shift it.
+//   attach was sent (so it errs late, never early). A re-attach, or a Resume, starts the slot's
+//   schedule again where the server does.
 #ifndef TDBN_CLIENT_MULTI_STREAM_H_
 #define TDBN_CLIENT_MULTI_STREAM_H_
 
@@ -52,6 +59,24 @@ struct MultiStreamOptions {
   std::vector<uint64_t> steering_ids;
 };
 
+class MultiStream;
+namespace internal {
+// What a MotionClient lends its streams: the stub and call metadata, and a thread to wait on.
+struct MultiStreamHost {
+  std::shared_ptr<void> keep_alive;  // owns the stub and run_after's thread
+  v1::MotionService::Stub* stub = nullptr;
+  std::function<void(grpc::ClientContext*)> prepare;  // adds the call's metadata
+  // Runs `task` after `delay` on a thread that may block briefly (never a gRPC thread).
+  std::function<void(absl::Duration delay, std::function<void()> task)> run_after;
+  int max_reconnect_attempts = 0;
+  absl::Duration initial_backoff, max_backoff;
+};
+// Starts the stream (MotionClient::StreamMany's implementation); the options are checked.
+std::unique_ptr<MultiStream> StartMultiStream(MultiStreamHost host,
+                                              const std::vector<std::string>& session_ids,
+                                              MultiStreamOptions options);
+}  // namespace internal
+
 class MultiStream {
  public:
   ~MultiStream();  // Finish()es
@@ -59,8 +84,9 @@ class MultiStream {
   MultiStream& operator=(const MultiStream&) = delete;
 
   // INVALID_ARGUMENT for a slot out of range, a control without a kind, an unspecified part or a
-  // negative `at_frame`; otherwise queued for the server (errors there end the stream, naming the
-  // field). With `at_frame` the change is scheduled for that frame of the slot's session
+  // negative `at_frame`; FAILED_PRECONDITION once the stream or the slot's session has ended;
+  // otherwise queued for the server (errors there end the stream, naming the field). With
+  // `at_frame` the change is scheduled for that frame of the slot's session
   // (StreamMotionRequest.at_frame): OUT_OF_RANGE from the server if that frame is already made.
   absl::Status SetControl(uint32_t slot, const v1::Control& control,
                           std::optional<int64_t> at_frame = std::nullopt);
@@ -76,29 +102,25 @@ class MultiStream {
   bool WaitDone(absl::Duration timeout);
 
   std::vector<StreamCounters> counters() const;  // one per slot
-  v1::AttachedMany attached() const;             // empty until the server's reply
+  // One Attached per slot once the first call's reply is in (empty before); a re-attach updates
+  // those of the sessions it attached.
+  v1::AttachedMany attached() const;
   // This stream's options for a new StreamMany of the same sessions that resumes them: from_frames
   // where each stopped (the first frame attached when none was delivered), the same steering ids
   // and callbacks; max_frames_per_session counts afresh.
   MultiStreamOptions ResumeOptions() const;
   int num_sessions() const;
 
-  class Call;  // the gRPC reactor
-  // Use MotionClient::StreamMany.
-  explicit MultiStream(Call* call) : call_(call) {}
+  struct State;  // shared by the stream and its calls
+  class Call;    // one StreamMotion call (the gRPC reactor); a new one per re-attach
 
  private:
-  Call* call_;  // owned: deleted by the destructor once the call is done
+  friend std::unique_ptr<MultiStream> internal::StartMultiStream(
+      internal::MultiStreamHost host, const std::vector<std::string>& session_ids,
+      MultiStreamOptions options);
+  explicit MultiStream(std::shared_ptr<State> state) : state_(std::move(state)) {}
+  std::shared_ptr<State> state_;
 };
-
-namespace internal {
-// Starts the call on `stub` (MotionClient::StreamMany's implementation). `context` has been
-// prepared (metadata); ownership passes to the stream.
-std::unique_ptr<MultiStream> StartMultiStream(v1::MotionService::Stub* stub,
-                                              std::unique_ptr<grpc::ClientContext> context,
-                                              const std::vector<std::string>& session_ids,
-                                              MultiStreamOptions options);
-}  // namespace internal
 
 }  // namespace tdbn
 

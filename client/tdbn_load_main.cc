@@ -308,6 +308,7 @@ int main(int argc, char** argv) {
       frames += c.frames;
       gaps += c.gaps;
       repeats += c.repeats;
+      reconnects += c.reconnects;
       if (realtime ? c.frames < frames_per_stream : c.frames == 0) ++short_streams;
       continue;
     }

@@ -4,6 +4,8 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -23,6 +25,7 @@
 #include "absl/time/clock.h"
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
+#include "client/transient.h"
 #include "core/io/model_file.h"
 #include "core/mocap/bvh.h"
 #include "core/util/file.h"
@@ -382,61 +385,239 @@ TEST(MotionClientTest, StreamManySteersEverySessionAtOnceInOrder) {
   for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
 }
 
-// A MultiStream whose path dies silently ends (the client's keepalive), and a new StreamMany with
-// its ResumeOptions() takes the sessions back from the call the server still has open and goes on
-// where each stopped.
-TEST(MotionClientTest, StreamManyResumesThroughAConnectionThatWentSilent) {
+// Frame indices by slot, appended by CollectIndices' callback.
+struct SlotIndices {
+  std::mutex mu;
+  std::vector<std::vector<int64_t>> indices;
+  std::vector<std::vector<bool>> perturbed;
+  std::vector<std::string> last_control;
+
+  explicit SlotIndices(int slots) : indices(slots), perturbed(slots), last_control(slots) {}
+  size_t Fewest() {
+    std::lock_guard<std::mutex> lock(mu);
+    size_t fewest = indices[0].size();
+    for (const auto& v : indices) fewest = std::min(fewest, v.size());
+    return fewest;
+  }
+  // Waits until slot `slot` has `n` frames (at most 20 s).
+  bool WaitFor(int slot, size_t n) {
+    for (int i = 0; i < 4000; ++i) {
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (indices[slot].size() >= n) return true;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return false;
+  }
+  // Every slot's frames are first, first + 1, ... (none lost or repeated), at least `n` of them.
+  void ExpectContiguous(size_t n, int64_t first = 0) {
+    std::lock_guard<std::mutex> lock(mu);
+    for (size_t slot = 0; slot < indices.size(); ++slot) {
+      EXPECT_GE(indices[slot].size(), n) << "slot " << slot;
+      for (size_t i = 0; i < indices[slot].size(); ++i) {
+        ASSERT_EQ(indices[slot][i], first + static_cast<int64_t>(i)) << "slot " << slot;
+      }
+    }
+  }
+};
+
+MultiStreamOptions CollectIndices(v1::Pacing pacing, int64_t frames_per_session, SlotIndices* out) {
+  MultiStreamOptions options;
+  options.pacing = pacing;
+  options.max_frames_per_session = frames_per_session;
+  options.on_frame = [out](uint32_t slot, const ReceivedFrame& f) {
+    std::lock_guard<std::mutex> lock(out->mu);
+    out->indices[slot].push_back(f.frame.index());
+    out->perturbed[slot].push_back(f.frame.perturbed());
+    out->last_control[slot] = f.frame.control().named();
+  };
+  return options;
+}
+
+// Connection resets under a MultiStream: it re-attaches every session by itself, each from the
+// frame after its last, and steering whose acknowledgement was lost is sent again and applied
+// once. Before the first four resets the proxy drops what the server sends for 50 ms, so each
+// perturbation reaches the server and is applied while its ack (and those frames) never come
+// back; before the fifth it drops both ways, so the requests are lost too. Five perturbations of
+// 10 frames must perturb 50 frames. (Without the steering ids' deduplication each of the first
+// four resends is applied again a few frames later: 63-65.)
+TEST(MotionClientTest, StreamManyReconnectsThroughResetsAndAppliesSteeringOnce) {
   testing::TcpProxy proxy(Environment::Get().in_process->port());
-  const ClientOptions client_options = KeepaliveThrough(proxy);
+  auto client = ConnectTo(absl::StrCat("127.0.0.1:", proxy.port()));
+  const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client),
+                                             CreateSession(*client)};
+  SlotIndices got(3);
+  auto stream =
+      client->StreamMany(sessions, CollectIndices(v1::PACING_REALTIME, /*frames=*/200, &got));
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  v1::Control run;
+  run.set_named("run");
+  for (const size_t at : {30u, 60u, 90u, 120u, 150u}) {
+    ASSERT_TRUE(got.WaitFor(0, at)) << (*stream)->Finish();
+    const bool last = at == 150;
+    if (last) {
+      proxy.BlackholeAll();  // this time the requests are lost on the way too
+    } else {
+      proxy.DropRepliesAll();
+    }
+    ASSERT_TRUE((*stream)->Perturb(0, v1::BODY_PART_LEFT_LEG, 12, 10).ok());
+    if (at == 30) {
+      ASSERT_TRUE((*stream)->SetControl(1, run).ok());
+    }
+    if (last) {
+      ASSERT_TRUE((*stream)->SetControl(2, run).ok());
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    proxy.ResetAll();
+  }
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(30)));
+  EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
+  got.ExpectContiguous(200);
+  const std::vector<StreamCounters> counters = (*stream)->counters();
+  for (int slot = 0; slot < 3; ++slot) {
+    EXPECT_GE(counters[slot].reconnects, 5) << slot;
+    EXPECT_EQ(counters[slot].gaps, 0) << slot;
+    EXPECT_EQ(counters[slot].repeats, 0) << slot;
+  }
+  EXPECT_GE(proxy.connections_accepted(), 6);
+  std::lock_guard<std::mutex> lock(got.mu);
+  EXPECT_EQ(std::count(got.perturbed[0].begin(), got.perturbed[0].end(), true), 50);
+  EXPECT_EQ(std::count(got.perturbed[2].begin(), got.perturbed[2].end(), true), 0);
+  EXPECT_EQ(got.last_control[1], "run");
+  EXPECT_EQ(got.last_control[2], "run");  // sent into the blackhole, so sent again
+  for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
+}
+
+// A session of the stream closed by someone else ends its slot alone; steering it is refused at
+// the call, and a re-attach after a reset leaves it out (attaching it would fail the whole call
+// with NOT_FOUND), so the other sessions go on to their last frame.
+TEST(MotionClientTest, StreamManyReattachesWithoutASessionThatEnded) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  auto client = ConnectTo(absl::StrCat("127.0.0.1:", proxy.port()));
+  const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client),
+                                             CreateSession(*client)};
+  SlotIndices got(3);
+  MultiStreamOptions options = CollectIndices(v1::PACING_REALTIME, 120, &got);
+  absl::Notification ended;
+  std::atomic<int> ended_slot{-1};
+  std::atomic<int> ended_code{0};
+  options.on_session_ended = [&](uint32_t slot, const absl::Status& status) {
+    ended_slot = static_cast<int>(slot);
+    ended_code = static_cast<int>(status.code());
+    ended.Notify();
+  };
+  auto stream = client->StreamMany(sessions, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  ASSERT_TRUE(got.WaitFor(1, 20));
+  ASSERT_TRUE(client->CloseSession(sessions[1]).ok());
+  ASSERT_TRUE(ended.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_EQ(ended_slot.load(), 1);
+  EXPECT_EQ(ended_code.load(), static_cast<int>(absl::StatusCode::kCancelled));
+  v1::Control run;
+  run.set_named("run");
+  EXPECT_EQ((*stream)->SetControl(1, run).code(), absl::StatusCode::kFailedPrecondition);
+  proxy.ResetAll();
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(30)));
+  EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
+  const std::vector<StreamCounters> counters = (*stream)->counters();
+  EXPECT_EQ(counters[0].frames, 120);
+  EXPECT_EQ(counters[2].frames, 120);
+  EXPECT_LT(counters[1].frames, 120);
+  EXPECT_GE(counters[0].reconnects, 1);
+  EXPECT_EQ(counters[1].reconnects, 0);
+  for (int slot : {0, 2}) {
+    EXPECT_EQ(counters[slot].gaps, 0) << slot;
+  }
+  EXPECT_TRUE(client->CloseSession(sessions[0]).ok());
+  EXPECT_TRUE(client->CloseSession(sessions[2]).ok());
+}
+
+// A MultiStream whose path dies silently: the client's keepalive notices, and the re-attach on a
+// new connection takes the sessions back from the call the server still has open (the same
+// steering ids), so every session goes on without a gap.
+TEST(MotionClientTest, StreamManyReconnectsThroughAConnectionThatWentSilent) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  auto client = MotionClient::Connect(KeepaliveThrough(proxy));
+  ASSERT_TRUE(client.ok()) << client.status();
+  const std::vector<std::string> sessions = {CreateSession(**client), CreateSession(**client)};
+  SlotIndices got(2);
+  auto stream = (*client)->StreamMany(
+      sessions, CollectIndices(v1::PACING_AS_FAST_AS_READ, /*frames=*/2000, &got));
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  ASSERT_TRUE(got.WaitFor(0, 300) && got.WaitFor(1, 300));
+  proxy.BlackholeAll();
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(30)));
+  EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
+  got.ExpectContiguous(2000);
+  for (const StreamCounters& c : (*stream)->counters()) {
+    EXPECT_GE(c.reconnects, 1);
+  }
+  for (const std::string& s : sessions) EXPECT_TRUE((*client)->CloseSession(s).ok());
+}
+
+// With the server gone for good, the stream tries ClientOptions::max_reconnect_attempts times and
+// ends UNAVAILABLE, saying so.
+TEST(MotionClientTest, StreamManyGivesUpWhenTheServerStaysAway) {
+  auto proxy = std::make_unique<testing::TcpProxy>(Environment::Get().in_process->port());
+  ClientOptions options;
+  options.target = absl::StrCat("127.0.0.1:", proxy->port());
+  options.max_reconnect_attempts = 2;
+  options.reconnect_initial_backoff = absl::Milliseconds(20);
+  auto client = MotionClient::Connect(options);
+  ASSERT_TRUE(client.ok()) << client.status();
+  const std::vector<std::string> sessions = {CreateSession(**client)};
+  SlotIndices got(1);
+  auto stream = (*client)->StreamMany(sessions, CollectIndices(v1::PACING_REALTIME, 0, &got));
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  ASSERT_TRUE(got.WaitFor(0, 5));
+  proxy.reset();  // closes the listener and every connection
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(30)));
+  const absl::Status status = (*stream)->Finish();
+  EXPECT_EQ(status.code(), absl::StatusCode::kUnavailable) << status;
+  EXPECT_THAT(status.message(), HasSubstr("gave up after 2 reconnection attempts"));
+  auto direct = ConnectTo(Environment::Get().in_process_address());
+  EXPECT_TRUE(direct->CloseSession(sessions[0]).ok());
+}
+
+// Without reconnection (max_reconnect_attempts 0) a broken MultiStream ends with the error, and
+// a new StreamMany with its ResumeOptions() goes on where each session stopped.
+TEST(MotionClientTest, StreamManyResumeOptionsGoOnWhereEachSessionStopped) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  ClientOptions client_options;
+  client_options.target = absl::StrCat("127.0.0.1:", proxy.port());
+  client_options.max_reconnect_attempts = 0;
   auto client = MotionClient::Connect(client_options);
   ASSERT_TRUE(client.ok()) << client.status();
   const std::vector<std::string> sessions = {CreateSession(**client), CreateSession(**client)};
-  std::mutex mu;
-  std::vector<std::vector<int64_t>> indices(2);
-  MultiStreamOptions options;
-  options.pacing = v1::PACING_AS_FAST_AS_READ;
-  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
-    std::lock_guard<std::mutex> lock(mu);
-    indices[slot].push_back(f.frame.index());
-  };
-  options.max_frames_per_session = 100;
-  EXPECT_EQ((*client)
-                ->StreamMany(sessions,
-                             [&] {
-                               MultiStreamOptions bad = options;
-                               bad.steering_ids = {1};
-                               return bad;
-                             }())
-                .status()
-                .code(),
+  SlotIndices got(2);
+  MultiStreamOptions options = CollectIndices(v1::PACING_AS_FAST_AS_READ, 100, &got);
+  MultiStreamOptions bad = options;
+  bad.steering_ids = {1};
+  EXPECT_EQ((*client)->StreamMany(sessions, bad).status().code(),
             absl::StatusCode::kInvalidArgument);
   auto first = (*client)->StreamMany(sessions, options);
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_TRUE((*first)->WaitDone(absl::Seconds(20)));
   ASSERT_TRUE((*first)->Finish().ok());
-  // The next call streams on until the path goes silent under it.
   options = (*first)->ResumeOptions();
   ASSERT_EQ(options.from_frames.size(), 2u);
   EXPECT_EQ(options.from_frames[0], 100);
   options.max_frames_per_session = 0;
   auto broken = (*client)->StreamMany(sessions, options);
   ASSERT_TRUE(broken.ok()) << broken.status();
-  for (int i = 0; i < 1000; ++i) {
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      if (indices[0].size() > 300 && indices[1].size() > 300) break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  proxy.BlackholeAll();
+  ASSERT_TRUE(got.WaitFor(0, 300) && got.WaitFor(1, 300));
+  proxy.ResetAll();
   ASSERT_TRUE((*broken)->WaitDone(absl::Seconds(20)));
-  EXPECT_EQ((*broken)->Finish().code(), absl::StatusCode::kUnavailable);
+  const absl::Status broken_status = (*broken)->Finish();
+  EXPECT_TRUE(client::IsTransient(grpc::Status(static_cast<grpc::StatusCode>(broken_status.code()),
+                                               std::string(broken_status.message()))))
+      << broken_status;
   // As a game server would: resume, and if the channel is still dropping the dead connection
   // (UNAVAILABLE), resume again from what that call left.
   MultiStreamOptions resume = (*broken)->ResumeOptions();
   absl::Status resumed_status;
-  int attempts = 0;
-  while (attempts++ < 5) {
+  for (int attempt = 0; attempt < 5; ++attempt) {
     resume.max_frames_per_session = 200;
     auto resumed = (*client)->StreamMany(sessions, resume);
     ASSERT_TRUE(resumed.ok()) << resumed.status();
@@ -446,16 +627,8 @@ TEST(MotionClientTest, StreamManyResumesThroughAConnectionThatWentSilent) {
     resume = (*resumed)->ResumeOptions();
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  std::printf("multi-stream resumed on attempt %d\n", attempts);
   ASSERT_TRUE(resumed_status.ok()) << resumed_status;
-  std::lock_guard<std::mutex> lock(mu);
-  for (int slot = 0; slot < 2; ++slot) {
-    // Slot by slot, every frame from 0 once, across the three calls.
-    for (size_t i = 0; i < indices[slot].size(); ++i) {
-      ASSERT_EQ(indices[slot][i], static_cast<int64_t>(i)) << "slot " << slot;
-    }
-    EXPECT_GT(indices[slot].size(), 500u);
-  }
+  got.ExpectContiguous(500);  // slot by slot, every frame from 0 once, across the three calls
   for (const std::string& s : sessions) EXPECT_TRUE((*client)->CloseSession(s).ok());
 }
 

@@ -65,9 +65,17 @@ void TcpProxy::BlackholeAll() {
   while (blackhole_) std::this_thread::sleep_for(std::chrono::milliseconds(1));
 }
 
+void TcpProxy::DropRepliesAll() {
+  drop_replies_ = true;
+  char c = 0;
+  (void)!write(wake_[1], &c, 1);
+  while (drop_replies_) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+}
+
 void TcpProxy::Run() {
   std::vector<std::pair<int, int>> pairs;  // (client side, server side)
   std::vector<bool> dropping;              // per pair: blackholed
+  std::vector<bool> dropping_replies;      // per pair: what the server sends is dropped
   std::vector<int> hung;                   // the open sides of blackholed pairs whose peer left
   char buffer[65536];
   while (!stop_) {
@@ -88,12 +96,18 @@ void TcpProxy::Run() {
       }
       pairs.clear();
       dropping.clear();
+      dropping_replies.clear();
       reset_ = false;
       continue;
     }
     if (blackhole_) {
       dropping.assign(pairs.size(), true);
       blackhole_ = false;
+      continue;
+    }
+    if (drop_replies_) {
+      dropping_replies.assign(pairs.size(), true);
+      drop_replies_ = false;
       continue;
     }
     // Only the pairs that were polled have entries in fds; one accepted below waits a round.
@@ -112,6 +126,7 @@ void TcpProxy::Run() {
           setsockopt(server, IPPROTO_TCP, TCP_NODELAY, &one, sizeof(one));
           pairs.emplace_back(client, server);
           dropping.push_back(false);
+          dropping_replies.push_back(false);
           ++accepted_;
         } else {
           close(server);
@@ -129,7 +144,8 @@ void TcpProxy::Run() {
         const int to = side == 0 ? pairs[i].second : pairs[i].first;
         const ssize_t n = read(from, buffer, sizeof(buffer));
         bool ok = n > 0;
-        for (ssize_t off = 0; ok && !dropping[i] && off < n;) {
+        const bool drop = dropping[i] || (side == 1 && dropping_replies[i]);
+        for (ssize_t off = 0; ok && !drop && off < n;) {
           const ssize_t w = write(to, buffer + off, static_cast<size_t>(n - off));
           if (w <= 0) ok = false;
           off += w;
@@ -154,6 +170,7 @@ void TcpProxy::Run() {
       }
       pairs.erase(pairs.begin() + static_cast<std::ptrdiff_t>(*it));
       dropping.erase(dropping.begin() + static_cast<std::ptrdiff_t>(*it));
+      dropping_replies.erase(dropping_replies.begin() + static_cast<std::ptrdiff_t>(*it));
     }
   }
   for (const auto& [a, b] : pairs) {

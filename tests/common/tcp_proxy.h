@@ -22,6 +22,9 @@ class TcpProxy {
   // The connections open now stop relaying: what either side sends is read and dropped, and
   // nothing is closed, as when a network path goes dead silently. New ones relay as before.
   void BlackholeAll();
+  // The connections open now stop relaying what the server sends (it is read and dropped), while
+  // what the client sends still reaches the server: requests arrive, their replies are lost.
+  void DropRepliesAll();
   int connections_accepted() const { return accepted_; }
 
  private:
@@ -34,6 +37,7 @@ class TcpProxy {
   std::atomic<bool> stop_{false};
   std::atomic<bool> reset_{false};
   std::atomic<bool> blackhole_{false};
+  std::atomic<bool> drop_replies_{false};
   std::atomic<int> accepted_{0};
   std::thread thread_;
 };

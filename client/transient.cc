@@ -1,0 +1,20 @@
+#include "client/transient.h"
+
+#include "absl/strings/match.h"
+
+namespace tdbn::client {
+
+bool IsTransient(const grpc::Status& status) {
+  if (status.error_code() == grpc::StatusCode::UNAVAILABLE) return true;
+  if (status.error_code() != grpc::StatusCode::INTERNAL &&
+      status.error_code() != grpc::StatusCode::UNKNOWN) {
+    return false;
+  }
+  for (const char* needle :
+       {"Stream removed", "reset", "Socket closed", "RST_STREAM", "GOAWAY", "Broken pipe", "EOF"}) {
+    if (absl::StrContains(status.error_message(), needle)) return true;
+  }
+  return false;
+}
+
+}  // namespace tdbn::client
