@@ -408,6 +408,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       case StreamResponse::kAttachedMany:  // only sent to attach_many streams (MultiStream)
       case StreamResponse::kSessionFrames:
       case StreamResponse::kSessionEnded:
+      case StreamResponse::kAckMany:
       case StreamResponse::KIND_NOT_SET:
         break;
     }

@@ -309,6 +309,20 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     if (delete_now) delete this;
   }
 
+  void AcknowledgedLocked(const v1::Ack& ack, int64_t now)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
+    State& s = *state_;
+    if (ack.slot() >= slots_.size()) return;
+    const uint32_t slot = slots_[ack.slot()];
+    std::deque<StreamRequest>& pending = s.unacked[slot];
+    while (!pending.empty() && pending.front().sequence() <= ack.sequence()) pending.pop_front();
+    // A duplicate's Resume was applied (and its schedule restarted) before the re-attach.
+    if (ack.sequence() == s.resume_sequence[slot] && !ack.duplicate()) {
+      s.origin_ns[slot] = now;
+      s.schedule_first[slot] = ack.applies_from_frame();
+    }
+  }
+
   // Frames for on_frame go to deliver_[0, *delivered), ended sessions to ended_now_.
   void HandleResponseLocked(size_t* delivered, bool* finish)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
@@ -333,21 +347,12 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         s.backoff = s.host.initial_backoff;
         break;
       }
-      case StreamResponse::kAck: {
-        const v1::Ack& ack = read_->ack();
-        if (ack.slot() >= slots_.size()) break;
-        const uint32_t slot = slots_[ack.slot()];
-        std::deque<StreamRequest>& pending = s.unacked[slot];
-        while (!pending.empty() && pending.front().sequence() <= ack.sequence()) {
-          pending.pop_front();
-        }
-        // A duplicate's Resume was applied (and its schedule restarted) before the re-attach.
-        if (ack.sequence() == s.resume_sequence[slot] && !ack.duplicate()) {
-          s.origin_ns[slot] = now;
-          s.schedule_first[slot] = ack.applies_from_frame();
-        }
+      case StreamResponse::kAck:
+        AcknowledgedLocked(read_->ack(), now);
         break;
-      }
+      case StreamResponse::kAckMany:
+        for (const v1::Ack& ack : read_->ack_many().acks()) AcknowledgedLocked(ack, now);
+        break;
       case StreamResponse::kSessionFrames: {
         const int64_t max_frames = s.options.max_frames_per_session;
         for (const v1::SlotChunk& chunk : read_->session_frames().chunks()) {
@@ -448,6 +453,7 @@ void MultiStream::State::StartCall(const std::shared_ptr<State>& self) {
     std::vector<uint32_t> slots;
     StreamRequest attach;
     v1::AttachMany* many = attach.mutable_attach_many();
+    many->set_pack_acks(true);  // every steering message is acknowledged: share the messages
     for (int s = 0; s < n; ++s) {
       if (ended[s]) continue;  // attaching it would fail the whole call with NOT_FOUND
       slots.push_back(static_cast<uint32_t>(s));

@@ -82,6 +82,8 @@ class SlotSink final : public StreamSink {
 // Frames per attach_many message: at ~350 bytes a frame, 2048 keep a message far below the 4 MiB
 // clients accept by default.
 constexpr int kMaxFramesPerMessage = 2048;
+// Acks per ack_many message (~12 bytes each): one steer_many's worth.
+constexpr int kMaxAcksPerMessage = kMaxSteeringPerMessage;
 
 class StreamReactor final : public StreamReactorBase {
  public:
@@ -318,6 +320,7 @@ class StreamReactor final : public StreamReactorBase {
       sinks_ = std::move(sinks);
       slot_ended_.assign(attached.size(), false);
       multi_ = multi;
+      pack_acks_ = multi && request_.attach_many().pack_acks();
     }
     for (const AttachedSession& a : attached) LogAttach(*a.session, a.wire.first_frame());
   }
@@ -491,6 +494,7 @@ class StreamReactor final : public StreamReactorBase {
     }
     if (!pending_.empty()) {
       frames_turn_ = true;
+      if (pack_acks_ && pending_.front().has_ack()) PackAcksLocked();
       bool own_buffer;
       write_bytes_.Clear();  // Serialize wants an empty buffer
       const grpc::Status s = grpc::SerializationTraits<v1::StreamMotionResponse>::Serialize(
@@ -504,6 +508,18 @@ class StreamReactor final : public StreamReactorBase {
     }
     if (sessions_.empty()) return nullptr;  // not attached yet
     return PrepareFramesLocked();
+  }
+
+  // The acks at the front of pending_ (all that queued behind the last write, up to
+  // kMaxAcksPerMessage) become one ack_many at its front.
+  void PackAcksLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    v1::StreamMotionResponse packed;
+    auto* acks = packed.mutable_ack_many()->mutable_acks();
+    while (!pending_.empty() && pending_.front().has_ack() && acks->size() < kMaxAcksPerMessage) {
+      acks->Add(std::move(*pending_.front().mutable_ack()));
+      pending_.pop_front();
+    }
+    pending_.push_front(std::move(packed));
   }
 
   const grpc::ByteBuffer* PrepareFramesLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
@@ -587,6 +603,7 @@ class StreamReactor final : public StreamReactorBase {
   std::vector<std::shared_ptr<StreamSink>> sinks_;  // handle_ itself for a single attach
   std::vector<int> chunks_;
   bool multi_ = false;
+  bool pack_acks_ ABSL_GUARDED_BY(mu_) = false;  // AttachMany.pack_acks
 
   tdbn::Mutex mu_;
   grpc::ByteBuffer write_bytes_ ABSL_GUARDED_BY(mu_);  // the one write outstanding

@@ -1107,6 +1107,56 @@ TEST_F(ServerTest, SteerManyAppliesEachRequestAndNamesTheOneThatFails) {
   EXPECT_EQ(got.session().control().named(), "run") << "the request before the bad one applied";
 }
 
+// AttachMany.pack_acks: the acks of a burst of steering share messages (ack_many), in order, and
+// no single `ack` is sent.
+TEST_F(ServerTest, PackedAcksShareMessagesInOrder) {
+  const std::vector<std::string> ids = {
+      CreateSession(stub_.get(), 1), CreateSession(stub_.get(), 2), CreateSession(stub_.get(), 3)};
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto stream = stub_->StreamMotion(&ctx);
+  v1::StreamMotionRequest attach;
+  attach.mutable_attach_many()->set_pack_acks(true);
+  for (const std::string& id : ids) {
+    v1::Attach* a = attach.mutable_attach_many()->add_sessions();
+    a->set_session_id(id);
+    a->set_pacing(v1::PACING_REALTIME);
+  }
+  ASSERT_TRUE(stream->Write(attach));
+  constexpr int kSteering = 300;
+  v1::StreamMotionRequest steer;
+  for (int i = 0; i < kSteering; ++i) {
+    v1::StreamMotionRequest* r = steer.mutable_steer_many()->add_requests();
+    r->set_slot(i % 3);
+    r->set_sequence(i / 3 + 1);
+    r->mutable_set_control()->set_named(i % 2 ? "run" : "walk");
+  }
+  ASSERT_TRUE(stream->Write(steer));
+  std::vector<std::vector<uint64_t>> sequences(3);
+  int acks = 0, ack_messages = 0, single_acks = 0;
+  v1::StreamMotionResponse resp;
+  while (acks < kSteering && stream->Read(&resp)) {
+    if (resp.has_ack()) ++single_acks;
+    if (!resp.has_ack_many()) continue;
+    ++ack_messages;
+    for (const v1::Ack& ack : resp.ack_many().acks()) {
+      ASSERT_LT(ack.slot(), 3u);
+      sequences[ack.slot()].push_back(ack.sequence());
+      ++acks;
+    }
+  }
+  EXPECT_EQ(acks, kSteering);
+  EXPECT_EQ(single_acks, 0);
+  EXPECT_LE(ack_messages, 3);
+  for (int slot = 0; slot < 3; ++slot) {
+    ASSERT_EQ(sequences[slot].size(), static_cast<size_t>(kSteering / 3)) << slot;
+    for (size_t i = 0; i < sequences[slot].size(); ++i) {
+      EXPECT_EQ(sequences[slot][i], i + 1) << slot;
+    }
+  }
+  ctx.TryCancel();
+}
+
 TEST_F(ServerTest, AttachManyIsAllOrNothing) {
   const std::string a = CreateSession(stub_.get(), 1), b = CreateSession(stub_.get(), 2);
   struct Case {
