@@ -15,6 +15,7 @@
 #include "absl/time/clock.h"
 #include "client/frame_copy.h"
 #include "client/multi_stream.h"
+#include "client/reactor_lifetime.h"
 #include "client/read_arena.h"
 #include "client/steering.h"
 #include "client/transient.h"
@@ -154,9 +155,9 @@ struct MotionStream::State {
   void Finalize(absl::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu);
 };
 
-// One StreamMotion call. Lives until OnDone and until no other thread uses it (in_use == 0).
-// gRPC may run reactions inline from Start*/TryCancel, so those are never called with the
-// stream's mutex held; `in_use` and the hold keep the reactor alive across such calls.
+// One StreamMotion call. Lives until OnDone and until no other thread uses it, and starts nothing
+// after its read side has ended (client/reactor_lifetime.h). gRPC may run reactions inline from
+// Start*/TryCancel, so those are never called with the stream's mutex held.
 class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
  public:
   // `first_writes` = attach followed by resent messages; constructed with the state's mutex held
@@ -195,7 +196,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     Attempt* attempt = nullptr;
   };
   Action QueueWriteLocked(StreamRequest request) ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
-    if (closing_) return {};
+    if (lifetime_.closing()) return {};
     to_write_.push_back(std::move(request));
     return NextWriteLocked();
   }
@@ -204,20 +205,21 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     Action action;
     action.cancel = true;
     action.attempt = this;
-    ++in_use_;
-    if (reads_paused_ && !closing_) {  // a read must be outstanding to see the end of the call
+    lifetime_.Use();
+    if (reads_paused_ &&
+        !lifetime_.closing()) {  // a read must be outstanding to see the end of the call
       reads_paused_ = false;
       action.read = read_;
     }
     return action;
   }
   Action ResumeReadingLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
-    if (!reads_paused_ || closing_) return {};
+    if (!reads_paused_ || lifetime_.closing()) return {};
     reads_paused_ = false;
     Action action;
     action.read = read_;
     action.attempt = this;
-    ++in_use_;
+    lifetime_.Use();
     return action;
   }
   // Performs `action` with the mutex released.
@@ -252,8 +254,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       bool remove_hold = false;
       {
         tdbn::MutexLock lock(&state_->mu);
-        closing_ = true;
-        remove_hold = MaybeRemoveHoldLocked();
+        remove_hold = lifetime_.ReadSideEnded().remove_hold;
       }
       TDBN_HAPPENS_BEFORE(this);
       if (remove_hold) RemoveHold();
@@ -289,8 +290,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     {
       tdbn::MutexLock lock(&state->mu);
       if (state->attempt == this) state->attempt = nullptr;
-      done_ = true;
-      delete_now = in_use_ == 0;
+      delete_now = lifetime_.Done();
       if (state->finishing) {
         state->Finalize(absl::OkStatus());
       } else if (break_for_testing_ || client::IsTransient(status)) {
@@ -318,35 +318,26 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   friend struct MotionStream::State;
 
   Action NextWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
-    if (writing_ || closing_ || to_write_.empty()) return {};
+    if (writing_ || lifetime_.closing() || to_write_.empty()) return {};
     writing_ = true;
     write_ = std::move(to_write_.front());
     to_write_.pop_front();
     Action action;
     action.write = true;
     action.attempt = this;
-    ++in_use_;
+    lifetime_.Use();
     return action;
   }
 
-  bool MaybeRemoveHoldLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
-    if (!closing_ || hold_removed_ || in_use_ > 0) return false;
-    hold_removed_ = true;
-    return true;
-  }
-
   void Release(MotionStream::State* state) {
-    bool remove_hold = false;
-    bool delete_now = false;
+    client::ReactorLifetime::Next next;
     {
       tdbn::MutexLock lock(&state->mu);
-      --in_use_;
-      remove_hold = MaybeRemoveHoldLocked();
-      delete_now = done_ && in_use_ == 0;
+      next = lifetime_.Unuse();
     }
     TDBN_HAPPENS_BEFORE(this);
-    if (remove_hold) RemoveHold();
-    if (delete_now) delete this;
+    if (next.remove_hold) RemoveHold();
+    if (next.delete_now) delete this;
   }
 
   // Frames for on_frame go to deliver_[0, *delivered), the others to the queue.
@@ -427,12 +418,9 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
   StreamResponse* read_;  // one read outstanding; renewed only under the state's mutex
   std::vector<ReceivedFrame> deliver_;  // touched only by OnReadDone
   bool writing_ = false;
-  bool closing_ = false;  // the read side has ended: start nothing more
   bool reads_paused_ = false;
-  bool hold_removed_ = false;
-  bool done_ = false;
   bool break_for_testing_ = false;
-  int in_use_ = 0;
+  client::ReactorLifetime lifetime_;
 };
 
 void MotionStream::State::StartAttempt(std::shared_ptr<State> self) {

@@ -12,6 +12,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/frame_copy.h"
+#include "client/reactor_lifetime.h"
 #include "client/read_arena.h"
 #include "client/steering.h"
 #include "client/transient.h"
@@ -110,10 +111,9 @@ struct MultiStream::State {
 };
 
 // One StreamMotion call of the stream, attaching the sessions of `slots` (call slot i is the
-// stream's slot slots[i]). Lives until OnDone and until no other thread uses it (in_use_ == 0).
-// gRPC may run reactions inline from Start*/TryCancel, so those are never called with the state's
-// mutex held; in_use_ and the hold keep the reactor alive across such calls, and nothing is
-// started after the read side has ended (the hold goes only then).
+// stream's slot slots[i]). Lives until OnDone and until no other thread uses it, and starts
+// nothing after its read side has ended (client/reactor_lifetime.h). gRPC may run reactions inline
+// from Start*/TryCancel, so those are never called with the state's mutex held.
 class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
  public:
   // `first_writes` = the attach, then the steering to send again (in this call's slots);
@@ -156,7 +156,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     Call* call = nullptr;
   };
   Action QueueWriteLocked(StreamRequest request) ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
-    if (closing_ || write_failed_) return {};
+    if (lifetime_.closing() || write_failed_) return {};
     to_write_.push_back(std::move(request));
     return NextWriteLocked();
   }
@@ -164,7 +164,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     Action action;
     action.cancel = true;
     action.call = this;
-    ++in_use_;
+    lifetime_.Use();
     return action;
   }
   static void Perform(const Action& action) {
@@ -202,8 +202,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
       bool remove_hold = false;
       {
         tdbn::MutexLock lock(&state_->mu);
-        closing_ = true;
-        remove_hold = MaybeRemoveHoldLocked();
+        remove_hold = lifetime_.ReadSideEnded().remove_hold;
       }
       TDBN_HAPPENS_BEFORE(this);
       if (remove_hold) RemoveHold();
@@ -235,8 +234,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     {
       tdbn::MutexLock lock(&state->mu);
       if (state->call == this) state->call = nullptr;
-      done_ = true;
-      delete_now = in_use_ == 0;
+      delete_now = lifetime_.Done();
       const bool transient =
           client::IsTransient(status) &&
           std::find(state->ended.begin(), state->ended.end(), false) != state->ended.end();
@@ -265,7 +263,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
 
  private:
   Action NextWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
-    if (writing_ || closing_ || write_failed_ || to_write_.empty()) return {};
+    if (writing_ || lifetime_.closing() || write_failed_ || to_write_.empty()) return {};
     if (to_write_.size() == 1) {
       write_ = std::move(to_write_.front());
       to_write_.pop_front();
@@ -285,28 +283,19 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     Action action;
     action.write = true;
     action.call = this;
-    ++in_use_;
+    lifetime_.Use();
     return action;
   }
 
-  bool MaybeRemoveHoldLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(state_->mu) {
-    if (!closing_ || hold_removed_ || in_use_ > 0) return false;
-    hold_removed_ = true;
-    return true;
-  }
-
   void Release() {
-    bool remove_hold = false;
-    bool delete_now = false;
+    client::ReactorLifetime::Next next;
     {
       tdbn::MutexLock lock(&state_->mu);
-      --in_use_;
-      remove_hold = MaybeRemoveHoldLocked();
-      delete_now = done_ && in_use_ == 0;
+      next = lifetime_.Unuse();
     }
     TDBN_HAPPENS_BEFORE(this);
-    if (remove_hold) RemoveHold();
-    if (delete_now) delete this;
+    if (next.remove_hold) RemoveHold();
+    if (next.delete_now) delete this;
   }
 
   void AcknowledgedLocked(const v1::Ack& ack, int64_t now)
@@ -424,10 +413,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
   StreamRequest write_;
   bool writing_ = false;
   bool write_failed_ = false;
-  bool closing_ = false;  // the read side has ended: start nothing more
-  bool hold_removed_ = false;
-  bool done_ = false;
-  int in_use_ = 0;
+  client::ReactorLifetime lifetime_;
   // Touched only by the reading side (one read outstanding):
   ReadArena<StreamResponse> read_arena_;
   StreamResponse* read_;  // renewed under the state's mutex
