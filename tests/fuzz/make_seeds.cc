@@ -157,7 +157,9 @@ int main(int argc, char** argv) {
 
   std::string steer;
   Add(0, create, &steer);
-  Add(1, attach_many, &steer);
+  v1::StreamMotionRequest attach_packed = attach_many;
+  attach_packed.mutable_attach_many()->set_pack_acks(true);
+  Add(1, attach_packed, &steer);
   v1::StreamMotionRequest steer_many;
   *steer_many.mutable_steer_many()->add_requests() = slot_run;
   *steer_many.mutable_steer_many()->add_requests() = perturb;
