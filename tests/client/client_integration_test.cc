@@ -435,6 +435,43 @@ MultiStreamOptions CollectIndices(v1::Pacing pacing, int64_t frames_per_session,
   return options;
 }
 
+// A paused slot's schedule restarts where the server restarts it: after a 600 ms pause the frames
+// of the resumed slot are on time again, not 600 ms late, and the other slot never paused.
+TEST(MotionClientTest, StreamManyLatenessFollowsAResumedSchedule) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client)};
+  std::mutex mu;
+  std::vector<std::vector<double>> lateness(2);
+  MultiStreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.max_frames_per_session = 80;
+  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
+    std::lock_guard<std::mutex> lock(mu);
+    lateness[slot].push_back(f.lateness_ms);
+  };
+  auto stream = client->StreamMany(sessions, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  for (int i = 0; i < 2000; ++i) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (lateness[0].size() >= 20) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_TRUE((*stream)->Pause(0).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  ASSERT_TRUE((*stream)->Resume(0).ok());
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(20)));
+  EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
+  std::lock_guard<std::mutex> lock(mu);
+  ASSERT_EQ(lateness[0].size(), 80u);
+  // The last 20 frames of slot 0 come well after the resume.
+  const double worst = *std::max_element(lateness[0].begin() + 60, lateness[0].end());
+  EXPECT_LT(worst, 100.0) << "the resumed slot's frames measured against the old schedule";
+  EXPECT_LT(*std::max_element(lateness[1].begin(), lateness[1].end()), 100.0);
+  for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
+}
+
 // Connection resets under a MultiStream: it re-attaches every session by itself, each from the
 // frame after its last, and steering whose acknowledgement was lost is sent again and applied
 // once. Before the first four resets the proxy drops what the server sends for 50 ms, so each
