@@ -17,6 +17,7 @@
 #include "client/multi_stream.h"
 #include "client/reactor_lifetime.h"
 #include "client/read_arena.h"
+#include "client/reconnect_backoff.h"
 #include "client/steering.h"
 #include "client/transient.h"
 #include "core/util/file.h"
@@ -131,8 +132,7 @@ struct MotionStream::State {
   bool done ABSL_GUARDED_BY(mu) = false;
   absl::Status final_status ABSL_GUARDED_BY(mu);
   int attempts ABSL_GUARDED_BY(mu) = 0;
-  int consecutive_failures ABSL_GUARDED_BY(mu) = 0;
-  absl::Duration backoff ABSL_GUARDED_BY(mu);
+  client::ReconnectBackoff reconnect ABSL_GUARDED_BY(mu);
 
   // Outgoing steering messages not yet acknowledged, in send order (sequence > 0).
   std::deque<StreamRequest> unacked ABSL_GUARDED_BY(mu);
@@ -294,18 +294,14 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       if (state->finishing) {
         state->Finalize(absl::OkStatus());
       } else if (break_for_testing_ || client::IsTransient(status)) {
-        if (state->consecutive_failures >= state->client->options.max_reconnect_attempts) {
+        if (const std::optional<absl::Duration> delay = state->reconnect.NextDelay()) {
+          state->reconnect_pending = true;
+          state->client->timer.After(*delay, [state] { state->StartAttempt(state); });
+        } else {
           state->Finalize(
               absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                           absl::StrCat("StreamMotion: gave up after ", state->consecutive_failures,
+                           absl::StrCat("StreamMotion: gave up after ", state->reconnect.failures(),
                                         " reconnection attempts: ", status.error_message())));
-        } else {
-          ++state->consecutive_failures;
-          absl::Duration delay = state->backoff;
-          state->backoff =
-              std::min(state->backoff * 2, state->client->options.reconnect_max_backoff);
-          state->reconnect_pending = true;
-          state->client->timer.After(delay, [state] { state->StartAttempt(state); });
         }
       } else {
         state->Finalize(ToAbsl(status, "StreamMotion"));
@@ -354,8 +350,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
         s.schedule_origin_ns = ScheduleOriginNs(read_->attached(), now, now);
         s.schedule_first = read_->attached().first_frame();
         if (resuming_) ++s.counters.reconnects;
-        s.consecutive_failures = 0;
-        s.backoff = s.client->options.reconnect_initial_backoff;
+        s.reconnect.Attached();
         break;
       case StreamResponse::kAck: {
         const uint64_t sequence = read_->ack().sequence();
@@ -757,7 +752,9 @@ absl::StatusOr<std::unique_ptr<MotionStream>> MotionClient::Stream(const std::st
   state->steering_id = client::NewSteeringId();
   {
     tdbn::MutexLock lock(&state->mu);
-    state->backoff = impl_->options.reconnect_initial_backoff;
+    state->reconnect = client::ReconnectBackoff(impl_->options.max_reconnect_attempts,
+                                                impl_->options.reconnect_initial_backoff,
+                                                impl_->options.reconnect_max_backoff);
   }
   state->StartAttempt(state);
   return std::unique_ptr<MotionStream>(new MotionStream(std::move(state)));

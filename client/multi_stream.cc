@@ -14,6 +14,7 @@
 #include "client/frame_copy.h"
 #include "client/reactor_lifetime.h"
 #include "client/read_arena.h"
+#include "client/reconnect_backoff.h"
 #include "client/steering.h"
 #include "client/transient.h"
 #include "core/util/mutex.h"
@@ -45,7 +46,7 @@ struct MultiStream::State {
         session_ids(std::move(ids)),
         n(static_cast<int>(session_ids.size())),
         options(WithSteeringIds(std::move(o), n)),
-        backoff(host.initial_backoff),
+        reconnect(host.max_reconnect_attempts, host.initial_backoff, host.max_backoff),
         counters(n),
         first_attached_frame(n),
         origin_ns(n, 0),
@@ -68,8 +69,7 @@ struct MultiStream::State {
   bool done ABSL_GUARDED_BY(mu) = false;
   absl::Status final_status ABSL_GUARDED_BY(mu);
   int attempts ABSL_GUARDED_BY(mu) = 0;
-  int consecutive_failures ABSL_GUARDED_BY(mu) = 0;
-  absl::Duration backoff ABSL_GUARDED_BY(mu);
+  client::ReconnectBackoff reconnect ABSL_GUARDED_BY(mu);
 
   // Per slot:
   std::vector<StreamCounters> counters ABSL_GUARDED_BY(mu);
@@ -243,15 +243,13 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         // Finish() ended the stream between calls.
       } else if (state->finishing) {
         state->Finalize(absl::OkStatus());
-      } else if (transient && state->consecutive_failures < state->host.max_reconnect_attempts) {
-        ++state->consecutive_failures;
-        const absl::Duration delay = state->backoff;
-        state->backoff = std::min(state->backoff * 2, state->host.max_backoff);
-        state->host.run_after(delay, [state] { state->StartCall(state); });
-      } else if (transient && state->host.max_reconnect_attempts > 0) {
+      } else if (const std::optional<absl::Duration> delay =
+                     transient ? state->reconnect.NextDelay() : std::nullopt) {
+        state->host.run_after(*delay, [state] { state->StartCall(state); });
+      } else if (transient && state->reconnect.max_attempts() > 0) {
         state->Finalize(absl::Status(
             code,
-            absl::StrCat("StreamMotion(attach_many): gave up after ", state->consecutive_failures,
+            absl::StrCat("StreamMotion(attach_many): gave up after ", state->reconnect.failures(),
                          " reconnection attempts: ", status.error_message())));
       } else {
         state->Finalize(absl::Status(
@@ -332,8 +330,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
           s.schedule_first[slot] = attached.first_frame();
           if (resuming_) ++s.counters[slot].reconnects;
         }
-        s.consecutive_failures = 0;
-        s.backoff = s.host.initial_backoff;
+        s.reconnect.Attached();
         break;
       }
       case StreamResponse::kAck:
