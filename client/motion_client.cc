@@ -206,8 +206,8 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     action.cancel = true;
     action.attempt = this;
     lifetime_.Use();
-    if (reads_paused_ &&
-        !lifetime_.closing()) {  // a read must be outstanding to see the end of the call
+    // A read must be outstanding to see the end of the call.
+    if (reads_paused_ && !lifetime_.closing()) {
       reads_paused_ = false;
       action.read = read_;
     }

@@ -51,7 +51,6 @@ struct MultiStream::State {
         first_attached_frame(n),
         origin_ns(n, 0),
         schedule_first(n, 0),
-        complete(n, false),
         ended(n, false),
         next_sequence(n, 1),
         resume_sequence(n, 0),
@@ -79,7 +78,6 @@ struct MultiStream::State {
   std::vector<std::optional<int64_t>> first_attached_frame ABSL_GUARDED_BY(mu);
   std::vector<int64_t> origin_ns ABSL_GUARDED_BY(mu);       // when schedule_first was due
   std::vector<int64_t> schedule_first ABSL_GUARDED_BY(mu);  // (REALTIME lateness)
-  std::vector<bool> complete ABSL_GUARDED_BY(mu);           // delivered max_frames_per_session
   std::vector<bool> ended ABSL_GUARDED_BY(mu);              // its session ended on the server
   int completed ABSL_GUARDED_BY(mu) = 0;
   int settled ABSL_GUARDED_BY(mu) = 0;  // slots complete or ended
@@ -94,6 +92,11 @@ struct MultiStream::State {
   bool WaitDone(absl::Duration timeout);
   MultiStreamOptions ResumeOptions() const;
 
+  // Slot `s` has delivered max_frames_per_session frames.
+  bool CompleteLocked(uint32_t s) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+    return options.max_frames_per_session > 0 &&
+           counters[s].frames >= options.max_frames_per_session;
+  }
   // Where slot `s` goes on: after its last delivered frame, else from the first frame attached.
   std::optional<int64_t> ResumeFromLocked(int s) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
     if (counters[s].first_frame >= 0) return counters[s].next_frame;
@@ -235,18 +238,19 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
       tdbn::MutexLock lock(&state->mu);
       if (state->call == this) state->call = nullptr;
       delete_now = lifetime_.Done();
-      const bool transient =
+      // A broken connection, and a session left to attach again.
+      const bool resumable =
           client::IsTransient(status) &&
           std::find(state->ended.begin(), state->ended.end(), false) != state->ended.end();
       const auto code = static_cast<absl::StatusCode>(status.error_code());
       if (state->done) {
-        // Finish() ended the stream between calls.
+        // Already ended: nothing to schedule.
       } else if (state->finishing) {
         state->Finalize(absl::OkStatus());
       } else if (const std::optional<absl::Duration> delay =
-                     transient ? state->reconnect.NextDelay() : std::nullopt) {
+                     resumable ? state->reconnect.NextDelay() : std::nullopt) {
         state->host.run_after(*delay, [state] { state->StartCall(state); });
-      } else if (transient && state->reconnect.max_attempts() > 0) {
+      } else if (resumable && state->reconnect.max_attempts() > 0) {
         state->Finalize(absl::Status(
             code,
             absl::StrCat("StreamMotion(attach_many): gave up after ", state->reconnect.failures(),
@@ -356,7 +360,6 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
             const int64_t index = frame.index();
             if (!c.Count(index)) continue;
             if (c.frames == max_frames) {
-              s.complete[slot] = true;
               ++s.completed;
               if (!s.ended[slot]) ++s.settled;
             }
@@ -380,7 +383,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         if (s.ended[slot]) break;
         s.ended[slot] = true;
         s.unacked[slot].clear();
-        if (!s.complete[slot]) ++s.settled;
+        if (!s.CompleteLocked(slot)) ++s.settled;
         ended_now_.push_back(
             {slot, absl::Status(static_cast<absl::StatusCode>(e.code()), e.message())});
         break;

@@ -293,6 +293,13 @@ int main(int argc, char** argv) {
   tdbn::client::Samples lateness, steady;
   int64_t frames = 0, gaps = 0, repeats = 0, reconnects = 0, short_streams = 0;
   int stream_errors = 0;
+  auto count = [&](const tdbn::StreamCounters& c) {
+    frames += c.frames;
+    gaps += c.gaps;
+    repeats += c.repeats;
+    reconnects += c.reconnects;
+    if (realtime ? c.frames < frames_per_stream : c.frames == 0) ++short_streams;
+  };
   std::vector<std::vector<tdbn::StreamCounters>> group_counters(groups.size());
   for (size_t g = 0; g < groups.size(); ++g) {
     const absl::Status status = groups[g]->Finish();
@@ -304,12 +311,7 @@ int main(int argc, char** argv) {
   }
   for (StreamRecord& r : records) {
     if (r.group >= 0) {
-      const tdbn::StreamCounters& c = group_counters[r.group][r.slot];
-      frames += c.frames;
-      gaps += c.gaps;
-      repeats += c.repeats;
-      reconnects += c.reconnects;
-      if (realtime ? c.frames < frames_per_stream : c.frames == 0) ++short_streams;
+      count(group_counters[r.group][r.slot]);
       continue;
     }
     if (!r.stream) {
@@ -320,12 +322,7 @@ int main(int argc, char** argv) {
       continue;
     }
     r.status = r.stream->Finish();
-    const tdbn::StreamCounters c = r.stream->counters();
-    frames += c.frames;
-    gaps += c.gaps;
-    repeats += c.repeats;
-    reconnects += c.reconnects;
-    if (realtime ? c.frames < frames_per_stream : c.frames == 0) ++short_streams;
+    count(r.stream->counters());
     if (!r.status.ok()) {
       ++stream_errors;
       note_error(r.status);

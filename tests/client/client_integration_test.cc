@@ -385,20 +385,16 @@ TEST(MotionClientTest, StreamManySteersEverySessionAtOnceInOrder) {
   for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
 }
 
-// Frame indices by slot, appended by CollectIndices' callback.
+// What each slot's frames were, appended by CollectIndices' callback.
 struct SlotIndices {
   std::mutex mu;
   std::vector<std::vector<int64_t>> indices;
   std::vector<std::vector<bool>> perturbed;
+  std::vector<std::vector<double>> lateness_ms;
   std::vector<std::string> last_control;
 
-  explicit SlotIndices(int slots) : indices(slots), perturbed(slots), last_control(slots) {}
-  size_t Fewest() {
-    std::lock_guard<std::mutex> lock(mu);
-    size_t fewest = indices[0].size();
-    for (const auto& v : indices) fewest = std::min(fewest, v.size());
-    return fewest;
-  }
+  explicit SlotIndices(int slots)
+      : indices(slots), perturbed(slots), lateness_ms(slots), last_control(slots) {}
   // Waits until slot `slot` has `n` frames (at most 20 s).
   bool WaitFor(int slot, size_t n) {
     for (int i = 0; i < 4000; ++i) {
@@ -410,13 +406,13 @@ struct SlotIndices {
     }
     return false;
   }
-  // Every slot's frames are first, first + 1, ... (none lost or repeated), at least `n` of them.
-  void ExpectContiguous(size_t n, int64_t first = 0) {
+  // Every slot's frames are 0, 1, ... (none lost or repeated), at least `n` of them.
+  void ExpectContiguous(size_t n) {
     std::lock_guard<std::mutex> lock(mu);
     for (size_t slot = 0; slot < indices.size(); ++slot) {
       EXPECT_GE(indices[slot].size(), n) << "slot " << slot;
       for (size_t i = 0; i < indices[slot].size(); ++i) {
-        ASSERT_EQ(indices[slot][i], first + static_cast<int64_t>(i)) << "slot " << slot;
+        ASSERT_EQ(indices[slot][i], static_cast<int64_t>(i)) << "slot " << slot;
       }
     }
   }
@@ -430,6 +426,7 @@ MultiStreamOptions CollectIndices(v1::Pacing pacing, int64_t frames_per_session,
     std::lock_guard<std::mutex> lock(out->mu);
     out->indices[slot].push_back(f.frame.index());
     out->perturbed[slot].push_back(f.frame.perturbed());
+    out->lateness_ms[slot].push_back(f.lateness_ms);
     out->last_control[slot] = f.frame.control().named();
   };
   return options;
@@ -440,35 +437,22 @@ MultiStreamOptions CollectIndices(v1::Pacing pacing, int64_t frames_per_session,
 TEST(MotionClientTest, StreamManyLatenessFollowsAResumedSchedule) {
   auto client = ConnectTo(Environment::Get().in_process_address());
   const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client)};
-  std::mutex mu;
-  std::vector<std::vector<double>> lateness(2);
-  MultiStreamOptions options;
-  options.pacing = v1::PACING_REALTIME;
-  options.max_frames_per_session = 80;
-  options.on_frame = [&](uint32_t slot, const ReceivedFrame& f) {
-    std::lock_guard<std::mutex> lock(mu);
-    lateness[slot].push_back(f.lateness_ms);
-  };
-  auto stream = client->StreamMany(sessions, options);
+  SlotIndices got(2);
+  auto stream = client->StreamMany(sessions, CollectIndices(v1::PACING_REALTIME, 80, &got));
   ASSERT_TRUE(stream.ok()) << stream.status();
-  for (int i = 0; i < 2000; ++i) {
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      if (lateness[0].size() >= 20) break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
+  ASSERT_TRUE(got.WaitFor(0, 20));
   ASSERT_TRUE((*stream)->Pause(0).ok());
   std::this_thread::sleep_for(std::chrono::milliseconds(600));
   ASSERT_TRUE((*stream)->Resume(0).ok());
   ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(20)));
   EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
-  std::lock_guard<std::mutex> lock(mu);
-  ASSERT_EQ(lateness[0].size(), 80u);
+  std::lock_guard<std::mutex> lock(got.mu);
+  const std::vector<double>& resumed = got.lateness_ms[0];
+  ASSERT_EQ(resumed.size(), 80u);
   // The last 20 frames of slot 0 come well after the resume.
-  const double worst = *std::max_element(lateness[0].begin() + 60, lateness[0].end());
+  const double worst = *std::max_element(resumed.begin() + 60, resumed.end());
   EXPECT_LT(worst, 100.0) << "the resumed slot's frames measured against the old schedule";
-  EXPECT_LT(*std::max_element(lateness[1].begin(), lateness[1].end()), 100.0);
+  EXPECT_LT(*std::max_element(got.lateness_ms[1].begin(), got.lateness_ms[1].end()), 100.0);
   for (const std::string& s : sessions) EXPECT_TRUE(client->CloseSession(s).ok());
 }
 
