@@ -380,11 +380,18 @@ class StreamReactor final : public StreamReactorBase {
   grpc::Status HandleControl() {
     if (absl::Status s = SteeringRequests(request_, &steering_); !s.ok()) return ToGrpcStatus(s);
     const int64_t now = MonotonicNowNs();
-    for (size_t i = 0; i < steering_.size(); ++i) {
-      const grpc::Status s = HandleSteering(*steering_[i], static_cast<int>(i), now);
-      if (!s.ok()) return s;
+    grpc::Status status;
+    for (size_t i = 0; i < steering_.size() && status.ok(); ++i) {
+      status = HandleSteering(*steering_[i], static_cast<int>(i), now);
     }
-    return grpc::Status::OK;
+    // The acks of one message become writable together (those before a failing request too), so
+    // with pack_acks a steer_many's acks go as one ack_many whatever the write pump is doing.
+    if (!acks_.empty()) {
+      tdbn::MutexLock lock(&mu_);
+      for (v1::StreamMotionResponse& ack : acks_) pending_.push_back(std::move(ack));
+    }
+    acks_.clear();
+    return status;
   }
 
   // One steering request (set_control, perturb, pause or resume: SteeringRequests checked),
@@ -432,18 +439,15 @@ class StreamReactor final : public StreamReactorBase {
     return grpc::Status::OK;
   }
 
-  // An Ack for `request` if it asked for one (a sequence).
+  // An Ack for `request` if it asked for one (a sequence), queued by HandleControl.
   void QueueAck(const v1::StreamMotionRequest& request, uint32_t slot, int64_t applies_from,
-                bool duplicate) ABSL_LOCKS_EXCLUDED(mu_) {
+                bool duplicate) {
     if (request.sequence() == 0) return;
-    v1::StreamMotionResponse response;
-    v1::Ack* ack = response.mutable_ack();
+    v1::Ack* ack = acks_.emplace_back().mutable_ack();
     ack->set_sequence(request.sequence());
     ack->set_applies_from_frame(applies_from);
     if (multi_) ack->set_slot(slot);
     ack->set_duplicate(duplicate);
-    tdbn::MutexLock lock(&mu_);
-    pending_.push_back(std::move(response));
   }
 
   // Writes are started outside mu_: gRPC may complete a write (OnWriteDone on another thread)
@@ -597,6 +601,7 @@ class StreamReactor final : public StreamReactorBase {
   grpc::ByteBuffer request_bytes_;                        // reads are sequential: one outstanding
   v1::StreamMotionRequest request_;                       // request_bytes_ parsed
   std::vector<const v1::StreamMotionRequest*> steering_;  // request_'s, by HandleControl
+  std::vector<v1::StreamMotionResponse> acks_;            // HandleControl's, until it queues them
   // Set once, under mu_, by the attach (the first read): one entry per slot (one for `attach`).
   // Only the reading thread writes them, so it reads them unlocked.
   std::vector<std::shared_ptr<Session>> sessions_;
