@@ -84,6 +84,11 @@ class SlotSink final : public StreamSink {
 constexpr int kMaxFramesPerMessage = 2048;
 // Acks per ack_many message (~12 bytes each): one steer_many's worth.
 constexpr int kMaxAcksPerMessage = kMaxSteeringPerMessage;
+// Replies (acks, session_ended) queued for a client that steers faster than it reads: at this
+// many the stream stops reading until the writes have taken the queue below it, so flow control
+// holds the client's messages back instead of the server's memory holding their acks. One
+// steer_many's acks more may queue past it (the read that crossed it).
+constexpr size_t kMaxQueuedReplies = kMaxSteeringPerMessage;
 
 class StreamReactor final : public StreamReactorBase {
  public:
@@ -129,13 +134,19 @@ class StreamReactor final : public StreamReactorBase {
     {
       tdbn::MutexLock lock(&mu_);
       if (!status.ok()) {
-        FinishLocked(status);
-        return;
+        // The acks of the requests before the failing one are written first: they were applied.
+        FinishAfterRepliesLocked(status);
+        write = PrepareWriteLocked();
+      } else {
+        if (finished_) return;
+        write = PrepareWriteLocked();
+        if (pending_.size() < kMaxQueuedReplies) {
+          TDBN_HAPPENS_BEFORE(this);
+          StartRead(&request_bytes_);
+        } else {
+          reads_held_ = true;  // the write pump reads again (ReadAgainIfHeldLocked)
+        }
       }
-      if (finished_) return;
-      write = PrepareWriteLocked();
-      TDBN_HAPPENS_BEFORE(this);
-      StartRead(&request_bytes_);
     }
     PumpWrites(write);
   }
@@ -201,20 +212,14 @@ class StreamReactor final : public StreamReactorBase {
     const grpc::ByteBuffer* write;
     {
       tdbn::MutexLock lock(&mu_);
-      if (finished_ || slot >= slot_ended_.size() || slot_ended_[slot]) return;
-      slot_ended_[slot] = true;
-      if (std::find(slot_ended_.begin(), slot_ended_.end(), false) == slot_ended_.end()) {
-        FinishLocked(
-            grpc::Status(grpc::StatusCode::CANCELLED, "every session of the stream has ended"));
+      if (finished_) return;
+      if (!attach_committed_) {
+        // Ended while the attach_many was still attaching the later sessions: reported right
+        // after the attach reply (CommitAttach).
+        ended_before_commit_.emplace_back(slot, status);
         return;
       }
-      const grpc::Status wire = ToGrpcStatus(status);
-      v1::StreamMotionResponse response;
-      v1::SessionEnded* ended = response.mutable_session_ended();
-      ended->set_slot(slot);
-      ended->set_code(static_cast<int32_t>(wire.error_code()));
-      ended->set_message(wire.error_message());
-      pending_.push_back(std::move(response));
+      SlotEndedLocked(slot, status);
       write = PrepareWriteLocked();
     }
     PumpWrites(write);
@@ -321,8 +326,30 @@ class StreamReactor final : public StreamReactorBase {
       slot_ended_.assign(attached.size(), false);
       multi_ = multi;
       pack_acks_ = multi && request_.attach_many().pack_acks();
+      attach_committed_ = true;
+      for (const auto& [slot, status] : ended_before_commit_) {
+        if (slot < slot_ended_.size()) SlotEndedLocked(slot, status);
+      }
+      ended_before_commit_.clear();
     }
     for (const AttachedSession& a : attached) LogAttach(*a.session, a.wire.first_frame());
+  }
+
+  // Queues slot `slot`'s session_ended (once); after the last slot's the stream ends OK.
+  void SlotEndedLocked(uint32_t slot, const absl::Status& status)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (finished_ || slot >= slot_ended_.size() || slot_ended_[slot]) return;
+    slot_ended_[slot] = true;
+    const grpc::Status wire = ToGrpcStatus(status);
+    v1::StreamMotionResponse response;
+    v1::SessionEnded* ended = response.mutable_session_ended();
+    ended->set_slot(slot);
+    ended->set_code(static_cast<int32_t>(wire.error_code()));
+    ended->set_message(wire.error_message());
+    pending_.push_back(std::move(response));
+    if (std::find(slot_ended_.begin(), slot_ended_.end(), false) == slot_ended_.end()) {
+      FinishAfterRepliesLocked(grpc::Status::OK);  // every session has ended
+    }
   }
 
   // Attaches `sink` to the session of one (validated) Attach; `field` names it in errors. The
@@ -384,8 +411,9 @@ class StreamReactor final : public StreamReactorBase {
     for (size_t i = 0; i < steering_.size() && status.ok(); ++i) {
       status = HandleSteering(*steering_[i], static_cast<int>(i), now);
     }
-    // The acks of one message become writable together (those before a failing request too), so
-    // with pack_acks a steer_many's acks go as one ack_many whatever the write pump is doing.
+    // The acks of one message become writable together (those before a failing request too: they
+    // are written before the stream ends), so with pack_acks a steer_many's acks go as one
+    // ack_many whatever the write pump is doing.
     if (!acks_.empty()) {
       tdbn::MutexLock lock(&mu_);
       for (v1::StreamMotionResponse& ack : acks_) pending_.push_back(std::move(ack));
@@ -404,12 +432,10 @@ class StreamReactor final : public StreamReactorBase {
                             : absl::StrCat("must be 0 on a single-session stream, got ", slot));
     }
     {
+      // Not an error: the client may have sent it before its session_ended arrived, which is
+      // already queued ahead of anything this request could answer.
       tdbn::MutexLock lock(&mu_);
-      if (slot_ended_[slot]) {
-        return grpc::Status(
-            grpc::StatusCode::FAILED_PRECONDITION,
-            absl::StrCat(SteeringField(request_, index), "slot ", slot, ": the session has ended"));
-      }
+      if (slot_ended_[slot]) return grpc::Status::OK;
     }
     Session& session = *sessions_[slot];
     const std::optional<int64_t> at_frame = AtFrame(request);
@@ -488,6 +514,13 @@ class StreamReactor final : public StreamReactorBase {
   // the caller passes it to PumpWrites after releasing mu_).
   const grpc::ByteBuffer* PrepareWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (writing_ || starting_ || finished_) return nullptr;
+    if (finish_after_replies_.has_value()) {
+      if (pending_.empty()) {
+        FinishLocked(*finish_after_replies_);
+        return nullptr;
+      }
+      frames_turn_ = false;  // the stream is ending: its frames are not wanted
+    }
     // Replies (acks, session_ended) and frames take turns: a burst of control messages (a game
     // steering all of an attach_many stream's sessions at once) would otherwise hold the frames
     // back behind one write per ack. The attach reply is queued before any frame can be taken,
@@ -508,9 +541,10 @@ class StreamReactor final : public StreamReactorBase {
         FinishLocked(grpc::Status(grpc::StatusCode::INTERNAL, s.error_message()));
         return nullptr;
       }
+      ReadAgainIfHeldLocked();
       return StartingLocked();
     }
-    if (sessions_.empty()) return nullptr;  // not attached yet
+    if (sessions_.empty() || finish_after_replies_.has_value()) return nullptr;
     return PrepareFramesLocked();
   }
 
@@ -580,6 +614,21 @@ class StreamReactor final : public StreamReactorBase {
     return &write_bytes_;
   }
 
+  // Reads held back by a full reply queue (OnReadDone) go on once the writes have taken it below
+  // the limit.
+  void ReadAgainIfHeldLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (!reads_held_ || pending_.size() >= kMaxQueuedReplies || finish_after_replies_) return;
+    reads_held_ = false;
+    TDBN_HAPPENS_BEFORE(this);
+    StartRead(&request_bytes_);
+  }
+
+  // Ends the stream with `status` once the replies already queued are written (no more frames);
+  // the caller pumps the writes (PrepareWriteLocked).
+  void FinishAfterRepliesLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (!finished_ && !finish_after_replies_.has_value()) finish_after_replies_ = status;
+  }
+
   void FinishLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (finished_) return;
     finished_ = true;
@@ -624,6 +673,12 @@ class StreamReactor final : public StreamReactorBase {
   bool last_write_ok_ ABSL_GUARDED_BY(mu_) = true;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   std::optional<grpc::Status> pending_finish_ ABSL_GUARDED_BY(mu_);
+  // The stream ends with this once pending_ is written (FinishAfterRepliesLocked).
+  std::optional<grpc::Status> finish_after_replies_ ABSL_GUARDED_BY(mu_);
+  bool reads_held_ ABSL_GUARDED_BY(mu_) = false;        // no read outstanding: pending_ is full
+  bool attach_committed_ ABSL_GUARDED_BY(mu_) = false;  // CommitAttach has run
+  // attach_many slots whose session ended before CommitAttach, with why.
+  std::vector<std::pair<uint32_t, absl::Status>> ended_before_commit_ ABSL_GUARDED_BY(mu_);
   int64_t writes_done_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t stall_since_ns_ ABSL_GUARDED_BY(mu_) = -1;  // first check that saw the write pending
   int64_t stall_writes_done_ ABSL_GUARDED_BY(mu_) = 0;
@@ -732,8 +787,10 @@ void MotionServiceImpl::BeginShutdown() {
     streams = streams_;
   }
   const absl::Status status = absl::UnavailableError("server shutting down");
-  registry_->Shutdown(status);
+  // Streams first: an attach_many stream whose sessions were closed first would end as a stream
+  // whose sessions all ended (OK), not as one the server cut (UNAVAILABLE, worth retrying).
   for (const auto& h : streams) h->OnSessionEnded(status);  // also streams not yet attached
+  registry_->Shutdown(status);
 }
 
 template <class Request, class Response>

@@ -4,6 +4,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -805,17 +806,37 @@ TEST(ServerShutdownTest, OpenStreamsEndWithUnavailable) {
   auto stream = stub->StreamMotion(&ctx);
   ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_REALTIME));
   ReadFrames(stream.get(), 3);
+  // And an attach_many stream: it ends UNAVAILABLE too (worth retrying), not as a stream whose
+  // sessions all ended.
+  const std::string id2 = CreateSession(stub.get(), 2), id3 = CreateSession(stub.get(), 3);
+  grpc::ClientContext many_ctx;
+  SetDeadline(&many_ctx);
+  auto many = stub->StreamMotion(&many_ctx);
+  v1::StreamMotionRequest attach_many;
+  for (const std::string& each : {id2, id3}) {
+    v1::Attach* a = attach_many.mutable_attach_many()->add_sessions();
+    a->set_session_id(each);
+    a->set_pacing(v1::PACING_REALTIME);
+  }
+  ASSERT_TRUE(many->Write(attach_many));
+  v1::StreamMotionResponse r;
+  ASSERT_TRUE(many->Read(&r));
+  ASSERT_TRUE(r.has_attached_many());
   const auto t0 = std::chrono::steady_clock::now();
   std::thread stopper([&] { server->Shutdown(absl::Seconds(5)); });
-  v1::StreamMotionResponse r;
   while (stream->Read(&r)) {
   }
   grpc::Status s = stream->Finish();
+  while (many->Read(&r)) {
+  }
+  const grpc::Status many_status = many->Finish();
   stopper.join();
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
   EXPECT_THAT(s.error_message(), HasSubstr("server shutting down"));
+  EXPECT_EQ(many_status.error_code(), grpc::StatusCode::UNAVAILABLE) << many_status.error_message();
+  EXPECT_THAT(many_status.error_message(), HasSubstr("server shutting down"));
   EXPECT_LT(seconds, 5.5);
   std::printf("shutdown with an open stream took %.3f s\n", seconds);
 }
@@ -1085,16 +1106,22 @@ TEST_F(ServerTest, SteerManyAppliesEachRequestAndNamesTheOneThatFails) {
     EXPECT_EQ(run_from[slot], acks[slot].applies_from_frame()) << slot;
   }
   EXPECT_FALSE(slot1_ran);
-  // Slot 1 to run, then an unknown control for slot 0: the stream ends naming the second request.
+  // Slot 1 to run, then an unknown control for slot 0: the stream ends naming the second request,
+  // after the first one's ack (it was applied).
   steer.Clear();
   v1::StreamMotionRequest* first = steer.mutable_steer_many()->add_requests();
   first->set_slot(1);
+  first->set_sequence(20);
   first->mutable_set_control()->set_named("run");
   v1::StreamMotionRequest* second = steer.mutable_steer_many()->add_requests();
+  second->set_sequence(21);
   second->mutable_set_control()->set_named("fly");
   ASSERT_TRUE(stream->Write(steer));
+  std::vector<uint64_t> last_acks;
   while (stream->Read(&resp)) {
+    if (resp.has_ack()) last_acks.push_back(resp.ack().sequence());
   }
+  EXPECT_THAT(last_acks, ::testing::ElementsAre(20u));
   const grpc::Status s = stream->Finish();
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(s.error_message(), HasSubstr("steer_many.requests[1].set_control.named"));
@@ -1234,14 +1261,103 @@ TEST_F(ServerTest, AttachManyReportsAClosedSessionAndStreamsTheOthers) {
   }
   EXPECT_TRUE(ended);
   EXPECT_GE(slot1_after, 20);
-  // Steering the ended slot is refused.
+  // Steering the ended slot is ignored (it may have crossed the session_ended): no ack, and the
+  // other slot goes on and is acked.
   v1::StreamMotionRequest steer;
-  steer.set_slot(0);
-  steer.mutable_pause();
+  v1::StreamMotionRequest* to_ended = steer.mutable_steer_many()->add_requests();
+  to_ended->set_slot(0);
+  to_ended->set_sequence(5);
+  to_ended->mutable_pause();
+  v1::StreamMotionRequest* to_open = steer.mutable_steer_many()->add_requests();
+  to_open->set_slot(1);
+  to_open->set_sequence(6);
+  to_open->mutable_set_control()->set_named("run");
   ASSERT_TRUE(stream->Write(steer));
-  while (stream->Read(&resp)) {
+  std::vector<uint64_t> acked;
+  while (acked.empty() && stream->Read(&resp)) {
+    if (resp.has_ack()) acked.push_back(resp.ack().sequence());
   }
-  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(acked, ::testing::ElementsAre(6u));
+  // Closing the last session: its session_ended too, then the stream ends OK.
+  {
+    grpc::ClientContext close_ctx;
+    SetDeadline(&close_ctx);
+    v1::CloseSessionRequest req;
+    req.set_session_id(ids[1]);
+    v1::CloseSessionResponse resp;
+    ASSERT_TRUE(stub_->CloseSession(&close_ctx, req, &resp).ok());
+  }
+  bool last_ended = false;
+  while (stream->Read(&resp)) {
+    if (resp.has_ack()) ADD_FAILURE() << "an ack after the steering above";
+    if (resp.has_session_ended()) {
+      EXPECT_EQ(resp.session_ended().slot(), 1u);
+      last_ended = true;
+    }
+  }
+  EXPECT_TRUE(last_ended);
+  const grpc::Status s = stream->Finish();
+  EXPECT_TRUE(s.ok()) << s.error_code() << " " << s.error_message();
+}
+
+// A client that steers faster than it reads: the server stops reading while the acks it owes
+// pile up, so flow control holds the client's messages back (server memory stays bounded), and
+// once the client reads, every ack arrives, in order.
+TEST_F(ServerTest, AStreamThatDoesNotReadItsAcksIsHeldBackByFlowControl) {
+  const std::string id = CreateSession(stub_.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, 60);
+  auto stream = stub_->StreamMotion(&ctx);
+  v1::StreamMotionRequest attach;
+  attach.mutable_attach_many()->set_pack_acks(true);  // so that reading them back is quick
+  v1::Attach* one = attach.mutable_attach_many()->add_sessions();
+  one->set_session_id(id);
+  one->set_pacing(v1::PACING_REALTIME);
+  ASSERT_TRUE(stream->Write(attach));
+  v1::StreamMotionResponse resp;
+  ASSERT_TRUE(stream->Read(&resp));
+  ASSERT_TRUE(resp.has_attached_many());
+  // Pauses of a paused session: each costs the server nothing but its ack.
+  // ~160 KB each: 200 are ~3x what the sockets and HTTP/2 windows buffer on this machine kind.
+  constexpr int kMessages = 200;
+  constexpr int kPerMessage = 16384;
+  std::atomic<int> written{0};
+  std::thread writer([&] {
+    v1::StreamMotionRequest steer;
+    for (int i = 0; i < kPerMessage; ++i)
+      steer.mutable_steer_many()->add_requests()->mutable_pause();
+    for (int m = 0; m < kMessages; ++m) {
+      for (int i = 0; i < kPerMessage; ++i) {
+        steer.mutable_steer_many()->mutable_requests(i)->set_sequence(
+            static_cast<uint64_t>(m) * kPerMessage + i + 1);
+      }
+      if (!stream->Write(steer)) return;
+      ++written;
+    }
+  });
+  // Read without a hold (the server reading on, queueing every ack) 290 of 400 were written in
+  // these 3 s on a 2-core VM; with it, 65, what the buffers on the way hold.
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  const int written_unread = written.load();
+  EXPECT_LT(written_unread, kMessages / 2) << "the server read on without writing its acks";
+  uint64_t expected = 1;
+  const uint64_t total = static_cast<uint64_t>(kMessages) * kPerMessage;
+  bool in_order = true;
+  while (in_order && expected <= total && stream->Read(&resp)) {
+    for (const v1::Ack& ack : resp.ack_many().acks()) {
+      in_order = in_order && ack.sequence() == expected;
+      ++expected;
+    }
+  }
+  EXPECT_TRUE(in_order) << "near ack " << expected;
+  if (!in_order) ctx.TryCancel();  // the writer's next Write fails
+  writer.join();
+  EXPECT_EQ(written.load(), kMessages);
+  EXPECT_EQ(expected - 1, total);
+  std::printf("steer_many messages written while the client read nothing: %d of %d\n",
+              written_unread, kMessages);
+  ctx.TryCancel();
+  stream->Finish();
 }
 
 // A certificate renewed on disk is served to new connections without a restart
