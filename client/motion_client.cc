@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <deque>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <utility>
@@ -42,13 +43,15 @@ absl::Status ToAbsl(const grpc::Status& status, absl::string_view method) {
 // threads never sleep.
 class Timer {
  public:
-  Timer() : thread_([this] { Run(); }) {}
+  // The loop's state is shared with the thread: a task may drop the last reference to the client
+  // that owns this Timer, and the loop still reads its state after the task returns.
+  Timer() : loop_(std::make_shared<Loop>()), thread_([loop = loop_] { Run(*loop); }) {}
   ~Timer() {
     {
-      std::lock_guard<std::mutex> lock(mu_);
-      stop_ = true;
+      std::lock_guard<std::mutex> lock(loop_->mu);
+      loop_->stop = true;
     }
-    cv_.notify_all();
+    loop_->cv.notify_all();
     if (std::this_thread::get_id() == thread_.get_id()) {
       thread_.detach();  // the last reference was dropped by one of our own tasks
     } else {
@@ -58,39 +61,47 @@ class Timer {
 
   void After(absl::Duration delay, std::function<void()> task) {
     {
-      std::lock_guard<std::mutex> lock(mu_);
-      tasks_.emplace(std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(delay),
-                     std::move(task));
+      std::lock_guard<std::mutex> lock(loop_->mu);
+      loop_->tasks.emplace(std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(delay),
+                           std::move(task));
     }
-    cv_.notify_all();
+    loop_->cv.notify_all();
   }
 
  private:
-  void Run() {
-    std::unique_lock<std::mutex> lock(mu_);
-    while (!stop_) {
-      if (tasks_.empty()) {
-        cv_.wait(lock);
+  struct Loop {
+    std::mutex mu;
+    std::condition_variable cv;
+    std::multimap<std::chrono::steady_clock::time_point, std::function<void()>> tasks;
+    bool stop = false;
+  };
+
+  static void Run(Loop& loop) {
+    std::unique_lock<std::mutex> lock(loop.mu);
+    while (!loop.stop) {
+      if (loop.tasks.empty()) {
+        loop.cv.wait(lock);
         continue;
       }
-      auto first = tasks_.begin();
+      auto first = loop.tasks.begin();
       if (first->first > std::chrono::steady_clock::now()) {
-        cv_.wait_until(lock, first->first);
+        loop.cv.wait_until(lock, first->first);
         continue;
       }
       std::function<void()> task = std::move(first->second);
-      tasks_.erase(first);
+      loop.tasks.erase(first);
       lock.unlock();
       task();
       task = nullptr;  // drop captured references outside the lock
       lock.lock();
     }
+    // Tasks never run (the client went away) are destroyed here, outside the lock: they may hold
+    // the last reference to a stream.
+    auto left = std::move(loop.tasks);
+    lock.unlock();
   }
 
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::multimap<std::chrono::steady_clock::time_point, std::function<void()>> tasks_;
-  bool stop_ = false;
+  const std::shared_ptr<Loop> loop_;
   std::thread thread_;
 };
 
@@ -770,11 +781,12 @@ absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
   if (options.max_frames_per_session < 0) {
     return absl::InvalidArgumentError("StreamMany: max_frames_per_session < 0");
   }
-  for (size_t size : {options.from_frames.size(), options.steering_ids.size()}) {
+  for (size_t size :
+       {options.from_frames.size(), options.steering_ids.size(), options.first_sequences.size()}) {
     if (size != 0 && size != session_ids.size()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("StreamMany: from_frames and steering_ids need one entry per session (",
-                       session_ids.size(), ") or none, got ", size));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "StreamMany: from_frames, steering_ids and first_sequences need one entry per session (",
+          session_ids.size(), ") or none, got ", size));
     }
   }
   internal::MultiStreamHost host;

@@ -3,6 +3,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
+#include <chrono>
 #include <deque>
 #include <memory>
 #include <optional>
@@ -38,6 +39,13 @@ MultiStreamOptions WithSteeringIds(MultiStreamOptions options, int n) {
   return options;
 }
 
+// One first steering sequence per slot: those given (0 = 1), 1 for the rest.
+std::vector<uint64_t> FirstSequences(std::vector<uint64_t> given, int n) {
+  given.resize(n, 1);
+  for (uint64_t& first : given) first = std::max<uint64_t>(first, 1);
+  return given;
+}
+
 }  // namespace
 
 struct MultiStream::State {
@@ -52,7 +60,7 @@ struct MultiStream::State {
         origin_ns(n, 0),
         schedule_first(n, 0),
         ended(n, false),
-        next_sequence(n, 1),
+        next_sequence(FirstSequences(options.first_sequences, n)),
         resume_sequence(n, 0),
         unacked(n) {}
 
@@ -87,6 +95,9 @@ struct MultiStream::State {
   std::vector<std::deque<StreamRequest>> unacked ABSL_GUARDED_BY(mu);
 
   void StartCall(const std::shared_ptr<State>& self);
+  // After a re-attach failed NOT_FOUND: reports the sessions that are gone (GetSession, blocking)
+  // as ended and attaches the others again; ends the stream with `why` if none is.
+  void DropGoneAndStartCall(const std::shared_ptr<State>& self, const absl::Status& why);
   absl::Status Send(uint32_t slot, StreamRequest request);
   absl::Status Finish();
   bool WaitDone(absl::Duration timeout);
@@ -247,6 +258,12 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         // Already ended: nothing to schedule.
       } else if (state->finishing) {
         state->Finalize(absl::OkStatus());
+      } else if (resuming_ && !attached_ && code == absl::StatusCode::kNotFound) {
+        // A session ended while the connection was down (its session_ended went with it), and
+        // attach_many is all or nothing: find which, and go on with the others.
+        const absl::Status why(code, status.error_message());
+        state->host.run_after(absl::ZeroDuration(),
+                              [state, why] { state->DropGoneAndStartCall(state, why); });
       } else if (const std::optional<absl::Duration> delay =
                      resumable ? state->reconnect.NextDelay() : std::nullopt) {
         state->host.run_after(*delay, [state] { state->StartCall(state); });
@@ -334,6 +351,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
           s.schedule_first[slot] = attached.first_frame();
           if (resuming_) ++s.counters[slot].reconnects;
         }
+        attached_ = true;
         s.reconnect.Attached();
         break;
       }
@@ -413,6 +431,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
   StreamRequest write_;
   bool writing_ = false;
   bool write_failed_ = false;
+  bool attached_ = false;  // the server's attached_many arrived
   client::ReactorLifetime lifetime_;
   // Touched only by the reading side (one read outstanding):
   ReadArena<StreamResponse> read_arena_;
@@ -433,6 +452,11 @@ void MultiStream::State::StartCall(const std::shared_ptr<State>& self) {
     tdbn::MutexLock lock(&mu);
     if (done) return;
     if (finishing) {
+      Finalize(absl::OkStatus());
+      return;
+    }
+    // Nothing left to attach: every session ended or has all its frames.
+    if (settled == n) {
       Finalize(absl::OkStatus());
       return;
     }
@@ -463,6 +487,54 @@ void MultiStream::State::StartCall(const std::shared_ptr<State>& self) {
     call = started;
   }
   started->Start();
+}
+
+void MultiStream::State::DropGoneAndStartCall(const std::shared_ptr<State>& self,
+                                              const absl::Status& why) {
+  std::vector<uint32_t> open;
+  {
+    tdbn::MutexLock lock(&mu);
+    if (done) return;
+    for (int s = 0; s < n; ++s) {
+      if (!ended[s]) open.push_back(static_cast<uint32_t>(s));
+    }
+  }
+  std::vector<std::pair<uint32_t, absl::Status>> gone;
+  for (const uint32_t slot : open) {
+    grpc::ClientContext context;
+    host.prepare(&context);
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    v1::GetSessionRequest request;
+    request.set_session_id(session_ids[slot]);
+    v1::GetSessionResponse response;
+    const grpc::Status status = host.stub->GetSession(&context, request, &response);
+    if (status.error_code() == grpc::StatusCode::NOT_FOUND) {
+      gone.emplace_back(slot,
+                        absl::NotFoundError(absl::StrCat(
+                            "session ", session_ids[slot],
+                            " ended while the stream was reconnecting: ", status.error_message())));
+    }
+  }
+  {
+    tdbn::MutexLock lock(&mu);
+    if (done) return;
+    if (gone.empty()) {  // none is gone: the NOT_FOUND was about something else
+      Finalize(
+          absl::Status(why.code(), absl::StrCat("StreamMotion(attach_many): ", why.message())));
+      return;
+    }
+    for (const auto& [slot, status] : gone) {
+      if (ended[slot]) continue;
+      ended[slot] = true;
+      unacked[slot].clear();
+      if (!CompleteLocked(slot)) ++settled;
+    }
+  }
+  // No call is running: these are still one callback at a time.
+  if (options.on_session_ended) {
+    for (const auto& [slot, status] : gone) options.on_session_ended(slot, status);
+  }
+  StartCall(self);
 }
 
 absl::Status MultiStream::State::Send(uint32_t slot, StreamRequest request) {
@@ -522,6 +594,7 @@ MultiStreamOptions MultiStream::State::ResumeOptions() const {
   next.from_frames.assign(n, std::nullopt);
   tdbn::MutexLock lock(&mu);
   for (int s = 0; s < n; ++s) next.from_frames[s] = ResumeFromLocked(s);
+  next.first_sequences = next_sequence;
   return next;
 }
 

@@ -11,12 +11,17 @@
 //   delivered, so no frame is lost or repeated (within the server's resumable window). The new call
 //   carries the same steering ids, so it also takes the sessions back from a call the server still
 //   holds open (a path that died silently), and steering not yet acknowledged is sent again and
-//   applied once (Ack.duplicate). A session that ended (on_session_ended) is not attached again.
-//   counters()[slot].reconnects counts the re-attaches.
+//   applied once (Ack.duplicate). A session that ended (on_session_ended) is not attached again;
+//   one that ended while the connection was down (closed, evicted: the re-attach finds it gone) is
+//   reported by on_session_ended with NOT_FOUND and the others are attached without it.
+//   counters()[slot].reconnects counts the re-attaches. Once every session has ended the stream
+//   ends OK.
 // - Without reconnection, or after giving up, the stream ends with the error; a new StreamMany of
 //   the same sessions with ResumeOptions() goes on where each session stopped (if it fails
 //   UNAVAILABLE too, because the channel is still dropping the dead connection, resume again with
-//   its ResumeOptions()). That path does not resend steering.
+//   its ResumeOptions()). That path does not resend steering; it carries each slot's steering
+//   sequence on, so that the server, which ignores a sequence it has seen under a steering id,
+//   applies the new stream's.
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network;
 //   what queues while a write is in flight goes as one steer_many message, in order (steering every
 //   session at once costs one message, not one per session). Steering a session that has ended is
@@ -50,13 +55,18 @@ struct MultiStreamOptions {
   // > 0: end the stream (status OK) once every session has delivered this many frames.
   int64_t max_frames_per_session = 0;
   // Called with every frame of every session, in index order per session, on a gRPC thread,
-  // one call at a time. Required.
+  // one call at a time. Required. Keep it short; never Finish() or destroy the stream from it.
   std::function<void(uint32_t slot, const ReceivedFrame&)> on_frame;
-  // A session ended on the server (closed, evicted); the others go on. Optional.
+  // A session ended on the server (closed, evicted); the others go on. Optional. Called like
+  // on_frame (or, for a session found gone at a re-attach, on the client's timer thread).
   std::function<void(uint32_t slot, const absl::Status&)> on_session_ended;
   // Per slot (empty, or one entry per session): Attach.steering_id; a missing or 0 entry gets a
   // random one. ResumeOptions() carries them to the next call.
   std::vector<uint64_t> steering_ids;
+  // Per slot (empty, or one entry per session): the first steering sequence (missing or 0 = 1).
+  // A steering id used before needs sequences past its last: the server acks what it has seen as
+  // a duplicate and does not apply it. ResumeOptions() carries them on.
+  std::vector<uint64_t> first_sequences;
 };
 
 class MultiStream;

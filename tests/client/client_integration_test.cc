@@ -653,6 +653,105 @@ TEST(MotionClientTest, StreamManyResumeOptionsGoOnWhereEachSessionStopped) {
   for (const std::string& s : sessions) EXPECT_TRUE((*client)->CloseSession(s).ok());
 }
 
+// A new StreamMany from ResumeOptions() carries each slot's steering sequence on: the server
+// remembers the highest it has seen under the steering id, so a stream numbering from 1 again
+// would have its steering acked as duplicates and never applied.
+TEST(MotionClientTest, StreamManyResumeOptionsCarryTheSteeringSequencesOn) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::vector<std::string> sessions = {CreateSession(*client)};
+  SlotIndices got(1);
+  auto first = client->StreamMany(sessions, CollectIndices(v1::PACING_REALTIME, 40, &got));
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE(got.WaitFor(0, 5));
+  v1::Control walk;
+  walk.set_named("walk");
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE((*first)->SetControl(0, walk).ok());
+  ASSERT_TRUE((*first)->WaitDone(absl::Seconds(20)));
+  ASSERT_TRUE((*first)->Finish().ok());
+  MultiStreamOptions resume = (*first)->ResumeOptions();
+  ASSERT_EQ(resume.first_sequences.size(), 1u);
+  EXPECT_EQ(resume.first_sequences[0], 4u);
+  resume.max_frames_per_session = 60;
+  auto second = client->StreamMany(sessions, resume);
+  ASSERT_TRUE(second.ok()) << second.status();
+  ASSERT_TRUE(got.WaitFor(0, 50));
+  v1::Control run;
+  run.set_named("run");
+  ASSERT_TRUE((*second)->SetControl(0, run).ok());
+  ASSERT_TRUE((*second)->WaitDone(absl::Seconds(20)));
+  EXPECT_TRUE((*second)->Finish().ok());
+  {
+    std::lock_guard<std::mutex> lock(got.mu);
+    EXPECT_EQ(got.last_control[0], "run") << "the resumed stream's steering was not applied";
+  }
+  got.ExpectContiguous(100);
+  EXPECT_TRUE(client->CloseSession(sessions[0]).ok());
+}
+
+// A session closed while the connection was down: its session_ended went with the connection, and
+// the re-attach (all or nothing) fails NOT_FOUND. The stream finds which session is gone, reports
+// it (NOT_FOUND), and goes on with the others from where they stopped.
+TEST(MotionClientTest, StreamManyGoesOnWithoutASessionClosedWhileItReconnected) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  auto client = ConnectTo(absl::StrCat("127.0.0.1:", proxy.port()));
+  auto direct = ConnectTo(Environment::Get().in_process_address());
+  const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client)};
+  SlotIndices got(2);
+  MultiStreamOptions options = CollectIndices(v1::PACING_REALTIME, 120, &got);
+  absl::Notification ended;
+  std::atomic<int> ended_slot{-1};
+  std::atomic<int> ended_code{0};
+  options.on_session_ended = [&](uint32_t slot, const absl::Status& status) {
+    ended_slot = static_cast<int>(slot);
+    ended_code = static_cast<int>(status.code());
+    ended.Notify();
+  };
+  auto stream = client->StreamMany(sessions, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  ASSERT_TRUE(got.WaitFor(0, 20));
+  proxy.BlackholeAll();  // the session_ended below is lost on the way
+  ASSERT_TRUE(direct->CloseSession(sessions[1]).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  proxy.ResetAll();
+  ASSERT_TRUE(ended.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_EQ(ended_slot.load(), 1);
+  EXPECT_EQ(ended_code.load(), static_cast<int>(absl::StatusCode::kNotFound));
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(30)));
+  EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
+  const std::vector<StreamCounters> counters = (*stream)->counters();
+  EXPECT_EQ(counters[0].frames, 120);
+  EXPECT_EQ(counters[0].gaps, 0);
+  EXPECT_EQ(counters[0].repeats, 0);
+  EXPECT_GE(counters[0].reconnects, 1);
+  EXPECT_TRUE(direct->CloseSession(sessions[0]).ok());
+}
+
+// The stream and then the client destroyed while a re-attach waits for its backoff: the pending
+// task then holds the last reference to the client, whose timer thread it runs on (run under
+// AddressSanitizer by scripts/sanitize.sh asan).
+TEST(MotionClientTest, DestroyingTheClientWhileAReattachWaitsIsSafe) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  ClientOptions options;
+  options.target = absl::StrCat("127.0.0.1:", proxy.port());
+  options.max_reconnect_attempts = 3;
+  options.reconnect_initial_backoff = absl::Milliseconds(300);
+  auto client = MotionClient::Connect(options);
+  ASSERT_TRUE(client.ok()) << client.status();
+  const std::string session = CreateSession(**client);
+  SlotIndices got(1);
+  auto stream = (*client)->StreamMany({session}, CollectIndices(v1::PACING_REALTIME, 0, &got));
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  ASSERT_TRUE(got.WaitFor(0, 5));
+  proxy.ResetAll();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the call is over: backoff
+  EXPECT_TRUE((*stream)->Finish().ok());
+  stream->reset();
+  client->reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));  // the re-attach's time comes
+  auto direct = ConnectTo(Environment::Get().in_process_address());
+  EXPECT_TRUE(direct->CloseSession(session).ok());
+}
+
 TEST(TdbnLoadTest, SessionsPerStreamShareCallsWithoutGaps) {
   Environment& env = Environment::Get();
   Process load(
