@@ -418,6 +418,21 @@ struct SlotIndices {
   }
 };
 
+// The first on_session_ended of a MultiStream: its slot and status code.
+struct FirstSessionEnded {
+  absl::Notification notification;
+  std::atomic<int> slot{-1};
+  std::atomic<int> code{0};
+  void RecordFrom(MultiStreamOptions* options) {
+    options->on_session_ended = [this](uint32_t ended_slot, const absl::Status& status) {
+      if (notification.HasBeenNotified()) return;
+      slot = static_cast<int>(ended_slot);
+      code = static_cast<int>(status.code());
+      notification.Notify();
+    };
+  }
+};
+
 MultiStreamOptions CollectIndices(v1::Pacing pacing, int64_t frames_per_session, SlotIndices* out) {
   MultiStreamOptions options;
   options.pacing = pacing;
@@ -520,21 +535,15 @@ TEST(MotionClientTest, StreamManyReattachesWithoutASessionThatEnded) {
                                              CreateSession(*client)};
   SlotIndices got(3);
   MultiStreamOptions options = CollectIndices(v1::PACING_REALTIME, 120, &got);
-  absl::Notification ended;
-  std::atomic<int> ended_slot{-1};
-  std::atomic<int> ended_code{0};
-  options.on_session_ended = [&](uint32_t slot, const absl::Status& status) {
-    ended_slot = static_cast<int>(slot);
-    ended_code = static_cast<int>(status.code());
-    ended.Notify();
-  };
+  FirstSessionEnded ended;
+  ended.RecordFrom(&options);
   auto stream = client->StreamMany(sessions, options);
   ASSERT_TRUE(stream.ok()) << stream.status();
   ASSERT_TRUE(got.WaitFor(1, 20));
   ASSERT_TRUE(client->CloseSession(sessions[1]).ok());
-  ASSERT_TRUE(ended.WaitForNotificationWithTimeout(absl::Seconds(10)));
-  EXPECT_EQ(ended_slot.load(), 1);
-  EXPECT_EQ(ended_code.load(), static_cast<int>(absl::StatusCode::kCancelled));
+  ASSERT_TRUE(ended.notification.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_EQ(ended.slot.load(), 1);
+  EXPECT_EQ(ended.code.load(), static_cast<int>(absl::StatusCode::kCancelled));
   v1::Control run;
   run.set_named("run");
   EXPECT_EQ((*stream)->SetControl(1, run).code(), absl::StatusCode::kFailedPrecondition);
@@ -698,14 +707,8 @@ TEST(MotionClientTest, StreamManyGoesOnWithoutASessionClosedWhileItReconnected) 
   const std::vector<std::string> sessions = {CreateSession(*client), CreateSession(*client)};
   SlotIndices got(2);
   MultiStreamOptions options = CollectIndices(v1::PACING_REALTIME, 120, &got);
-  absl::Notification ended;
-  std::atomic<int> ended_slot{-1};
-  std::atomic<int> ended_code{0};
-  options.on_session_ended = [&](uint32_t slot, const absl::Status& status) {
-    ended_slot = static_cast<int>(slot);
-    ended_code = static_cast<int>(status.code());
-    ended.Notify();
-  };
+  FirstSessionEnded ended;
+  ended.RecordFrom(&options);
   auto stream = client->StreamMany(sessions, options);
   ASSERT_TRUE(stream.ok()) << stream.status();
   ASSERT_TRUE(got.WaitFor(0, 20));
@@ -713,9 +716,9 @@ TEST(MotionClientTest, StreamManyGoesOnWithoutASessionClosedWhileItReconnected) 
   ASSERT_TRUE(direct->CloseSession(sessions[1]).ok());
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   proxy.ResetAll();
-  ASSERT_TRUE(ended.WaitForNotificationWithTimeout(absl::Seconds(10)));
-  EXPECT_EQ(ended_slot.load(), 1);
-  EXPECT_EQ(ended_code.load(), static_cast<int>(absl::StatusCode::kNotFound));
+  ASSERT_TRUE(ended.notification.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_EQ(ended.slot.load(), 1);
+  EXPECT_EQ(ended.code.load(), static_cast<int>(absl::StatusCode::kNotFound));
   ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(30)));
   EXPECT_TRUE((*stream)->Finish().ok()) << (*stream)->Finish();
   const std::vector<StreamCounters> counters = (*stream)->counters();

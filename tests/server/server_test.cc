@@ -88,6 +88,32 @@ std::vector<v1::Frame> ReadFrames(Stream* stream, int n, std::vector<v1::Ack>* a
   return out;
 }
 
+bool AttachMany(Stream* stream, const std::vector<std::string>& ids, v1::Pacing pacing,
+                v1::AttachedMany* attached = nullptr, bool pack_acks = false) {
+  v1::StreamMotionRequest req;
+  req.mutable_attach_many()->set_pack_acks(pack_acks);
+  for (const std::string& id : ids) {
+    v1::Attach* a = req.mutable_attach_many()->add_sessions();
+    a->set_session_id(id);
+    a->set_pacing(pacing);
+  }
+  if (!stream->Write(req)) return false;
+  v1::StreamMotionResponse resp;
+  if (!stream->Read(&resp) || !resp.has_attached_many()) return false;
+  if (attached) *attached = resp.attached_many();
+  return true;
+}
+
+void CloseSession(v1::MotionService::Stub* stub, const std::string& id) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::CloseSessionRequest req;
+  req.set_session_id(id);
+  v1::CloseSessionResponse resp;
+  const grpc::Status status = stub->CloseSession(&ctx, req, &resp);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+}
+
 // Mean absolute frame-to-frame change of a channel over frames [begin, end).
 double MeanSpeed(const std::vector<v1::Frame>& frames, int channel, size_t begin, size_t end) {
   double sum = 0;
@@ -812,16 +838,8 @@ TEST(ServerShutdownTest, OpenStreamsEndWithUnavailable) {
   grpc::ClientContext many_ctx;
   SetDeadline(&many_ctx);
   auto many = stub->StreamMotion(&many_ctx);
-  v1::StreamMotionRequest attach_many;
-  for (const std::string& each : {id2, id3}) {
-    v1::Attach* a = attach_many.mutable_attach_many()->add_sessions();
-    a->set_session_id(each);
-    a->set_pacing(v1::PACING_REALTIME);
-  }
-  ASSERT_TRUE(many->Write(attach_many));
+  ASSERT_TRUE(AttachMany(many.get(), {id2, id3}, v1::PACING_REALTIME));
   v1::StreamMotionResponse r;
-  ASSERT_TRUE(many->Read(&r));
-  ASSERT_TRUE(r.has_attached_many());
   const auto t0 = std::chrono::steady_clock::now();
   std::thread stopper([&] { server->Shutdown(absl::Seconds(5)); });
   while (stream->Read(&r)) {
@@ -930,22 +948,6 @@ bool WaitDetached(v1::MotionService::Stub* stub, const std::string& id) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   return false;
-}
-
-bool AttachMany(Stream* stream, const std::vector<std::string>& ids, v1::Pacing pacing,
-                v1::AttachedMany* attached = nullptr) {
-  v1::StreamMotionRequest req;
-  req.mutable_attach_many();
-  for (const std::string& id : ids) {
-    v1::Attach* a = req.mutable_attach_many()->add_sessions();
-    a->set_session_id(id);
-    a->set_pacing(pacing);
-  }
-  if (!stream->Write(req)) return false;
-  v1::StreamMotionResponse resp;
-  if (!stream->Read(&resp) || !resp.has_attached_many()) return false;
-  if (attached) *attached = resp.attached_many();
-  return true;
 }
 
 // Three new sessions (seeds 1, 2, 3, ids to `session_ids`) attached AS_FAST_AS_READ on one new
@@ -1235,14 +1237,7 @@ TEST_F(ServerTest, AttachManyReportsAClosedSessionAndStreamsTheOthers) {
   SetDeadline(&ctx);
   auto stream = stub_->StreamMotion(&ctx);
   ASSERT_TRUE(AttachMany(stream.get(), ids, v1::PACING_REALTIME));
-  {
-    grpc::ClientContext close_ctx;
-    SetDeadline(&close_ctx);
-    v1::CloseSessionRequest req;
-    req.set_session_id(ids[0]);
-    v1::CloseSessionResponse resp;
-    ASSERT_TRUE(stub_->CloseSession(&close_ctx, req, &resp).ok());
-  }
+  CloseSession(stub_.get(), ids[0]);
   bool ended = false;
   int slot1_after = 0;
   v1::StreamMotionResponse resp;
@@ -1279,14 +1274,7 @@ TEST_F(ServerTest, AttachManyReportsAClosedSessionAndStreamsTheOthers) {
   }
   EXPECT_THAT(acked, ::testing::ElementsAre(6u));
   // Closing the last session: its session_ended too, then the stream ends OK.
-  {
-    grpc::ClientContext close_ctx;
-    SetDeadline(&close_ctx);
-    v1::CloseSessionRequest req;
-    req.set_session_id(ids[1]);
-    v1::CloseSessionResponse resp;
-    ASSERT_TRUE(stub_->CloseSession(&close_ctx, req, &resp).ok());
-  }
+  CloseSession(stub_.get(), ids[1]);
   bool last_ended = false;
   while (stream->Read(&resp)) {
     if (resp.has_ack()) ADD_FAILURE() << "an ack after the steering above";
@@ -1308,15 +1296,9 @@ TEST_F(ServerTest, AStreamThatDoesNotReadItsAcksIsHeldBackByFlowControl) {
   grpc::ClientContext ctx;
   SetDeadline(&ctx, 60);
   auto stream = stub_->StreamMotion(&ctx);
-  v1::StreamMotionRequest attach;
-  attach.mutable_attach_many()->set_pack_acks(true);  // so that reading them back is quick
-  v1::Attach* one = attach.mutable_attach_many()->add_sessions();
-  one->set_session_id(id);
-  one->set_pacing(v1::PACING_REALTIME);
-  ASSERT_TRUE(stream->Write(attach));
+  // Packed acks, so that reading them back is quick.
+  ASSERT_TRUE(AttachMany(stream.get(), {id}, v1::PACING_REALTIME, nullptr, /*pack_acks=*/true));
   v1::StreamMotionResponse resp;
-  ASSERT_TRUE(stream->Read(&resp));
-  ASSERT_TRUE(resp.has_attached_many());
   // Pauses of a paused session: each costs the server nothing but its ack.
   // ~160 KB each: 200 are ~3x what the sockets and HTTP/2 windows buffer on this machine kind.
   constexpr int kMessages = 200;
