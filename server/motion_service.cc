@@ -460,7 +460,10 @@ class StreamReactor final : public StreamReactorBase {
       default:  // SteeringRequests lets nothing else through
         return grpc::Status(grpc::StatusCode::INTERNAL, "unexpected steering request");
     }
-    if (!applies.ok()) return ToGrpcStatus(WithSteeringField(request_, index, applies.status()));
+    if (!applies.ok()) {
+      session.UnclaimSteering(request.sequence());
+      return ToGrpcStatus(WithSteeringField(request_, index, applies.status()));
+    }
     QueueAck(request, slot, *applies, /*duplicate=*/false);
     return grpc::Status::OK;
   }

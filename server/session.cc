@@ -127,12 +127,17 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
   }
   const PendingPerturb pending{*part, perturb.delay_frames(), perturb.duration_frames()};
   tdbn::MutexLock lock(&mu_);
+  // Refused now rather than acknowledged and dropped when applied: whether the seed clip can
+  // replay it does not depend on the session's state.
+  if (absl::Status s = generator_.CheckPerturb(pending.delay, pending.duration); !s.ok()) {
+    return Invalid(absl::StrCat(field, ".duration_frames"), s.message());
+  }
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   if (at_frame.has_value()) {
     if (absl::Status s = ScheduleLocked({*at_frame, nullptr, pending}); !s.ok()) return s;
     return *at_frame;
   }
-  pending_perturbs_.push_back(pending);
+  pending_perturb_ = pending;
   return NextUnsteppedLocked();
 }
 
@@ -161,8 +166,13 @@ bool Session::ClaimSteering(uint64_t sequence) {
   tdbn::MutexLock lock(&mu_);
   if (sequence == 0 || steering_id_ == 0) return true;
   if (sequence <= steering_claimed_) return false;
-  steering_claimed_ = sequence;
+  steering_claimed_before_ = std::exchange(steering_claimed_, sequence);
   return true;
+}
+
+void Session::UnclaimSteering(uint64_t sequence) {
+  tdbn::MutexLock lock(&mu_);
+  if (sequence != 0 && steering_claimed_ == sequence) steering_claimed_ = steering_claimed_before_;
 }
 
 int64_t Session::Pause(int64_t now_ns) {
@@ -177,12 +187,14 @@ int64_t Session::Resume(int64_t now_ns) {
   if (paused_) {
     paused_ = false;
     schedule_start_ns_ = now_ns;  // the realtime schedule restarts: no burst of "missed" frames
-    schedule_first_ = next_frame_;
+    // From the first frame the stream gets: frames being made again after a rewind (below
+    // deliver_from_) are not sent, so they are not paced either, as at an attach.
+    schedule_first_ = std::max(next_frame_, deliver_from_);
     WakeLoopLocked();
   }
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   // The schedule's anchor, even mid-step: clients time the frames from it (Ack.applies_from_frame).
-  return next_frame_;
+  return std::max(next_frame_, deliver_from_);
 }
 
 int64_t Session::RetainedFromLocked() const {
@@ -234,6 +246,7 @@ absl::StatusOr<Session::Attachment> Session::Attach(std::shared_ptr<StreamSink> 
   if (options.steering_id != steering_id_) {  // a series of id 0 claims nothing
     steering_id_ = options.steering_id;
     steering_claimed_ = 0;
+    steering_claimed_before_ = 0;
   }
   sink_ = std::move(sink);
   pacing_ = options.pacing == v1::PACING_UNSPECIFIED ? v1::PACING_REALTIME : options.pacing;
@@ -361,10 +374,11 @@ bool Session::BeginStep(int64_t now_ns, model::Generator** generator,
 }
 
 void Session::ApplyPerturbLocked(const PendingPerturb& p) {
-  // Validated on arrival; a failure here means the model cannot replay that part: the request
-  // was acknowledged already, so the perturbation is dropped rather than the stream broken.
+  // Checked on arrival (Generator::CheckPerturb); should it fail anyway, the request was
+  // acknowledged already, so the perturbation is dropped rather than the stream broken. It
+  // replaces a replay still running, and so does the flag's end.
   if (generator_.Perturb(p.part, p.delay, p.duration).ok()) {
-    perturbed_until_ = std::max(perturbed_until_, next_frame_ + p.duration);
+    perturbed_until_ = next_frame_ + p.duration;
   }
 }
 
@@ -388,15 +402,15 @@ void Session::ApplyChangesLocked() {
     if (due.control != nullptr) {
       control_ = std::move(due.control);
     } else {
-      pending_perturbs_.push_back(due.perturb);
+      pending_perturb_ = due.perturb;
     }
     scheduled_.pop_front();
   }
-  for (const PendingPerturb& p : pending_perturbs_) {
-    ApplyPerturbLocked(p);
-    RecordChangeLocked({next_frame_, nullptr, p});
+  if (pending_perturb_.has_value()) {
+    ApplyPerturbLocked(*pending_perturb_);
+    RecordChangeLocked({next_frame_, nullptr, *pending_perturb_});
+    pending_perturb_.reset();
   }
-  pending_perturbs_.clear();
   if (control_ != last_control_) {
     last_control_ = control_;
     RecordChangeLocked({next_frame_, control_, {}});
@@ -555,9 +569,11 @@ bool Session::closed() const {
   return closed_;
 }
 
-bool Session::IdleSince(int64_t since_ns) const {
+bool Session::MarkClosedIfIdleSince(int64_t since_ns) {
   tdbn::MutexLock lock(&mu_);
-  return sink_ == nullptr && last_touched_ns_ <= since_ns;
+  if (closed_ || sink_ != nullptr || last_touched_ns_ > since_ns) return false;
+  closed_ = true;
+  return true;
 }
 
 std::optional<StreamCounters> Session::stream_counters(v1::Pacing* pacing) const {

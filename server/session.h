@@ -95,6 +95,9 @@ class Session : public std::enable_shared_from_this<Session> {
   // acknowledged, not applied again. Otherwise records `sequence` and returns true; a sequence of
   // 0, or a series of id 0, is always applied.
   bool ClaimSteering(uint64_t sequence);
+  // Undoes the latest claim, of `sequence`, for a request that failed: a resend of it is then
+  // applied (or fails again) rather than acknowledged as done.
+  void UnclaimSteering(uint64_t sequence);
 
   // Attaches a stream. FAILED_PRECONDITION if one is attached under another steering series
   // (an attach of the attached stream's own nonzero steering_id replaces it: its client is back on
@@ -170,8 +173,10 @@ class Session : public std::enable_shared_from_this<Session> {
   v1::SessionInfo Info(int64_t now_ns) const;
   bool attached() const;
   bool closed() const;
-  // Idle: detached (or never attached) and untouched since `since_ns`.
-  bool IdleSince(int64_t since_ns) const;
+  // If idle since `since_ns` (detached, or never attached, and untouched since), marks the session
+  // closed (an attach fails from then on) and returns true, in one step: a stream that got the
+  // session before it was picked cannot attach in between. Close() then frees what it holds.
+  bool MarkClosedIfIdleSince(int64_t since_ns);
   std::optional<StreamCounters> stream_counters(v1::Pacing* pacing) const;
   // Frames sent and late frames not yet reported through TakeCounterDeltas (for server totals).
   void TakeCounterDeltas(int64_t* frames_sent, int64_t* late_frames);
@@ -253,7 +258,10 @@ class Session : public std::enable_shared_from_this<Session> {
   // The steering series of the latest attach, and the highest sequence it has claimed.
   uint64_t steering_id_ ABSL_GUARDED_BY(mu_) = 0;
   uint64_t steering_claimed_ ABSL_GUARDED_BY(mu_) = 0;
-  std::vector<PendingPerturb> pending_perturbs_ ABSL_GUARDED_BY(mu_);
+  uint64_t steering_claimed_before_ ABSL_GUARDED_BY(mu_) = 0;  // before the latest claim
+  // A perturbation replaces any replay running (the generator has one), so of those that arrive
+  // between two steps only the last matters: keeping one bounds what a paused session holds.
+  std::optional<PendingPerturb> pending_perturb_ ABSL_GUARDED_BY(mu_);
   std::deque<ScheduledChange> scheduled_ ABSL_GUARDED_BY(mu_);
   int64_t perturbed_until_ ABSL_GUARDED_BY(mu_) = -1;  // exclusive frame index
   int64_t next_frame_ ABSL_GUARDED_BY(mu_) = 0;

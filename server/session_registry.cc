@@ -94,7 +94,7 @@ int SessionRegistry::EvictIdle(int64_t now_ns) {
   {
     tdbn::MutexLock lock(&mu_);
     for (auto it = sessions_.begin(); it != sessions_.end();) {
-      if (it->second->IdleSince(now_ns - options_.idle_ttl_ns)) {
+      if (it->second->MarkClosedIfIdleSince(now_ns - options_.idle_ttl_ns)) {
         evicted.push_back(std::move(it->second));
         it = sessions_.erase(it);
       } else {
@@ -104,7 +104,7 @@ int SessionRegistry::EvictIdle(int64_t now_ns) {
     evicted_ += static_cast<int64_t>(evicted.size());
   }
   for (const auto& s : evicted) {
-    s->Close();
+    s->Close();  // no stream can have attached since it was marked closed
     {
       tdbn::MutexLock lock(&mu_);
       s->TakeCounterDeltas(&frames_sent_, &late_frames_);

@@ -270,28 +270,38 @@ void Generator::BlendTransition(const float* previous_control_features, float* f
   }
 }
 
-absl::Status Generator::Perturb(data::BodyPart part, int delay_frames, int duration_frames) {
-  const int p = static_cast<int>(part);
-  if (p < 0 || p >= data::kNumBodyParts) return absl::InvalidArgumentError("perturb: bad part");
+absl::Status Generator::CheckPerturb(int delay_frames, int duration_frames) const {
   if (delay_frames < 0 || delay_frames > 100000 || duration_frames < 1 ||
       duration_frames > 100000) {
     return absl::InvalidArgumentError(absl::StrCat("perturb: delay ", delay_frames, " or duration ",
                                                    duration_frames, " out of range"));
   }
+  const Model::SeedClip& clip = model_->seed_clips[seed_clip_];
+  const int frames = static_cast<int>(clip.codes.cols());
+  // The replay starts at f + 1 - delay for a matched frame f of the clip (Perturb) and must stay
+  // inside it for `duration` frames: some f in [lo, hi].
+  const int lo = std::max(delay_frames - 1, 0);
+  const int hi = std::min(frames - 1, frames - duration_frames + delay_frames - 1);
+  if (lo > hi) {
+    return absl::InvalidArgumentError(absl::StrCat("perturb: seed clip ", clip.name, " (", frames,
+                                                   " frames) is too short for delay ", delay_frames,
+                                                   " and duration ", duration_frames));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Generator::Perturb(data::BodyPart part, int delay_frames, int duration_frames) {
+  const int p = static_cast<int>(part);
+  if (p < 0 || p >= data::kNumBodyParts) return absl::InvalidArgumentError("perturb: bad part");
+  if (absl::Status s = CheckPerturb(delay_frames, duration_frames); !s.ok()) return s;
   const Model& m = *model_;
   const MatrixF& codes = m.seed_clips[seed_clip_].codes;
   const int frames = static_cast<int>(codes.cols());
   const int offset = PartOffset(m, p);
   const int size = static_cast<int>(m.parts[p].c.size());
-  // The matched frame f is the seed-clip frame in phase with the latest code; the replay starts
-  // at f + 1 - delay and must stay inside the clip for `duration` frames.
+  // The matched frame f is the seed-clip frame in phase with the latest code.
   const int lo = std::max(delay_frames - 1, 0);
   const int hi = std::min(frames - 1, frames - duration_frames + delay_frames - 1);
-  if (lo > hi) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "perturb: seed clip ", m.seed_clips[seed_clip_].name, " (", frames,
-        " frames) is too short for delay ", delay_frames, " and duration ", duration_frames));
-  }
   int best = lo;
   float best_distance = std::numeric_limits<float>::infinity();
   for (int f = lo; f <= hi; ++f) {

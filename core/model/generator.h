@@ -105,6 +105,10 @@ class Generator {
   // The paper's perturbation: for `duration` frames, the part's codes are replayed from the seed
   // clip `delay` frames behind the current phase instead of being generated.
   absl::Status Perturb(data::BodyPart part, int delay_frames, int duration_frames);
+  // Whether Perturb can take `delay_frames` and `duration_frames` in any state: the ranges, and
+  // a seed clip long enough for them (INVALID_ARGUMENT saying which otherwise). Reads only what
+  // never changes after Create, so it may run while another thread steps.
+  absl::Status CheckPerturb(int delay_frames, int duration_frames) const;
 
   // A copy of the state alone, without the working buffers for stepping alone (remade by the
   // first Step): for keeping many checkpoints to generate again from. It steps bit for bit as

@@ -4,6 +4,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -488,6 +489,10 @@ TEST_F(SessionTest, SteeringSequencesAreClaimedOncePerSeries) {
   auto resumed = attach(42);  // the same series after a reconnect: resends are claimed already
   EXPECT_FALSE(s->ClaimSteering(2));
   EXPECT_TRUE(s->ClaimSteering(3));
+  s->UnclaimSteering(3);  // the request failed: its resend is applied, not acked as done
+  EXPECT_TRUE(s->ClaimSteering(3));
+  s->UnclaimSteering(2);  // not the latest claim: nothing changes
+  EXPECT_FALSE(s->ClaimSteering(3));
   s->Detach(resumed.get(), now_);
 
   auto other = attach(7);  // another client: its own numbering from 1
@@ -705,6 +710,91 @@ TEST_F(SessionTest, RegistryLimitsEvictionAndShutdown) {
   EXPECT_EQ(registry_->Create(req, now_).status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(log_, ::testing::Contains(::testing::HasSubstr("evict")));
   EXPECT_THAT(log_, ::testing::Contains(::testing::HasSubstr("create")));
+}
+
+// A stream that got the session before it was evicted cannot attach to it afterwards (it would
+// wait for frames that never come): eviction marks it closed in the same step as it finds it idle.
+TEST_F(SessionTest, AnEvictedSessionCannotBeAttached) {
+  auto s = NewSession();
+  ASSERT_NE(s, nullptr);
+  absl::StatusOr<std::shared_ptr<Session>> got = registry_->Get(s->id());
+  ASSERT_TRUE(got.ok());
+  EXPECT_EQ(registry_->EvictIdle(now_ + 11 * kSec), 1);
+  auto sink = std::make_shared<FakeSink>();
+  EXPECT_EQ((*got)->Attach(sink, {}, now_).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_TRUE((*got)->closed());
+}
+
+// A perturbation the session's seed clip cannot replay is refused when it arrives, naming the
+// field, not acknowledged and then dropped.
+TEST_F(SessionTest, APerturbationTheSeedClipCannotReplayIsRefused) {
+  auto s = NewSession();
+  ASSERT_NE(s, nullptr);
+  v1::Perturb perturb;
+  perturb.set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.set_delay_frames(4);
+  perturb.set_duration_frames(100000);
+  for (const std::optional<int64_t> at : {std::optional<int64_t>(), std::optional<int64_t>(30)}) {
+    absl::StatusOr<int64_t> r = s->Perturb(perturb, "perturb", now_, at);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr("perturb.duration_frames"));
+    EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr("too short"));
+  }
+  EXPECT_EQ(s->Info(now_).scheduled_changes(), 0);
+}
+
+// A perturbation replaces one still running (the generator replays one part at a time), and the
+// frames' `perturbed` flag ends with the later one.
+TEST_F(SessionTest, ALaterPerturbationReplacesOneStillRunning) {
+  auto sink = std::make_shared<FakeSink>();
+  auto s = NewFastSession(sink);
+  ASSERT_NE(s, nullptr);
+  std::vector<SharedFrame> frames;
+  auto make_until = [&](size_t n) {
+    for (int i = 0; i < 1000 && frames.size() < n; ++i) {
+      loop_->RunOnce(now_);
+      Drain(*s, sink.get(), &frames);
+    }
+    return frames.size() >= n;
+  };
+  ASSERT_TRUE(make_until(10));
+  v1::Perturb perturb;
+  perturb.set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.set_delay_frames(4);
+  perturb.set_duration_frames(40);
+  absl::StatusOr<int64_t> first = s->Perturb(perturb, "perturb", now_);
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE(make_until(static_cast<size_t>(*first) + 10));
+  perturb.set_duration_frames(3);
+  absl::StatusOr<int64_t> second = s->Perturb(perturb, "perturb", now_);
+  ASSERT_TRUE(second.ok()) << second.status();
+  ASSERT_TRUE(make_until(static_cast<size_t>(*first) + 60));
+  for (const SharedFrame& f : frames) {
+    const bool expected = (f->index >= *first && f->index < *second) ||
+                          (f->index >= *second && f->index < *second + 3);
+    EXPECT_EQ(DecodeFrame(*f).perturbed(), expected) << f->index;
+  }
+}
+
+// A paused session resumed while it makes frames again after a rewind (an attach from before
+// its retained frames): the schedule restarts at the first frame the stream gets, not at the
+// checkpoint, whose frames are not sent and so not paced.
+TEST_F(SessionTest, ResumeDuringARewindAnchorsTheScheduleAtTheFirstFrameSent) {
+  auto sink = std::make_shared<FakeSink>();
+  auto s = NewFastSession(sink);
+  ASSERT_NE(s, nullptr);
+  std::vector<SharedFrame> sent;
+  int64_t next = 0;
+  ReadFast(*loop_, *s, sink.get(), now_, 180, &next, &sent);
+  s->Pause(now_);
+  s->Detach(sink.get(), now_);
+  ASSERT_GE(next, 180);  // 50 retained: 123 is made again, from the checkpoint at 100
+  auto sink2 = std::make_shared<FakeSink>();
+  Session::AttachOptions resume;  // REALTIME
+  resume.from_frame = 123;
+  auto a = s->Attach(sink2, resume, now_);
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_EQ(s->Resume(now_), 123);
 }
 
 TEST_F(SessionTest, CreateValidatesFields) {
