@@ -59,6 +59,8 @@ class Timer {
     }
   }
 
+  bool OnTimerThread() const { return std::this_thread::get_id() == thread_.get_id(); }
+
   void After(absl::Duration delay, std::function<void()> task) {
     {
       std::lock_guard<std::mutex> lock(loop_->mu);
@@ -130,7 +132,7 @@ struct MotionClient::Impl {
 
 class Attempt;
 
-struct MotionStream::State {
+struct MotionStream::State : std::enable_shared_from_this<MotionStream::State> {
   std::shared_ptr<MotionClient::Impl> client;
   std::string session_id;
   StreamOptions options;
@@ -141,6 +143,7 @@ struct MotionStream::State {
   bool reconnect_pending ABSL_GUARDED_BY(mu) = false;
   bool finishing ABSL_GUARDED_BY(mu) = false;  // Finish() or max_frames: cancellation is normal
   bool done ABSL_GUARDED_BY(mu) = false;
+  bool on_done_pending ABSL_GUARDED_BY(mu) = false;  // handed to the timer, not yet returned
   absl::Status final_status ABSL_GUARDED_BY(mu);
   int attempts ABSL_GUARDED_BY(mu) = 0;
   client::ReconnectBackoff reconnect ABSL_GUARDED_BY(mu);
@@ -280,7 +283,10 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       // Everything was copied out of the message: the next one is parsed into a fresh arena. Under
       // the mutex, since a paused read is restarted by whichever thread drains the queue.
       read_ = read_arena_.Next();
-      if (state_->options.on_frame || state_->queue.size() < state_->options.queue_capacity) {
+      // Finishing (max_frames reached), frames are dropped, and a read must be outstanding to
+      // see the call end, full queue or not.
+      if (state_->options.on_frame || state_->finishing ||
+          state_->queue.size() < state_->options.queue_capacity) {
         read_again = read_;
       } else {
         reads_paused_ = true;
@@ -482,10 +488,15 @@ void MotionStream::State::Finalize(absl::Status status) {
   final_status = std::move(status);
   cv.SignalAll();
   if (options.on_done) {
-    // Called outside our lock: hand it to the timer thread.
-    std::function<void(const absl::Status&)> on_done = options.on_done;
-    absl::Status copy = final_status;
-    client->timer.After(absl::ZeroDuration(), [on_done, copy] { on_done(copy); });
+    // Called outside our lock: handed to the timer thread, with the stream (and so the client and
+    // its timer) kept alive until it has run; Finish() waits for it.
+    on_done_pending = true;
+    client->timer.After(absl::ZeroDuration(), [self = shared_from_this(), status = final_status] {
+      self->options.on_done(status);
+      tdbn::MutexLock lock(&self->mu);
+      self->on_done_pending = false;
+      self->cv.SignalAll();
+    });
   }
 }
 
@@ -568,7 +579,8 @@ absl::Status MotionStream::Finish() {
   }
   Attempt::Perform(&s, action);
   tdbn::MutexLock lock(&s.mu);
-  while (!s.done) s.cv.Wait(&s.mu);
+  // on_done too, unless this is on_done's own thread (it may finish or destroy the stream).
+  while (!s.done || (s.on_done_pending && !s.client->timer.OnTimerThread())) s.cv.Wait(&s.mu);
   return s.final_status;
 }
 

@@ -20,9 +20,9 @@
 //   stream's attaches carry one random Attach.steering_id, under which the server acknowledges a
 //   message it already applied (Ack.duplicate) instead of applying it again.
 // - Frames go either to a callback (called on a gRPC thread, one call at a time per stream; keep it
-//   short, never call Finish() from it) or, without a callback, to an internal bounded queue read
-//   with Next(); a full queue stops reading from the network, so the server's flow control paces
-//   an AS_FAST_AS_READ stream to the reader.
+//   short, never Finish() or destroy the stream from it) or, without a callback, to an internal
+//   bounded queue read with Next(); a full queue stops reading from the network, so the server's
+//   flow control paces an AS_FAST_AS_READ stream to the reader.
 #ifndef TDBN_CLIENT_MOTION_CLIENT_H_
 #define TDBN_CLIENT_MOTION_CLIENT_H_
 
@@ -110,7 +110,9 @@ struct StreamOptions {
   size_t queue_capacity = 512;        // pull mode only
   // Called with every frame, in index order, on a gRPC thread. Unset = pull mode (Next()).
   std::function<void(const ReceivedFrame&)> on_frame;
-  // Called once when the stream has ended for good (after the last on_frame), on some thread.
+  // Called once when the stream has ended for good (after the last on_frame), on the client's
+  // timer thread; Finish() (and so the destructor) returns after it has. It may Finish() or
+  // destroy the stream.
   std::function<void(const absl::Status&)> on_done;
 };
 

@@ -279,6 +279,56 @@ TEST(MotionClientTest, PulledAndPushedFramesAreTheSameMotion) {
   EXPECT_EQ(pulled.back().control().named(), "walk");
 }
 
+// A pull stream whose last frame (max_frames) also fills its queue ends by itself: it goes on
+// reading to see the call end, though nobody takes a frame.
+TEST(MotionClientTest, APullStreamThatFillsItsQueueWithItsLastFrameEndsByItself) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  StreamOptions options;
+  options.pacing = v1::PACING_AS_FAST_AS_READ;
+  options.max_frames_per_chunk = 16;
+  options.max_frames = 64;
+  options.queue_capacity = 64;
+  const std::string session = CreateSession(*client);
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  EXPECT_TRUE((*stream)->WaitDone(absl::Seconds(10))) << "never saw its call end";
+  int64_t next = 0;
+  while (std::optional<ReceivedFrame> f = (*stream)->Next(absl::Seconds(1))) {
+    EXPECT_EQ(f->frame.index(), next++);
+  }
+  EXPECT_EQ(next, 64);
+  EXPECT_TRUE((*stream)->Finish().ok());
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
+// on_done runs before Finish() returns (so what it uses may be destroyed after Finish), and it
+// may itself finish the stream.
+TEST(MotionClientTest, FinishReturnsAfterOnDoneAndOnDoneMayFinish) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  std::atomic<bool> on_done_returned{false};
+  std::atomic<MotionStream*> self{nullptr};
+  absl::Notification started;
+  StreamOptions options;
+  options.pacing = v1::PACING_AS_FAST_AS_READ;
+  options.max_frames = 20;
+  options.on_frame = [](const ReceivedFrame&) {};
+  options.on_done = [&](const absl::Status&) {
+    started.WaitForNotification();
+    absl::SleepFor(absl::Milliseconds(300));
+    EXPECT_TRUE(self.load()->Finish().ok());  // from on_done's own thread: no deadlock
+    on_done_returned = true;
+  };
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  self = stream->get();
+  started.Notify();
+  ASSERT_TRUE((*stream)->WaitDone(absl::Seconds(10)));
+  EXPECT_TRUE((*stream)->Finish().ok());
+  EXPECT_TRUE(on_done_returned.load()) << "Finish() returned while on_done was still running";
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
 // REALTIME StreamMany options that append each slot's frames to (*frames)[slot] under *mu.
 MultiStreamOptions CollectFramesBySlot(int frames_per_session, std::mutex* mu,
                                        std::vector<std::vector<v1::Frame>>* frames) {
