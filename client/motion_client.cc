@@ -165,7 +165,7 @@ struct MotionStream::State : std::enable_shared_from_this<MotionStream::State> {
   std::deque<ReceivedFrame> queue ABSL_GUARDED_BY(mu);  // pull mode
 
   void StartAttempt(std::shared_ptr<State> self);
-  void Enqueue(StreamRequest request);
+  absl::Status Enqueue(StreamRequest request);
   void Finalize(absl::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu);
 };
 
@@ -469,17 +469,21 @@ void MotionStream::State::StartAttempt(std::shared_ptr<State> self) {
   attempt->Start();
 }
 
-void MotionStream::State::Enqueue(StreamRequest request) {
+absl::Status MotionStream::State::Enqueue(StreamRequest request) {
   Attempt::Action action;
   {
     tdbn::MutexLock lock(&mu);
-    if (done) return;
+    if (done) return absl::FailedPreconditionError("the stream has ended");
+    if (unacked.size() >= client::kMaxUnackedSteering) {
+      return client::TooMuchUnackedSteering(unacked.size());
+    }
     request.set_sequence(next_sequence++);
     if (request.has_resume()) resume_sequence = request.sequence();
     unacked.push_back(request);
     if (attempt != nullptr) action = attempt->QueueWriteLocked(std::move(request));
   }
   Attempt::Perform(this, action);
+  return absl::OkStatus();
 }
 
 void MotionStream::State::Finalize(absl::Status status) {
@@ -505,8 +509,7 @@ MotionStream::~MotionStream() { Finish().IgnoreError(); }
 absl::Status MotionStream::SetControl(const v1::Control& control, std::optional<int64_t> at_frame) {
   absl::StatusOr<StreamRequest> request = client::SetControlRequest(control, at_frame);
   if (!request.ok()) return request.status();
-  state_->Enqueue(*std::move(request));
-  return absl::OkStatus();
+  return state_->Enqueue(*std::move(request));
 }
 
 absl::Status MotionStream::SetControl(const client::ControlSpec& control,
@@ -519,22 +522,19 @@ absl::Status MotionStream::Perturb(v1::BodyPart part, int delay_frames, int dura
   absl::StatusOr<StreamRequest> request =
       client::PerturbRequest(part, delay_frames, duration_frames, at_frame);
   if (!request.ok()) return request.status();
-  state_->Enqueue(*std::move(request));
-  return absl::OkStatus();
+  return state_->Enqueue(*std::move(request));
 }
 
 absl::Status MotionStream::Pause() {
   StreamRequest request;
   request.mutable_pause();
-  state_->Enqueue(std::move(request));
-  return absl::OkStatus();
+  return state_->Enqueue(std::move(request));
 }
 
 absl::Status MotionStream::Resume() {
   StreamRequest request;
   request.mutable_resume();
-  state_->Enqueue(std::move(request));
-  return absl::OkStatus();
+  return state_->Enqueue(std::move(request));
 }
 
 std::optional<ReceivedFrame> MotionStream::Next(absl::Duration timeout) {

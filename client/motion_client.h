@@ -18,11 +18,15 @@
 //   messages are queued and written in order. A message sent while reconnecting, or not yet
 //   acknowledged when the connection broke, is (re)sent on the next attach, and applied once: the
 //   stream's attaches carry one random Attach.steering_id, under which the server acknowledges a
-//   message it already applied (Ack.duplicate) instead of applying it again.
+//   message it already applied (Ack.duplicate) instead of applying it again. At most
+//   client::kMaxUnackedSteering messages wait for their ack (more is RESOURCE_EXHAUSTED: the
+//   server stops reading a stream whose acks nobody reads); after the end, FAILED_PRECONDITION.
 // - Frames go either to a callback (called on a gRPC thread, one call at a time per stream; keep it
 //   short, never Finish() or destroy the stream from it) or, without a callback, to an internal
 //   bounded queue read with Next(); a full queue stops reading from the network, so the server's
-//   flow control paces an AS_FAST_AS_READ stream to the reader.
+//   flow control paces an AS_FAST_AS_READ stream to the reader. A reader that takes nothing for
+//   longer than the server's stall timeout (tdbn-server --stall_timeout, 20 s) loses the stream
+//   (DEADLINE_EXCEEDED); the session stays open, so a new Stream from its next frame goes on.
 #ifndef TDBN_CLIENT_MOTION_CLIENT_H_
 #define TDBN_CLIENT_MOTION_CLIENT_H_
 
@@ -53,7 +57,7 @@ struct ClientOptions {
   absl::Duration keepalive_time = absl::Seconds(30);
   absl::Duration keepalive_timeout = absl::Seconds(10);
   // Reconnection of streams: consecutive failed attempts before giving up, and the backoff
-  // (doubling from initial to max, reset after an attempt that delivered a frame).
+  // (doubling from initial to max, reset after an attempt the server attached).
   int max_reconnect_attempts = 8;
   absl::Duration reconnect_initial_backoff = absl::Milliseconds(50);
   absl::Duration reconnect_max_backoff = absl::Seconds(2);
@@ -126,7 +130,8 @@ class MotionStream {
   MotionStream(const MotionStream&) = delete;
   MotionStream& operator=(const MotionStream&) = delete;
 
-  // INVALID_ARGUMENT for a control without a kind, an unspecified part or a negative `at_frame`.
+  // INVALID_ARGUMENT for a control without a kind, an unspecified part or a negative `at_frame`;
+  // FAILED_PRECONDITION after the stream ended; RESOURCE_EXHAUSTED with too much unacknowledged.
   // With `at_frame` the change is scheduled for that frame (StreamMotionRequest.at_frame); a
   // frame already made when the server reads it ends the stream with OUT_OF_RANGE, so schedule
   // ahead of what an AS_FAST_AS_READ stream has generated (or use MotionClient::UpdateControl,

@@ -93,6 +93,12 @@ struct MultiStream::State {
   std::vector<uint64_t> resume_sequence ABSL_GUARDED_BY(mu);  // a Resume restarts the schedule
   // Steering sent and not yet acknowledged, in send order (slot unset: each call sets its own).
   std::vector<std::deque<StreamRequest>> unacked ABSL_GUARDED_BY(mu);
+  size_t unacked_total ABSL_GUARDED_BY(mu) = 0;  // over every slot
+
+  void ClearUnackedLocked(uint32_t slot) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+    unacked_total -= unacked[slot].size();
+    unacked[slot].clear();
+  }
 
   void StartCall(const std::shared_ptr<State>& self);
   // After a re-attach failed NOT_FOUND: reports the sessions that are gone (GetSession, blocking)
@@ -323,7 +329,10 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     if (ack.slot() >= slots_.size()) return;
     const uint32_t slot = slots_[ack.slot()];
     std::deque<StreamRequest>& pending = s.unacked[slot];
-    while (!pending.empty() && pending.front().sequence() <= ack.sequence()) pending.pop_front();
+    while (!pending.empty() && pending.front().sequence() <= ack.sequence()) {
+      pending.pop_front();
+      --s.unacked_total;
+    }
     // A duplicate's Resume was applied (and its schedule restarted) before the re-attach.
     if (ack.sequence() == s.resume_sequence[slot] && !ack.duplicate()) {
       s.origin_ns[slot] = now;
@@ -400,7 +409,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         const uint32_t slot = slots_[e.slot()];
         if (s.ended[slot]) break;
         s.ended[slot] = true;
-        s.unacked[slot].clear();
+        s.ClearUnackedLocked(slot);
         if (!s.CompleteLocked(slot)) ++s.settled;
         ended_now_.push_back(
             {slot, absl::Status(static_cast<absl::StatusCode>(e.code()), e.message())});
@@ -526,7 +535,7 @@ void MultiStream::State::DropGoneAndStartCall(const std::shared_ptr<State>& self
     for (const auto& [slot, status] : gone) {
       if (ended[slot]) continue;
       ended[slot] = true;
-      unacked[slot].clear();
+      ClearUnackedLocked(slot);
       if (!CompleteLocked(slot)) ++settled;
     }
   }
@@ -549,9 +558,14 @@ absl::Status MultiStream::State::Send(uint32_t slot, StreamRequest request) {
     if (ended[slot]) {
       return absl::FailedPreconditionError(absl::StrCat("slot ", slot, ": its session has ended"));
     }
+    // Sixteen sessions' worth over the whole stream, whichever slots it is for.
+    if (unacked_total >= 16 * client::kMaxUnackedSteering) {
+      return client::TooMuchUnackedSteering(unacked_total);
+    }
     request.set_sequence(next_sequence[slot]++);
     if (request.has_resume()) resume_sequence[slot] = request.sequence();
     unacked[slot].push_back(request);
+    ++unacked_total;
     if (call != nullptr && call->CallSlot(slot) >= 0) {
       request.set_slot(static_cast<uint32_t>(call->CallSlot(slot)));
       action = call->QueueWriteLocked(std::move(request));

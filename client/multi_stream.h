@@ -25,7 +25,9 @@
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network;
 //   what queues while a write is in flight goes as one steer_many message, in order (steering every
 //   session at once costs one message, not one per session). Steering a session that has ended is
-//   FAILED_PRECONDITION at the call, not the end of the stream.
+//   FAILED_PRECONDITION at the call, not the end of the stream; more than 16 x
+//   client::kMaxUnackedSteering messages waiting for their acks is RESOURCE_EXHAUSTED (the server
+//   stops reading a stream whose acks nobody reads).
 // - REALTIME lateness is measured against the schedule the server reports
 //   (Attached.first_frame_due_unix_ns, exact on the server's machine), or else from when the
 //   attach was sent (so it errs late, never early). A re-attach, or a Resume, starts the slot's
@@ -95,9 +97,10 @@ class MultiStream {
 
   // INVALID_ARGUMENT for a slot out of range, a control without a kind, an unspecified part or a
   // negative `at_frame`; FAILED_PRECONDITION once the stream or the slot's session has ended;
-  // otherwise queued for the server (errors there end the stream, naming the field). With
-  // `at_frame` the change is scheduled for that frame of the slot's session
-  // (StreamMotionRequest.at_frame): OUT_OF_RANGE from the server if that frame is already made.
+  // RESOURCE_EXHAUSTED with too much unacknowledged (above); otherwise queued for the server
+  // (errors there end the stream, naming the field). With `at_frame` the change is scheduled for
+  // that frame of the slot's session (StreamMotionRequest.at_frame): OUT_OF_RANGE from the server
+  // if that frame is already made.
   absl::Status SetControl(uint32_t slot, const v1::Control& control,
                           std::optional<int64_t> at_frame = std::nullopt);
   absl::Status Perturb(uint32_t slot, v1::BodyPart part, int delay_frames, int duration_frames,

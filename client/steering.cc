@@ -47,4 +47,11 @@ absl::StatusOr<v1::StreamMotionRequest> PerturbRequest(v1::BodyPart part, int de
 
 uint64_t NewSteeringId() { return absl::Uniform<uint64_t>(absl::BitGen(), 1, UINT64_MAX); }
 
+absl::Status TooMuchUnackedSteering(size_t unacked) {
+  return absl::ResourceExhaustedError(
+      absl::StrCat(unacked,
+                   " steering messages not yet acknowledged: the server has stopped "
+                   "reading them (is the stream being read?)"));
+}
+
 }  // namespace tdbn::client

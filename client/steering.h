@@ -25,6 +25,13 @@ absl::StatusOr<v1::StreamMotionRequest> PerturbRequest(v1::BodyPart part, int de
 // A random nonzero Attach.steering_id (64 bits: two clients never pick the same).
 uint64_t NewSteeringId();
 
+// Steering sent and not yet acknowledged that a MotionStream keeps (to resend after a reconnect)
+// before it refuses more, and a MultiStream sixteen times that: a server that stops reading (the
+// stream is not read, so acks pile up there) would otherwise grow it without bound.
+inline constexpr size_t kMaxUnackedSteering = 1 << 16;
+// RESOURCE_EXHAUSTED saying why (`unacked` messages waiting).
+absl::Status TooMuchUnackedSteering(size_t unacked);
+
 }  // namespace tdbn::client
 
 #endif  // TDBN_CLIENT_STEERING_H_

@@ -25,6 +25,7 @@
 #include "absl/time/clock.h"
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
+#include "client/steering.h"
 #include "client/transient.h"
 #include "core/io/model_file.h"
 #include "core/mocap/bvh.h"
@@ -298,6 +299,32 @@ TEST(MotionClientTest, APullStreamThatFillsItsQueueWithItsLastFrameEndsByItself)
   }
   EXPECT_EQ(next, 64);
   EXPECT_TRUE((*stream)->Finish().ok());
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
+// Steering a stream nobody reads: its acks stop coming back, the server stops reading (flow
+// control), and the stream refuses more once it holds kMaxUnackedSteering unacknowledged
+// messages, instead of growing without bound.
+TEST(MotionClientTest, SteeringAStreamNobodyReadsIsRefusedOnceTooMuchIsUnacknowledged) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  StreamOptions options;  // pull mode, never read
+  options.queue_capacity = 4;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  // Four frames fill the queue within 0.1 s; from then on nothing is read, acks included.
+  absl::SleepFor(absl::Milliseconds(500));
+  v1::Control walk;
+  walk.set_named("walk");
+  absl::Status status;
+  size_t sent = 0;
+  while (sent < 4 * client::kMaxUnackedSteering && (status = (*stream)->SetControl(walk)).ok()) {
+    ++sent;
+  }
+  EXPECT_EQ(status.code(), absl::StatusCode::kResourceExhausted) << status;
+  EXPECT_EQ(sent, client::kMaxUnackedSteering);
+  EXPECT_TRUE((*stream)->Finish().ok());
+  EXPECT_EQ((*stream)->SetControl(walk).code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_TRUE(client->CloseSession(session).ok());
 }
 
