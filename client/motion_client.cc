@@ -52,7 +52,7 @@ class Timer {
       loop_->stop = true;
     }
     loop_->cv.notify_all();
-    if (std::this_thread::get_id() == thread_.get_id()) {
+    if (OnTimerThread()) {
       thread_.detach();  // the last reference was dropped by one of our own tasks
     } else {
       thread_.join();

@@ -95,9 +95,15 @@ struct MultiStream::State {
   std::vector<std::deque<StreamRequest>> unacked ABSL_GUARDED_BY(mu);
   size_t unacked_total ABSL_GUARDED_BY(mu) = 0;  // over every slot
 
-  void ClearUnackedLocked(uint32_t slot) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+  // Slot `slot`'s session has ended on the server: false if it was known to already. Its
+  // steering will never be acknowledged, and the slot is settled.
+  bool MarkEndedLocked(uint32_t slot) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+    if (ended[slot]) return false;
+    ended[slot] = true;
     unacked_total -= unacked[slot].size();
     unacked[slot].clear();
+    if (!CompleteLocked(slot)) ++settled;
+    return true;
   }
 
   void StartCall(const std::shared_ptr<State>& self);
@@ -407,10 +413,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         const v1::SessionEnded& e = read_->session_ended();
         if (e.slot() >= slots_.size()) break;
         const uint32_t slot = slots_[e.slot()];
-        if (s.ended[slot]) break;
-        s.ended[slot] = true;
-        s.ClearUnackedLocked(slot);
-        if (!s.CompleteLocked(slot)) ++s.settled;
+        if (!s.MarkEndedLocked(slot)) break;
         ended_now_.push_back(
             {slot, absl::Status(static_cast<absl::StatusCode>(e.code()), e.message())});
         break;
@@ -460,12 +463,8 @@ void MultiStream::State::StartCall(const std::shared_ptr<State>& self) {
   {
     tdbn::MutexLock lock(&mu);
     if (done) return;
-    if (finishing) {
-      Finalize(absl::OkStatus());
-      return;
-    }
-    // Nothing left to attach: every session ended or has all its frames.
-    if (settled == n) {
+    // Finishing, or nothing left to attach: every session ended or has all its frames.
+    if (finishing || settled == n) {
       Finalize(absl::OkStatus());
       return;
     }
@@ -532,12 +531,7 @@ void MultiStream::State::DropGoneAndStartCall(const std::shared_ptr<State>& self
           absl::Status(why.code(), absl::StrCat("StreamMotion(attach_many): ", why.message())));
       return;
     }
-    for (const auto& [slot, status] : gone) {
-      if (ended[slot]) continue;
-      ended[slot] = true;
-      ClearUnackedLocked(slot);
-      if (!CompleteLocked(slot)) ++settled;
-    }
+    for (const auto& [slot, status] : gone) MarkEndedLocked(slot);  // open: no call runs
   }
   // No call is running: these are still one callback at a time.
   if (options.on_session_ended) {

@@ -213,7 +213,7 @@ class StreamReactor final : public StreamReactorBase {
     {
       tdbn::MutexLock lock(&mu_);
       if (finished_) return;
-      if (!attach_committed_) {
+      if (sessions_.empty()) {
         // Ended while the attach_many was still attaching the later sessions: reported right
         // after the attach reply (CommitAttach).
         ended_before_commit_.emplace_back(slot, status);
@@ -326,10 +326,7 @@ class StreamReactor final : public StreamReactorBase {
       slot_ended_.assign(attached.size(), false);
       multi_ = multi;
       pack_acks_ = multi && request_.attach_many().pack_acks();
-      attach_committed_ = true;
-      for (const auto& [slot, status] : ended_before_commit_) {
-        if (slot < slot_ended_.size()) SlotEndedLocked(slot, status);
-      }
+      for (const auto& [slot, status] : ended_before_commit_) SlotEndedLocked(slot, status);
       ended_before_commit_.clear();
     }
     for (const AttachedSession& a : attached) LogAttach(*a.session, a.wire.first_frame());
@@ -678,8 +675,7 @@ class StreamReactor final : public StreamReactorBase {
   std::optional<grpc::Status> pending_finish_ ABSL_GUARDED_BY(mu_);
   // The stream ends with this once pending_ is written (FinishAfterRepliesLocked).
   std::optional<grpc::Status> finish_after_replies_ ABSL_GUARDED_BY(mu_);
-  bool reads_held_ ABSL_GUARDED_BY(mu_) = false;        // no read outstanding: pending_ is full
-  bool attach_committed_ ABSL_GUARDED_BY(mu_) = false;  // CommitAttach has run
+  bool reads_held_ ABSL_GUARDED_BY(mu_) = false;  // no read outstanding: pending_ is full
   // attach_many slots whose session ended before CommitAttach, with why.
   std::vector<std::pair<uint32_t, absl::Status>> ended_before_commit_ ABSL_GUARDED_BY(mu_);
   int64_t writes_done_ ABSL_GUARDED_BY(mu_) = 0;

@@ -184,17 +184,18 @@ int64_t Session::Pause(int64_t now_ns) {
 
 int64_t Session::Resume(int64_t now_ns) {
   tdbn::MutexLock lock(&mu_);
+  // The schedule's anchor, even mid-step: clients time the frames from it (Ack.applies_from_frame).
+  // It is the first frame the stream gets: frames being made again after a rewind (below
+  // deliver_from_) are not sent, so they are not paced either, as at an attach.
+  const int64_t anchor = std::max(next_frame_, deliver_from_);
   if (paused_) {
     paused_ = false;
     schedule_start_ns_ = now_ns;  // the realtime schedule restarts: no burst of "missed" frames
-    // From the first frame the stream gets: frames being made again after a rewind (below
-    // deliver_from_) are not sent, so they are not paced either, as at an attach.
-    schedule_first_ = std::max(next_frame_, deliver_from_);
+    schedule_first_ = anchor;
     WakeLoopLocked();
   }
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
-  // The schedule's anchor, even mid-step: clients time the frames from it (Ack.applies_from_frame).
-  return std::max(next_frame_, deliver_from_);
+  return anchor;
 }
 
 int64_t Session::RetainedFromLocked() const {

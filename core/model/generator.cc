@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
@@ -270,6 +271,17 @@ void Generator::BlendTransition(const float* previous_control_features, float* f
   }
 }
 
+namespace {
+
+// The seed-clip frames f whose replay, starting at f + 1 - delay, stays inside a clip of `frames`
+// frames for `duration` frames: [lo, hi], empty when lo > hi.
+std::pair<int, int> ReplayMatchRange(int frames, int delay_frames, int duration_frames) {
+  return {std::max(delay_frames - 1, 0),
+          std::min(frames - 1, frames - duration_frames + delay_frames - 1)};
+}
+
+}  // namespace
+
 absl::Status Generator::CheckPerturb(int delay_frames, int duration_frames) const {
   if (delay_frames < 0 || delay_frames > 100000 || duration_frames < 1 ||
       duration_frames > 100000) {
@@ -278,10 +290,7 @@ absl::Status Generator::CheckPerturb(int delay_frames, int duration_frames) cons
   }
   const Model::SeedClip& clip = model_->seed_clips[seed_clip_];
   const int frames = static_cast<int>(clip.codes.cols());
-  // The replay starts at f + 1 - delay for a matched frame f of the clip (Perturb) and must stay
-  // inside it for `duration` frames: some f in [lo, hi].
-  const int lo = std::max(delay_frames - 1, 0);
-  const int hi = std::min(frames - 1, frames - duration_frames + delay_frames - 1);
+  const auto [lo, hi] = ReplayMatchRange(frames, delay_frames, duration_frames);
   if (lo > hi) {
     return absl::InvalidArgumentError(absl::StrCat("perturb: seed clip ", clip.name, " (", frames,
                                                    " frames) is too short for delay ", delay_frames,
@@ -296,12 +305,11 @@ absl::Status Generator::Perturb(data::BodyPart part, int delay_frames, int durat
   if (absl::Status s = CheckPerturb(delay_frames, duration_frames); !s.ok()) return s;
   const Model& m = *model_;
   const MatrixF& codes = m.seed_clips[seed_clip_].codes;
-  const int frames = static_cast<int>(codes.cols());
   const int offset = PartOffset(m, p);
   const int size = static_cast<int>(m.parts[p].c.size());
   // The matched frame f is the seed-clip frame in phase with the latest code.
-  const int lo = std::max(delay_frames - 1, 0);
-  const int hi = std::min(frames - 1, frames - duration_frames + delay_frames - 1);
+  const auto [lo, hi] =
+      ReplayMatchRange(static_cast<int>(codes.cols()), delay_frames, duration_frames);
   int best = lo;
   float best_distance = std::numeric_limits<float>::infinity();
   for (int f = lo; f <= hi; ++f) {
