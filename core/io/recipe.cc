@@ -8,7 +8,9 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/io/model_file.h"
 #include "core/util/file.h"
+#include "core/util/utf8.h"
 #include "google/protobuf/io/tokenizer.h"
 #include "google/protobuf/text_format.h"
 #include "tdbn/file/v1/recipe.pb.h"
@@ -125,6 +127,12 @@ absl::Status ReadSchedule(const tdbn::file::v1::Schedule& s, const Locator& at,
   return absl::OkStatus();
 }
 
+// proto3 strings must be UTF-8; a name that is not could be trained on but never written.
+absl::Status CheckUtf8(const std::string& value, const std::string& where, const char* field) {
+  if (util::IsValidUtf8(value)) return absl::OkStatus();
+  return Error(where, absl::StrCat(field, " is not valid UTF-8"));
+}
+
 std::string ResolvePath(const std::string& path, const std::filesystem::path& base) {
   const std::filesystem::path p(path);
   if (p.is_absolute()) return path;
@@ -137,6 +145,8 @@ absl::Status ReadClip(const tdbn::file::v1::Clip& c, const Locator& at,
   if (c.motion().empty()) return Error(at.At("motion"), "clip has no motion (AMC) file");
   if (c.skeleton().empty()) return Error(at.At("skeleton"), "clip has no skeleton (ASF) file");
   if (c.label().empty()) return Error(at.At("label"), "clip has no label");
+  TDBN_RETURN_IF_ERROR(CheckUtf8(c.label(), at.At("label"), "label"));
+  TDBN_RETURN_IF_ERROR(CheckUtf8(c.name(), at.At("name"), "name"));
   out->label = c.label();
   out->skeleton_path = ResolvePath(c.skeleton(), base);
   out->motion_path = ResolvePath(c.motion(), base);
@@ -173,6 +183,36 @@ absl::Status ReadClip(const tdbn::file::v1::Clip& c, const Locator& at,
   return absl::OkStatus();
 }
 
+// The CRBM's weights alone (W, A and B) must fit in a model file, or training would run for
+// hours and then fail to write; a recipe far past that would not even fit in memory.
+absl::Status CheckModelSize(const Recipe& r, const Locator& layers, const Locator& control) {
+  std::set<std::string> labels;
+  for (const RecipeClip& clip : r.clips) labels.insert(clip.label);
+  const model::TrainingConfig& t = r.training;
+  const int64_t n = static_cast<int64_t>(labels.size());
+  const int64_t controls = n == 1   ? 0
+                           : n == 2 ? t.gait_control_units
+                                    : n * t.control_units_per_motion;
+  const int64_t hidden = controls + t.num_free_hidden;
+  constexpr int64_t kMaxHidden = 1 << 16;  // Model::Validate's bound
+  if (hidden > kMaxHidden) {
+    return Error(control.At(n == 2 ? "gait_units" : "units_per_motion"),
+                 absl::StrCat(n, " labels make ", controls, " control units and ",
+                              t.num_free_hidden, " free ones, over the limit of ", kMaxHidden));
+  }
+  const int64_t code = int64_t{data::kNumBodyParts} * t.part_hidden;
+  const int64_t past = int64_t{t.order} * code;
+  const int64_t bytes = int64_t{sizeof(float)} * (code * past + hidden * past + code * hidden);
+  const int64_t limit = kMaxModelFileBytes - kModelHeaderBytes;
+  if (bytes > limit) {
+    return Error(layers.At("order"),
+                 absl::StrCat("layers.part_hidden ", t.part_hidden, " and layers.order ", t.order,
+                              " make CRBM weights of ", bytes,
+                              " bytes, over the model file's limit of ", limit));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& filename,
@@ -194,6 +234,7 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
   r.text = std::string(text);
   r.name = proto.name();
   if (r.name.empty()) return Error(filename, "recipe has no name");
+  TDBN_RETURN_IF_ERROR(CheckUtf8(r.name, at.At("name"), "name"));
 
   TDBN_RETURN_IF_ERROR(
       Pick(proto.has_fps(), proto.fps(), 40.0, 1.0, 1000.0, at, "fps", "", &r.dataset.fps));
@@ -218,18 +259,28 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
                    absl::StrCat("clip ", clip.name, " is captured at ", clip.capture_fps,
                                 " fps, below the model's ", r.dataset.fps, " fps"));
     }
+    // data::Resample keeps every k-th frame (after a low-pass), so the rates must divide.
+    const double ratio = clip.capture_fps / r.dataset.fps;
+    if (std::abs(ratio - std::round(ratio)) > 1e-6 * ratio) {
+      return Error(clip_at.At("capture_fps"),
+                   absl::StrCat("clip ", clip.name, " is captured at ", clip.capture_fps,
+                                " fps, which is not a whole multiple of the model's ",
+                                r.dataset.fps, " fps"));
+    }
     r.clips.push_back(std::move(clip));
   }
 
   model::TrainingConfig& t = r.training;
   const Locator layers = at.Nested("layers");
   const tdbn::file::v1::Layers& l = proto.layers();
-  TDBN_RETURN_IF_ERROR(Pick(l.has_part_hidden(), l.part_hidden(), t.part_hidden, 1, 10000, layers,
+  // The ranges TrainTdbn accepts, so that a recipe it would refuse is refused here, before any
+  // clip is read.
+  TDBN_RETURN_IF_ERROR(Pick(l.has_part_hidden(), l.part_hidden(), t.part_hidden, 1, 4096, layers,
                             "part_hidden", "layers.", &t.part_hidden));
-  TDBN_RETURN_IF_ERROR(Pick(l.has_free_hidden(), l.free_hidden(), t.num_free_hidden, 0, 10000,
+  TDBN_RETURN_IF_ERROR(Pick(l.has_free_hidden(), l.free_hidden(), t.num_free_hidden, 0, 4096,
                             layers, "free_hidden", "layers.", &t.num_free_hidden));
-  TDBN_RETURN_IF_ERROR(
-      Pick(l.has_order(), l.order(), t.order, 1, 100, layers, "order", "layers.", &t.order));
+  TDBN_RETURN_IF_ERROR(Pick(l.has_order(), l.order(), t.order, 1, model::kMaxOrder, layers, "order",
+                            "layers.", &t.order));
   switch (l.part_decoder()) {
     case tdbn::file::v1::PART_DECODER_UNSPECIFIED:
     case tdbn::file::v1::PART_DECODER_TIED:
@@ -244,11 +295,12 @@ absl::StatusOr<Recipe> ParseRecipe(std::string_view text, const std::string& fil
   }
   const Locator control = at.Nested("control");
   const tdbn::file::v1::ControlLayer& c = proto.control();
-  TDBN_RETURN_IF_ERROR(Pick(c.has_gait_units(), c.gait_units(), t.gait_control_units, 1, 10000,
+  TDBN_RETURN_IF_ERROR(Pick(c.has_gait_units(), c.gait_units(), t.gait_control_units, 1, 4096,
                             control, "gait_units", "control.", &t.gait_control_units));
   TDBN_RETURN_IF_ERROR(Pick(c.has_units_per_motion(), c.units_per_motion(),
-                            t.control_units_per_motion, 1, 10000, control, "units_per_motion",
+                            t.control_units_per_motion, 1, 4096, control, "units_per_motion",
                             "control.", &t.control_units_per_motion));
+  TDBN_RETURN_IF_ERROR(CheckModelSize(r, layers, control));
   TDBN_RETURN_IF_ERROR(ReadSchedule(proto.part_rbm(), at.Nested("part_rbm"), "part_rbm",
                                     /*conditioned_on_past=*/false, &t.part_rbm));
   TDBN_RETURN_IF_ERROR(ReadSchedule(proto.crbm(), at.Nested("crbm"), "crbm",

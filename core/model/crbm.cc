@@ -89,7 +89,7 @@ absl::StatusOr<CrbmParams> TrainCrbm(absl::Span<const CrbmSequence> sequences,
                                      const CrbmShape& shape, const CdOptions& options,
                                      const EpochCallback& on_epoch) {
   if (absl::Status s = ValidateCdOptions(options); !s.ok()) return s;
-  if (shape.order < 1 || shape.order > 64) {
+  if (shape.order < 1 || shape.order > kMaxOrder) {
     return absl::InvalidArgumentError(absl::StrCat("CRBM order ", shape.order, " out of range"));
   }
   if (shape.num_control < 0 || shape.num_free_hidden < 0 ||

@@ -90,7 +90,7 @@ absl::Status Model::Validate() const {
 
   const int nv = code_size();
   const CrbmParams& c = crbm;
-  if (c.order < 1 || c.order > 64) {
+  if (c.order < 1 || c.order > kMaxOrder) {
     return absl::InvalidArgumentError(absl::StrCat("model: crbm.order ", c.order, " out of range"));
   }
   if (c.num_control < 0 || c.num_free_hidden < 0 || c.num_control + c.num_free_hidden > kMaxUnits) {

@@ -36,6 +36,9 @@ struct LinearDecoder {
   bool tied() const { return w.size() == 0; }
 };
 
+// The longest past a CRBM may condition on (frames).
+inline constexpr int kMaxOrder = 64;
+
 // Binary visible (the parts' codes), `order` past-visible layers with directed edges to the visible
 // (A) and hidden (B) layers. Hidden = control units (clamped to a pattern) then free units.
 struct CrbmParams {

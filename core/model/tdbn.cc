@@ -81,7 +81,14 @@ absl::StatusOr<Model> TrainTdbn(const data::Dataset& dataset, const TrainingConf
   if (config.gait_control_units < 1 || config.gait_control_units > 4096 ||
       config.control_units_per_motion < 1 || config.control_units_per_motion > 4096 ||
       config.num_free_hidden < 0 || config.num_free_hidden > 4096) {
-    return absl::InvalidArgumentError("training: control / hidden unit counts out of range");
+    return absl::InvalidArgumentError(absl::StrCat(
+        "training: control / hidden unit counts out of range [1, 4096] (gait units ",
+        config.gait_control_units, ", units per motion ", config.control_units_per_motion,
+        ", free hidden ", config.num_free_hidden, " in [0, 4096])"));
+  }
+  if (config.order < 1 || config.order > kMaxOrder) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("training: order ", config.order, " out of range [1, ", kMaxOrder, "]"));
   }
   int num_frames = 0;
   for (const data::Clip& clip : dataset.clips) {
@@ -97,6 +104,13 @@ absl::StatusOr<Model> TrainTdbn(const data::Dataset& dataset, const TrainingConf
     if (!clip.features.allFinite()) {
       return absl::InvalidArgumentError(
           absl::StrCat("training: clip ", clip.name, " has NaN or Inf features"));
+    }
+    // Each clip becomes a seed clip, which needs a past of `order` frames and one to follow it;
+    // found out here, before training, rather than by Model::Validate after it.
+    if (clip.features.rows() <= config.order) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "training: clip ", clip.name, " has ", clip.features.rows(), " frames at ", dataset.fps,
+          " fps, and order ", config.order, " needs more than ", config.order));
     }
     num_frames += static_cast<int>(clip.features.rows());
   }

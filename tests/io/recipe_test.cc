@@ -219,7 +219,36 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"slow_capture",
                 "name: \"x\"\nclips { skeleton: \"../data/cmu/35.asf\" motion: "
                 "\"../data/cmu/35_01.amc\" label: \"walk\" capture_fps: 30 }\n",
-                "models/bad.recipe:2:", "below the model's 40 fps"}),
+                "models/bad.recipe:2:", "below the model's 40 fps"},
+        BadCase{"capture_not_a_multiple",
+                "name: \"x\"\nclips { skeleton: \"../data/cmu/35.asf\" motion: "
+                "\"../data/cmu/35_01.amc\" label: \"walk\"\n  capture_fps: 100 }\n",
+                "models/bad.recipe:3:3", "not a whole multiple of the model's 40 fps"},
+        BadCase{"order_past_the_trainer", "name: \"x\"\n" CLIP "layers { order: 65 }\n",
+                "models/bad.recipe:3:", "layers.order is 65, must be in [1, 64]"},
+        BadCase{"part_hidden_past_the_trainer",
+                "name: \"x\"\n" CLIP "layers { part_hidden: 5000 }\n",
+                "models/bad.recipe:3:", "layers.part_hidden is 5000, must be in [1, 4096]"},
+        BadCase{"free_hidden_past_the_trainer",
+                "name: \"x\"\n" CLIP "layers { free_hidden: 5000 }\n",
+                "models/bad.recipe:3:", "layers.free_hidden is 5000"},
+        // 2,500 code units x 22 past frames: 550 MB of A alone, over the file's 512 MiB.
+        BadCase{"crbm_too_big_for_a_model_file",
+                "name: \"x\"\n" CLIP "layers {\n  part_hidden: 500\n  order: 22\n}\n",
+                "models/bad.recipe:5:3", "over the model file's limit"},
+        // 4,096 x 5 code units x 64 frames would be ~430 GB: refused, not allocated.
+        BadCase{"crbm_far_too_big", "name: \"x\"\n" CLIP "layers { part_hidden: 4096 order: 64 }\n",
+                "models/bad.recipe:3:", "make CRBM weights of"},
+        BadCase{"label_not_utf8",
+                "name: \"x\"\nclips { skeleton: \"../data/cmu/35.asf\" motion: "
+                "\"../data/cmu/35_01.amc\"\n  label: \"w\\xffalk\" }\n",
+                "models/bad.recipe:3:3", "label is not valid UTF-8"},
+        BadCase{"clip_name_not_utf8",
+                "name: \"x\"\nclips { skeleton: \"../data/cmu/35.asf\" motion: "
+                "\"../data/cmu/35_01.amc\" label: \"walk\"\n  name: \"a\\xc3\" }\n",
+                "models/bad.recipe:3:3", "name is not valid UTF-8"},
+        BadCase{"name_not_utf8", "name: \"\\xed\\xa0\\x80\"\n" CLIP,
+                "models/bad.recipe:1:", "name is not valid UTF-8"}),
     [](const ::testing::TestParamInfo<BadCase>& info) { return std::string(info.param.name); });
 
 TEST(RecipeTest, ReadRecipeFileReportsAMissingRecipe) {

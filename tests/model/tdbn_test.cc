@@ -10,12 +10,14 @@
 #include <vector>
 
 #include "core/model/generator.h"
+#include "gmock/gmock.h"
 #include "tests/model/synthetic.h"
 
 namespace tdbn::model {
 namespace {
 
 using testing::DominantPeriod;
+using ::testing::HasSubstr;
 using testing::PeriodicDataset;
 using testing::SmallConfig;
 
@@ -141,6 +143,25 @@ TEST(TdbnTest, RejectsBadDatasets) {
   data::Dataset label = PeriodicDataset({20});
   label.clips[0].label_index = 5;
   EXPECT_EQ(TrainTdbn(label, SmallConfig(1)).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+// A clip too short to seed generation is refused before the part RBMs train, not by
+// Model::Validate after the whole run.
+TEST(TdbnTest, RefusesAClipNoLongerThanTheOrderBeforeTraining) {
+  data::Dataset dataset = PeriodicDataset({20});
+  dataset.clips[1].features.conservativeResize(3, Eigen::NoChange);
+  TrainingConfig config = SmallConfig(1);
+  ASSERT_EQ(config.order, 3);
+  int epochs_run = 0;
+  absl::StatusOr<Model> model =
+      TrainTdbn(dataset, config, [&](const TrainingProgress&) { ++epochs_run; });
+  ASSERT_EQ(model.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(model.status().message()), HasSubstr("has 3 frames"));
+  EXPECT_THAT(std::string(model.status().message()), HasSubstr("order 3 needs more than 3"));
+  EXPECT_EQ(epochs_run, 0);
+  config.order = 65;
+  EXPECT_EQ(TrainTdbn(PeriodicDataset({100}), config).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace
