@@ -175,6 +175,35 @@ TEST_F(TrainCliTest, FailuresExitNonZeroWithOneLineAndNoFile) {
       "no/such/dir");
   EXPECT_FALSE(fs::exists(out));
   EXPECT_FALSE(fs::exists(Path("no")));
+
+  // An --out that is a directory is refused before training, not by the rename after it.
+  fs::create_directory(Path("outdir"));
+  const ToolRun into_dir = Train("--recipe " + tiny + " --out " + Path("outdir"));
+  ExpectOneLineError(into_dir, "it is a directory");
+  EXPECT_EQ(into_dir.err.find("epoch"), std::string::npos) << into_dir.err;
+}
+
+// One AMC file listed at two capture rates is two clips of different lengths: the parse cache
+// must not hand the second the first's frame rate.
+TEST_F(TrainCliTest, OneFileAtTwoCaptureRatesIsResampledAtEach) {
+  const std::string data = fs::absolute("data/cmu").string();
+  const std::string recipe = WriteRecipe(
+      "rates.recipe",
+      absl::StrCat(
+          "name: \"rates\"\n", "clips { skeleton: \"", data, "/35.asf\" motion: \"", data,
+          "/35_01.amc\" label: \"walk\" }\n", "clips { skeleton: \"", data, "/35.asf\" motion: \"",
+          data, "/35_01.amc\" label: \"run\" name: \"double\" capture_fps: 240 }\n",
+          "layers { part_hidden: 4 }\n", "part_rbm { epochs: 2 }\n", "crbm { epochs: 2 }\n"));
+  const std::string out = Path("rates.tdbn");
+  ToolRun run = Train(absl::StrCat("--recipe ", recipe, " --out ", out, " --quiet"));
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  absl::StatusOr<model::Model> m = ReadModelFile(out);
+  ASSERT_TRUE(m.ok()) << m.status();
+  ASSERT_EQ(m->seed_clips.size(), 2u);
+  // 358 frames at 120 fps -> 120 at 40 fps; read as 240 fps -> 60.
+  EXPECT_EQ(m->seed_clips[0].codes.cols(), 120);
+  EXPECT_EQ(m->seed_clips[1].name, "double");
+  EXPECT_EQ(m->seed_clips[1].codes.cols(), 60);
 }
 
 }  // namespace

@@ -75,6 +75,10 @@ int main(int argc, char** argv) {
       return Fail(absl::NotFoundError(
           absl::StrCat("cannot write ", out_path, ": directory ", dir, " does not exist")));
     }
+    if (std::filesystem::is_directory(out_path, ec)) {
+      return Fail(absl::InvalidArgumentError(
+          absl::StrCat("cannot write ", out_path, ": it is a directory")));
+    }
     if (access(dir.c_str(), W_OK) != 0) {
       return Fail(absl::PermissionDeniedError(
           absl::StrCat("cannot write ", out_path, ": directory ", dir, " is not writable")));

@@ -82,8 +82,10 @@ absl::StatusOr<model::Model> TrainFromRecipe(const io::Recipe& recipe,
       if (!parsed.ok()) return WithContext(parsed.status(), context);
       skeleton = skeletons.emplace(clip.skeleton_path, *std::move(parsed)).first;
     }
-    // The same AMC file may be read against one skeleton only; key by both to be safe.
-    const std::string motion_key = clip.motion_path + "\n" + clip.skeleton_path;
+    // One parse per (file, skeleton, capture rate): the rate sets the parsed motion's fps, so
+    // two clips of one file at different rates must not share it.
+    const std::string motion_key =
+        absl::StrCat(clip.motion_path, "\n", clip.skeleton_path, "\n", clip.capture_fps);
     auto motion = motions.find(motion_key);
     if (motion == motions.end()) {
       absl::StatusOr<std::string> text = files.Read(clip.motion_path);
