@@ -13,6 +13,7 @@
 #include "core/util/sha256.h"
 #include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
+#include "google/protobuf/wire_format_lite.h"
 #include "tdbn/file/v1/model.pb.h"
 
 namespace tdbn::io {
@@ -32,6 +33,79 @@ uint64_t GetLittleEndian(std::string_view bytes, size_t offset, int size) {
     value |= uint64_t{static_cast<uint8_t>(bytes[offset + i])} << (8 * i);
   }
   return value;
+}
+
+using google::protobuf::Descriptor;
+using google::protobuf::FieldDescriptor;
+using google::protobuf::internal::WireFormatLite;
+
+// A parse allocates per message, string, unknown field and varint element, at up to ~100 times
+// their 2 bytes on the wire: a small file of empty messages could take gigabytes before any
+// check ran. Packed floats (the weights, nearly all of a real model) cost what they weigh and
+// are not counted. A model this library writes holds a few thousand counted elements.
+constexpr int64_t kMaxPayloadElements = int64_t{1} << 20;
+
+bool CountVarints(std::string_view bytes, int64_t* budget) {
+  for (char c : bytes) {
+    if ((static_cast<uint8_t>(c) & 0x80) == 0 && --*budget < 0) return false;
+  }
+  return true;
+}
+
+// Walks the wire format against the schema, counting what a parse would allocate one by one.
+// Malformed input ends the walk without an error: ParseFromArray then says what is wrong.
+bool WithinElementBudget(std::string_view payload, google::protobuf::io::CodedInputStream* in,
+                         const Descriptor* type, int64_t* budget) {
+  while (true) {
+    const uint32_t tag = in->ReadTag();
+    if (tag == 0) return true;
+    const FieldDescriptor* field = type->FindFieldByNumber(static_cast<int>(tag >> 3));
+    bool counted = field == nullptr || field->is_repeated();
+    switch (WireFormatLite::GetTagWireType(tag)) {
+      case WireFormatLite::WIRETYPE_VARINT: {
+        uint64_t ignored;
+        if (!in->ReadVarint64(&ignored)) return true;
+        break;
+      }
+      case WireFormatLite::WIRETYPE_FIXED64:
+        if (!in->Skip(8)) return true;
+        break;
+      case WireFormatLite::WIRETYPE_FIXED32:
+        if (!in->Skip(4)) return true;
+        break;
+      case WireFormatLite::WIRETYPE_LENGTH_DELIMITED: {
+        uint32_t length;
+        if (!in->ReadVarint32(&length)) return true;
+        const int position = in->CurrentPosition();
+        if (length > payload.size() - static_cast<size_t>(position)) return true;
+        if (field != nullptr && field->type() == FieldDescriptor::TYPE_MESSAGE) {
+          if (--*budget < 0) return false;
+          const auto limit = in->PushLimit(static_cast<int>(length));
+          if (!WithinElementBudget(payload, in, field->message_type(), budget)) return false;
+          in->PopLimit(limit);
+          if (in->CurrentPosition() != position + static_cast<int>(length)) return true;
+          continue;
+        }
+        if (field != nullptr && field->is_repeated() &&
+            field->cpp_type() != field->CPPTYPE_STRING) {
+          // Packed: floats are free, varints count one per element.
+          counted = false;
+          if (field->type() != FieldDescriptor::TYPE_FLOAT &&
+              field->type() != FieldDescriptor::TYPE_DOUBLE &&
+              !CountVarints(payload.substr(position, length), budget)) {
+            return false;
+          }
+        } else {
+          counted = true;  // a string, bytes, or an unknown field kept as bytes
+        }
+        if (!in->Skip(static_cast<int>(length))) return true;
+        break;
+      }
+      default:
+        return true;  // groups: not proto3; the parse decides
+    }
+    if (counted && --*budget < 0) return false;
+  }
 }
 
 // Both the file-level checks (skeleton, layout) and the model's own (what generation relies on).
@@ -128,6 +202,16 @@ absl::StatusOr<model::Model> ParseModelFile(std::string_view bytes) {
   const std::array<uint8_t, 32> digest = util::Sha256Digest(payload);
   if (std::memcmp(digest.data(), bytes.data() + kDigestOffset, digest.size()) != 0) {
     return absl::DataLossError("checksum mismatch: the tdbn model file is corrupted");
+  }
+  {
+    google::protobuf::io::CodedInputStream in(reinterpret_cast<const uint8_t*>(payload.data()),
+                                              static_cast<int>(payload.size()));
+    int64_t budget = kMaxPayloadElements;
+    if (!WithinElementBudget(payload, &in, tdbn::file::v1::Model::descriptor(), &budget)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("model payload holds more than ", kMaxPayloadElements,
+                       " messages, strings and integers: not a model file this library writes"));
+    }
   }
   tdbn::file::v1::Model proto;
   if (!proto.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {

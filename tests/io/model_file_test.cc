@@ -1,6 +1,7 @@
 #include "core/io/model_file.h"
 
 #include <stdlib.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -217,6 +218,41 @@ TEST(ModelFileTest, AbsurdDeclaredLengthIsRejectedBeforeAnyAllocation) {
   }
 }
 
+// Tag and length of a length-delimited field, then its bytes.
+std::string Field(int number, const std::string& bytes) {
+  std::string out(1, static_cast<char>(number << 3 | 2));
+  for (uint64_t n = bytes.size();; n >>= 7) {
+    out.push_back(static_cast<char>((n & 0x7f) | (n >= 0x80 ? 0x80 : 0)));
+    if (n < 0x80) break;
+  }
+  return out + bytes;
+}
+
+int64_t PeakRssKiB() {
+  struct rusage usage;
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss;
+}
+
+// 16 MB of empty bones (two bytes each) used to become ~1.4 GB of parsed messages before any
+// check; such a payload is refused before it is parsed.
+TEST(ModelFileTest, APayloadOfMillionsOfTinyElementsIsRefusedBeforeParsing) {
+  const int64_t before = PeakRssKiB();
+  std::string bones;
+  for (int i = 0; i < 8'000'000; ++i) bones += Field(5, "");               // Skeleton.bones
+  absl::StatusOr<model::Model> r = ParseModelFile(Wrap(Field(2, bones)));  // Model.skeleton
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(r.status().message(), HasSubstr("messages, strings and integers"));
+
+  // The same in one packed field: 16M children indices, one byte each.
+  std::string children = Field(9, std::string(16'000'000, '\x01'));  // Bone.children
+  r = ParseModelFile(Wrap(Field(2, Field(5, children))));
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(r.status().message(), HasSubstr("messages, strings and integers"));
+  // The payloads and their files (~100 MB together), not what parsing them would take.
+  EXPECT_LT(PeakRssKiB() - before, 200 * 1024);
+}
+
 // Each mutation breaks one invariant of a model; the file holding it must be refused on load
 // (with a valid checksum, so only the consistency check can catch it) and refused on save.
 TEST(ModelFileTest, ShapeInconsistentModelsAreRefusedOnLoadAndSave) {
@@ -273,6 +309,26 @@ TEST(ModelFileTest, ShapeInconsistentModelsAreRefusedOnLoadAndSave) {
          m->skeleton.bones[2].children = {1};
        },
        "cycle"},
+      {"child listed twice",
+       [](model::Model* m) {
+         m->skeleton.bones[1].children = {2, 2};
+       },
+       "bone 2 is listed as a child twice"},
+      {"child not listed",
+       [](model::Model* m) {
+         m->skeleton.bones[0].children = {4, 1};
+       },
+       "lists 4 children for 5"},
+      {"channel twice", [](model::Model* m) { m->layout.joint_channels[1].dof = mocap::Dof::kRx; },
+       "joint channel 1 repeats"},
+      {"feature name twice",
+       [](model::Model* m) { m->layout.feature_names[3] = m->layout.feature_names[2]; },
+       "feature 3 has an empty or duplicate name"},
+      {"empty feature name", [](model::Model* m) { m->layout.feature_names[0].clear(); },
+       "feature 0 has an empty"},
+      {"seed clip name twice",
+       [](model::Model* m) { m->seed_clips[1].name = m->seed_clips[0].name; },
+       "has an empty or duplicate name"},
       {"crbm order", [](model::Model* m) { m->crbm.order = 0; }, "order 0"},
       {"fps", [](model::Model* m) { m->fps = 0; }, "fps"},
       {"no seed clips", [](model::Model* m) { m->seed_clips.clear(); }, "no seed clips"},
