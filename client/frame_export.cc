@@ -98,10 +98,20 @@ absl::StatusOr<mocap::Skeleton> SkeletonFromProto(const v1::Skeleton& proto) {
       bone.dofs.push_back(*dof);
     }
     bone.parent = b.parent();
-    if (i == 0 ? bone.parent != -1 : (bone.parent < 0 || bone.parent >= i)) {
+    // Any order that is a tree: an ASF may list a bone before its parent.
+    if (i == 0 ? bone.parent != -1 : (bone.parent < 0 || bone.parent >= n || bone.parent == i)) {
       return fail(absl::StrCat("bad parent index ", bone.parent));
     }
     s.bones.push_back(std::move(bone));
+  }
+  for (int i = 1; i < n; ++i) {
+    int steps = 0;
+    for (int b = i; b != 0; b = s.bones[b].parent) {
+      if (++steps > n) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("skeleton bone ", i, " '", s.bones[i].name, "': in a parent cycle"));
+      }
+    }
   }
   // Children from the parents (the message's children lists are redundant; this keeps them
   // consistent by construction).

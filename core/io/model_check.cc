@@ -72,12 +72,33 @@ absl::Status CheckSkeleton(const mocap::Skeleton& s) {
       if (++steps > n) return Inconsistent(absl::StrCat("skeleton bone ", i, " is in a cycle"));
     }
   }
+  // The children lists must be exactly the inverse of the parents: walking them (forward
+  // kinematics, BVH export) visits each bone once.
+  size_t listed = 0;
+  for (const mocap::Bone& b : s.bones) listed += b.children.size();
+  std::vector<bool> seen(n, false);
+  for (const mocap::Bone& b : s.bones) {
+    for (int child : b.children) {
+      if (seen[child]) {
+        return Inconsistent(absl::StrCat("skeleton bone ", child, " is listed as a child twice"));
+      }
+      seen[child] = true;
+    }
+  }
+  if (listed != static_cast<size_t>(n - 1)) {
+    return Inconsistent(
+        absl::StrCat("skeleton lists ", listed, " children for ", n - 1, " non-root bones"));
+  }
   return absl::OkStatus();
 }
 
 absl::Status CheckLayout(const mocap::Skeleton& s, const data::ChannelLayout& layout) {
+  std::set<std::pair<int, mocap::Dof>> channels;
   for (size_t i = 0; i < layout.joint_channels.size(); ++i) {
     const mocap::Channel& c = layout.joint_channels[i];
+    if (!channels.insert({c.bone, c.dof}).second) {
+      return Inconsistent(absl::StrCat("layout joint channel ", i, " repeats an earlier one"));
+    }
     bool found = false;
     if (c.bone >= 0 && c.bone < static_cast<int>(s.bones.size())) {
       for (mocap::Dof dof : s.bones[c.bone].dofs) found |= dof == c.dof;
@@ -91,6 +112,12 @@ absl::Status CheckLayout(const mocap::Skeleton& s, const data::ChannelLayout& la
   if (static_cast<int>(layout.feature_names.size()) != num_features) {
     return Inconsistent(absl::StrCat("layout has ", layout.feature_names.size(),
                                      " feature names, expected ", num_features));
+  }
+  std::set<std::string> feature_names;
+  for (size_t i = 0; i < layout.feature_names.size(); ++i) {
+    if (layout.feature_names[i].empty() || !feature_names.insert(layout.feature_names[i]).second) {
+      return Inconsistent(absl::StrCat("layout feature ", i, " has an empty or duplicate name"));
+    }
   }
   std::vector<int> owner(num_features, -1);
   for (int part = 0; part < data::kNumBodyParts; ++part) {
@@ -178,7 +205,13 @@ absl::Status CheckModel(const model::Model& m) {
       return Inconsistent(what + " pattern has a value outside [0, 1]");
     }
   }
+  std::set<std::string> clip_names;
   for (const model::Model::SeedClip& clip : m.seed_clips) {
+    // A session names its start clip: two of one name would make that ambiguous.
+    if (clip.name.empty() || !clip_names.insert(clip.name).second) {
+      return Inconsistent(
+          absl::StrCat("seed clip \"", clip.name, "\" has an empty or duplicate name"));
+    }
     if (absl::Status s = CheckMatrix(clip.codes, code_size, clip.codes.cols(),
                                      absl::StrCat("seed clip \"", clip.name, "\" codes"));
         !s.ok()) {

@@ -101,11 +101,33 @@ TEST_F(FrameExportTest, SkeletonRoundTripsThroughProto) {
   }
 }
 
+// An ASF lists bones in :bonedata order, which need not put a parent first.
+TEST_F(FrameExportTest, ABoneMayComeBeforeItsParent) {
+  v1::Skeleton proto;
+  for (auto [name, parent] : {std::pair{"root", -1}, {"hand", 2}, {"arm", 0}}) {
+    v1::Bone* bone = proto.add_bones();
+    bone->set_name(name);
+    bone->set_parent(parent);
+    bone->set_length(1);
+  }
+  absl::StatusOr<mocap::Skeleton> s = SkeletonFromProto(proto);
+  ASSERT_TRUE(s.ok()) << s.status();
+  EXPECT_EQ(s->bones[0].children, std::vector<int>{2});
+  EXPECT_EQ(s->bones[2].children, std::vector<int>{1});
+  EXPECT_TRUE(s->bones[1].children.empty());
+}
+
 TEST_F(FrameExportTest, RejectsBrokenSkeletons) {
   v1::ModelInfo model = ModelFor(skeleton_, false);
   v1::Skeleton bad = model.skeleton();
-  bad.mutable_bones(3)->set_parent(7);
+  bad.mutable_bones(3)->set_parent(99);
   EXPECT_THAT(SkeletonFromProto(bad).status().message(), ::testing::HasSubstr("bad parent"));
+  bad = model.skeleton();
+  bad.mutable_bones(3)->set_parent(3);
+  EXPECT_THAT(SkeletonFromProto(bad).status().message(), ::testing::HasSubstr("bad parent"));
+  bad = model.skeleton();
+  bad.mutable_bones(1)->set_parent(2);  // bone 2's parent is bone 1
+  EXPECT_THAT(SkeletonFromProto(bad).status().message(), ::testing::HasSubstr("cycle"));
   bad = model.skeleton();
   bad.mutable_bones(2)->add_dofs(v1::DOF_UNSPECIFIED);
   EXPECT_FALSE(SkeletonFromProto(bad).ok());
