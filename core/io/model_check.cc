@@ -145,7 +145,10 @@ absl::Status CheckLayout(const mocap::Skeleton& s, const data::ChannelLayout& la
 }  // namespace
 
 absl::Status CheckModel(const model::Model& m) {
-  if (!std::isfinite(m.fps) || m.fps <= 0) return Inconsistent(absl::StrCat("fps is ", m.fps));
+  // The range a recipe allows; frame timestamps (index x 1e9 / fps) must not overflow.
+  if (!(m.fps >= 1 && m.fps <= 1000)) {
+    return Inconsistent(absl::StrCat("fps is ", m.fps, ", must be in [1, 1000]"));
+  }
   if (absl::Status s = CheckSkeleton(m.skeleton); !s.ok()) return s;
   if (absl::Status s = CheckLayout(m.skeleton, m.layout); !s.ok()) return s;
   const int num_features = m.layout.num_features();

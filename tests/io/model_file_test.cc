@@ -331,6 +331,8 @@ TEST(ModelFileTest, ShapeInconsistentModelsAreRefusedOnLoadAndSave) {
        "has an empty or duplicate name"},
       {"crbm order", [](model::Model* m) { m->crbm.order = 0; }, "order 0"},
       {"fps", [](model::Model* m) { m->fps = 0; }, "fps"},
+      {"fps tiny", [](model::Model* m) { m->fps = 1e-300; }, "fps is 1e-300"},
+      {"fps huge", [](model::Model* m) { m->fps = 1e6; }, "must be in [1, 1000]"},
       {"no seed clips", [](model::Model* m) { m->seed_clips.clear(); }, "no seed clips"},
       {"seed clip shorter than the order",
        [](model::Model* m) { m->seed_clips[1].codes.conservativeResize(Eigen::NoChange, 2); },
