@@ -81,51 +81,80 @@ std::string FormatBvh(const Skeleton& skeleton, const Motion& motion,
   return out;
 }
 
+namespace {
+
+// The hierarchy is free-form (braces may share lines), so it is read as a token stream. Tokens
+// are pulled a line at a time as the parser needs them, so malformed input is reported as soon as
+// it is reached, with memory bounded by one line's tokens rather than the whole hierarchy's.
+class HierarchyTokens {
+ public:
+  explicit HierarchyTokens(TextReader* reader) : reader_(reader) {}
+
+  // False at the MOTION line, at the end of input, or on a reader error (reader->status()).
+  bool Peek(absl::string_view* token) {
+    while (next_ >= line_tokens_.size()) {
+      if (saw_motion_) return false;
+      absl::string_view line;
+      if (!reader_->Next(&line)) return false;
+      TokensInto(line, &line_tokens_);
+      next_ = 0;
+      if (line_tokens_.empty()) continue;
+      any_ = true;
+      if (absl::AsciiStrToUpper(line_tokens_[0]) == "MOTION") {
+        saw_motion_ = true;
+        line_tokens_.clear();
+        return false;
+      }
+      line_ = reader_->line_number();
+    }
+    *token = line_tokens_[next_];
+    return true;
+  }
+  void Advance() { ++next_; }
+  // The line of the token Peek returns, or of the last token when there is none.
+  int line() const { return line_ > 0 ? line_ : reader_->line_number(); }
+  bool saw_motion() const { return saw_motion_; }
+  bool any() const { return any_; }
+
+ private:
+  TextReader* reader_;
+  std::vector<absl::string_view> line_tokens_;
+  size_t next_ = 0;
+  int line_ = 0;
+  bool saw_motion_ = false;
+  bool any_ = false;
+};
+
+}  // namespace
+
 absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filename) {
   TextReader reader(text, filename);
   BvhClip clip;
-  struct Token {
-    absl::string_view text;
-    int line;
-  };
-  // The hierarchy is free-form (braces may share lines), so it is read as a token stream.
-  std::vector<Token> tokens;
-  std::vector<absl::string_view> line_tokens;
-  absl::string_view line;
-  bool saw_motion = false;
-  bool any = false;
-  while (reader.Next(&line)) {
-    TokensInto(line, &line_tokens);
-    if (!line_tokens.empty()) any = true;
-    if (!line_tokens.empty() && absl::AsciiStrToUpper(line_tokens[0]) == "MOTION") {
-      saw_motion = true;
-      break;
-    }
-    for (absl::string_view t : line_tokens) tokens.push_back({t, reader.line_number()});
+  HierarchyTokens tokens(&reader);
+  absl::string_view token;
+  if (!tokens.Peek(&token)) {
+    if (!reader.status().ok()) return reader.status();
+    if (!tokens.any()) return reader.ErrorAt(std::max(1, reader.line_number()), "empty file");
   }
-  if (!reader.status().ok()) return reader.status();
-  if (!any) return reader.ErrorAt(std::max(1, reader.line_number()), "empty file");
 
-  size_t pos = 0;
   auto error_at_token = [&](absl::string_view message) {
-    const int l = pos < tokens.size()
-                      ? tokens[pos].line
-                      : (tokens.empty() ? reader.line_number() : tokens.back().line);
-    return reader.ErrorAt(l, message);
+    // A line the reader refused comes before anything the parser could say about it.
+    if (!reader.status().ok()) return reader.status();
+    return reader.ErrorAt(tokens.line(), message);
   };
   auto expect = [&](absl::string_view word) -> absl::Status {
-    if (pos >= tokens.size() || absl::AsciiStrToUpper(tokens[pos].text) != word) {
+    if (!tokens.Peek(&token) || absl::AsciiStrToUpper(token) != word) {
       return error_at_token(absl::StrCat("expected '", word, "'"));
     }
-    ++pos;
+    tokens.Advance();
     return absl::OkStatus();
   };
   auto read_vec3 = [&](Eigen::Vector3d* v) -> absl::Status {
     for (int i = 0; i < 3; ++i) {
-      if (pos >= tokens.size() || !ParseNumber(tokens[pos].text, &(*v)[i])) {
+      if (!tokens.Peek(&token) || !ParseNumber(token, &(*v)[i])) {
         return error_at_token("OFFSET needs 3 finite numbers");
       }
-      ++pos;
+      tokens.Advance();
     }
     return absl::OkStatus();
   };
@@ -135,28 +164,27 @@ absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filen
   std::vector<int> stack;  // open joints
   int num_channels = 0;
   auto open_joint = [&](int parent) -> absl::Status {
-    if (pos >= tokens.size()) return error_at_token("joint name missing");
+    if (!tokens.Peek(&token)) return error_at_token("joint name missing");
     if (clip.joints.size() >= kMaxBvhJoints) return error_at_token("too many joints");
     BvhJoint joint;
-    joint.name = std::string(tokens[pos].text);
+    joint.name = std::string(token);
     joint.parent = parent;
-    ++pos;
+    tokens.Advance();
     if (absl::Status s = expect("{"); !s.ok()) return s;
     if (absl::Status s = expect("OFFSET"); !s.ok()) return s;
     if (absl::Status s = read_vec3(&joint.offset); !s.ok()) return s;
-    if (pos < tokens.size() && absl::AsciiStrToUpper(tokens[pos].text) == "CHANNELS") {
-      ++pos;
+    if (tokens.Peek(&token) && absl::AsciiStrToUpper(token) == "CHANNELS") {
+      tokens.Advance();
       long n = 0;
-      if (pos >= tokens.size() || !ParseInt(tokens[pos].text, 0, 6, &n)) {
+      if (!tokens.Peek(&token) || !ParseInt(token, 0, 6, &n)) {
         return error_at_token("CHANNELS needs a count from 0 to 6");
       }
-      ++pos;
+      tokens.Advance();
       for (long k = 0; k < n; ++k) {
-        std::optional<BvhChannel> c =
-            pos < tokens.size() ? ParseChannel(tokens[pos].text) : std::nullopt;
+        std::optional<BvhChannel> c = tokens.Peek(&token) ? ParseChannel(token) : std::nullopt;
         if (!c) return error_at_token("expected a channel name (e.g. Zrotation)");
         joint.channels.push_back(*c);
-        ++pos;
+        tokens.Advance();
       }
     }
     joint.first_channel = num_channels;
@@ -167,16 +195,16 @@ absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filen
   };
   if (absl::Status s = open_joint(-1); !s.ok()) return s;
   while (!stack.empty()) {
-    if (pos >= tokens.size()) {
-      return error_at_token(saw_motion ? "MOTION before the hierarchy was closed"
-                                       : "file ends inside the hierarchy");
+    if (!tokens.Peek(&token)) {
+      return error_at_token(tokens.saw_motion() ? "MOTION before the hierarchy was closed"
+                                                : "file ends inside the hierarchy");
     }
-    const std::string word = absl::AsciiStrToUpper(tokens[pos].text);
+    const std::string word = absl::AsciiStrToUpper(token);
     if (word == "JOINT") {
-      ++pos;
+      tokens.Advance();
       if (absl::Status s = open_joint(stack.back()); !s.ok()) return s;
     } else if (word == "END") {
-      ++pos;
+      tokens.Advance();
       if (absl::Status s = expect("SITE"); !s.ok()) return s;
       if (absl::Status s = expect("{"); !s.ok()) return s;
       if (absl::Status s = expect("OFFSET"); !s.ok()) return s;
@@ -187,15 +215,18 @@ absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filen
       if (joint.end_site) return error_at_token("second End Site in one joint");
       joint.end_site = end;
     } else if (word == "}") {
-      ++pos;
+      tokens.Advance();
       stack.pop_back();
     } else {
-      return error_at_token(absl::StrCat("unexpected '", tokens[pos].text, "'"));
+      return error_at_token(absl::StrCat("unexpected '", token, "'"));
     }
   }
-  if (pos != tokens.size()) return error_at_token("text after the root joint's closing brace");
-  if (!saw_motion) return reader.ErrorAt(reader.line_number(), "missing MOTION section");
+  if (tokens.Peek(&token)) return error_at_token("text after the root joint's closing brace");
+  if (!reader.status().ok()) return reader.status();
+  if (!tokens.saw_motion()) return reader.ErrorAt(reader.line_number(), "missing MOTION section");
 
+  absl::string_view line;
+  std::vector<absl::string_view> line_tokens;
   // Frames: N / Frame Time: t
   long num_frames = -1;
   clip.frame_time = -1;

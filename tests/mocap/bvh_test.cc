@@ -145,5 +145,22 @@ TEST(BvhParseTest, BrokenInputs) {
   expect(edited("1 2 3 0 0 0 0 90 0\n", ""), "b.bvh:", "1 frames, header says 2");
 }
 
+// The hierarchy is checked as it is read: junk is reported where it starts, without tokenising
+// the rest of the file first (a 50 MB junk hierarchy took 854 MB and 3.6 s to say ':5:'). The
+// over-long line after the junk would be the first error if everything were read ahead.
+TEST(BvhParseTest, JunkHierarchyIsReportedBeforeTheRestIsRead) {
+  const std::string text = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\nx x x\n" +
+                           std::string(2 << 20, 'x') + "\n}\nMOTION\nFrames: 0\nFrame Time: 1\n";
+  const absl::Status s = ParseBvh(text, "j.bvh").status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << s;
+  EXPECT_THAT(std::string(s.message()), HasSubstr("j.bvh:5: unexpected 'x'")) << s;
+  // A refused line inside the hierarchy is still reported as such.
+  const absl::Status long_line =
+      ParseBvh("HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n" + std::string(2 << 20, ' ') + "}\n", "j.bvh")
+          .status();
+  EXPECT_THAT(std::string(long_line.message()), HasSubstr("j.bvh:5: line longer than"))
+      << long_line;
+}
+
 }  // namespace
 }  // namespace tdbn::mocap
