@@ -16,7 +16,9 @@
 namespace tdbn::mocap {
 
 struct BvhWriteOptions {
-  double scale = 1.0;  // ASF length units → BVH units (e.g. CMU: 0.45 in/unit * 2.54 cm/in)
+  // ASF length units → BVH units. CMU files say `length 0.45`: one unit is 1/0.45 in, so to
+  // centimetres the scale is 2.54 / 0.45 = 5.64.
+  double scale = 1.0;
 };
 
 // One JOINT per ASF bone (ROOT = ASF root), OFFSET = parent's length * direction, End Site on
