@@ -42,9 +42,11 @@ std::vector<absl::string_view> Tokens(absl::string_view line);
 // Tokens into a caller-owned vector (cleared first), so hot loops do not allocate.
 void TokensInto(absl::string_view line, std::vector<absl::string_view>* tokens);
 
-// Parses the whole token as a finite number with |value| <= kMaxMagnitude.
+// Parses the whole token as a finite decimal number with |value| <= kMaxMagnitude, optionally
+// signed ('+' or '-', not both). One nearer to 0 than the smallest double (1e-400) reads as 0, as
+// strtod would give it, since it is a value within the limit, not a corrupt one.
 bool ParseNumber(absl::string_view token, double* value);
-// Parses the whole token as an int in [lo, hi].
+// Parses the whole token as an int in [lo, hi], optionally signed ('+' or '-', not both).
 bool ParseInt(absl::string_view token, long lo, long hi, long* value);
 
 }  // namespace tdbn::mocap
