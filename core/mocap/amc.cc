@@ -16,8 +16,12 @@ constexpr double kRadToDeg = 180.0 / M_PI;
 
 absl::StatusOr<Motion> ParseAmc(absl::string_view text, const Skeleton& skeleton,
                                 absl::string_view filename, double fps) {
+  // The rate is the caller's (AMC files do not store one), so the error names it, not a file line.
+  if (!(fps > 0) || !std::isfinite(fps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("capture frame rate for ", filename, " must be a positive number, not ", fps));
+  }
   TextReader reader(text, filename);
-  if (!(fps > 0) || !std::isfinite(fps)) return reader.ErrorAt(0, "frame rate must be positive");
   const int num_channels = skeleton.NumChannels();
   const std::vector<int> offsets = skeleton.ChannelOffsets();
   absl::flat_hash_map<std::string, int> bone_of_name;

@@ -1,6 +1,7 @@
 #include "core/mocap/amc.h"
 
 #include <filesystem>
+#include <limits>
 #include <string>
 
 #include "absl/strings/str_replace.h"
@@ -13,6 +14,7 @@ namespace tdbn::mocap {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using testing::ReadData;
 
 class AmcTest : public ::testing::Test {
@@ -192,6 +194,17 @@ TEST_F(SmallAmcTest, BrokenInputs) {
   ExpectError(Edited("a 8 9\n2\n", "2\n"), "m.amc:6:", "frame 1 (line 3) is missing bone 'a'");
   ExpectError(ParseAmc("1\nroot " + std::string(2 << 20, '1') + "\n", skeleton_, "m.amc").status(),
               "m.amc:2:", "longer than");
+}
+
+// The capture rate is an argument, not something in the file, so its error has no file:line.
+TEST_F(SmallAmcTest, BadFrameRateNamesTheRateNotALine) {
+  for (double fps : {0.0, -40.0, std::numeric_limits<double>::infinity(),
+                     std::numeric_limits<double>::quiet_NaN()}) {
+    const absl::Status s = ParseAmc(kAmc, skeleton_, "m.amc", fps).status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << s;
+    EXPECT_THAT(std::string(s.message()), HasSubstr("capture frame rate for m.amc")) << s;
+    EXPECT_THAT(std::string(s.message()), Not(HasSubstr("m.amc:"))) << s;
+  }
 }
 
 TEST_F(AmcTest, RealClipCutAnywhereFailsOrIsAPrefix) {

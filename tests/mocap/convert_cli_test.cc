@@ -102,6 +102,10 @@ TEST_F(ConvertCliTest, BadInputFailsWithoutOutput) {
 
   EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --fps 50")), 0);
   EXPECT_THAT(stderr_, HasSubstr("whole number"));
+  for (const char* rate : {"0", "inf", "-120", "nan"}) {
+    EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --capture_fps ", rate)), 0) << rate;
+    EXPECT_THAT(stderr_, HasSubstr("--capture_fps must be a positive number")) << rate;
+  }
   EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --frames 0:5")), 0);
   EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --frames 300:400")), 0);
   EXPECT_THAT(stderr_, HasSubstr("beyond its 358 frames"));

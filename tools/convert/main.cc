@@ -1,6 +1,7 @@
 // tdbn-convert: ASF/AMC capture → BVH, CSV (the model's 59 joint angles) or AMC, optionally cut to
 // a frame range and resampled (anti-aliased) to another frame rate. Writes atomically: on any error
 // it prints one line "file:line: message" to stderr, exits non-zero and leaves no output file.
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -79,10 +80,15 @@ absl::Status Run() {
     return absl::InvalidArgumentError("--scale must be positive");
   }
 
+  const double capture_fps = absl::GetFlag(FLAGS_capture_fps);
+  if (!(capture_fps > 0) || !std::isfinite(capture_fps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--capture_fps must be a positive number, not ", capture_fps));
+  }
+
   absl::StatusOr<mocap::Skeleton> skeleton = mocap::ReadAsfFile(asf);
   if (!skeleton.ok()) return skeleton.status();
-  absl::StatusOr<mocap::Motion> motion =
-      mocap::ReadAmcFile(amc, *skeleton, absl::GetFlag(FLAGS_capture_fps));
+  absl::StatusOr<mocap::Motion> motion = mocap::ReadAmcFile(amc, *skeleton, capture_fps);
   if (!motion.ok()) return motion.status();
   if (last == 0) last = motion->num_frames();
   if (last > motion->num_frames()) {
