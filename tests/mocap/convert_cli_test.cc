@@ -57,6 +57,14 @@ TEST_F(ConvertCliTest, BvhAt40Fps) {
   EXPECT_EQ(clip->joints.size(), 31u);
 }
 
+TEST_F(ConvertCliTest, FpsZeroIsTheCaptureRate) {
+  ASSERT_EQ(Convert(absl::StrCat(kInput, " --out ", Path("w.bvh"), " --fps 0")), 0) << stderr_;
+  absl::StatusOr<BvhClip> clip = ReadBvhFile(Path("w.bvh"));
+  ASSERT_TRUE(clip.ok()) << clip.status();
+  EXPECT_EQ(clip->frames.rows(), 358);
+  EXPECT_NEAR(clip->frame_time, 1.0 / 120, 1e-9);
+}
+
 TEST_F(ConvertCliTest, CsvHasNamedColumnsFrameAndTime) {
   ASSERT_EQ(Convert(absl::StrCat(kInput, " --out ", Path("w.csv"), " --fps 40")), 0) << stderr_;
   absl::StatusOr<std::string> text = util::ReadFile(Path("w.csv"));
@@ -102,6 +110,11 @@ TEST_F(ConvertCliTest, BadInputFailsWithoutOutput) {
 
   EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --fps 50")), 0);
   EXPECT_THAT(stderr_, HasSubstr("whole number"));
+  for (const char* rate : {"-40", "nan", "inf"}) {
+    EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --fps ", rate)), 0) << rate;
+    EXPECT_THAT(stderr_, HasSubstr("--fps must be a positive number, or 0 for the capture rate"))
+        << rate;
+  }
   for (const char* rate : {"0", "inf", "-120", "nan"}) {
     EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --capture_fps ", rate)), 0) << rate;
     EXPECT_THAT(stderr_, HasSubstr("--capture_fps must be a positive number")) << rate;

@@ -80,6 +80,12 @@ absl::Status Run() {
     return absl::InvalidArgumentError("--scale must be positive");
   }
 
+  // Only 0 means the capture rate: a negative or NaN rate is a mistake, not a request for it.
+  const double out_fps = absl::GetFlag(FLAGS_fps);
+  if (!(out_fps >= 0) || !std::isfinite(out_fps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--fps must be a positive number, or 0 for the capture rate, not ", out_fps));
+  }
   const double capture_fps = absl::GetFlag(FLAGS_capture_fps);
   if (!(capture_fps > 0) || !std::isfinite(capture_fps)) {
     return absl::InvalidArgumentError(
@@ -97,7 +103,7 @@ absl::Status Run() {
   }
   absl::StatusOr<mocap::Motion> slice = data::SliceFrames(*motion, first - 1, last);
   if (!slice.ok()) return slice.status();
-  const double fps = absl::GetFlag(FLAGS_fps) > 0 ? absl::GetFlag(FLAGS_fps) : slice->fps;
+  const double fps = out_fps > 0 ? out_fps : slice->fps;
   absl::StatusOr<mocap::Motion> resampled = data::Resample(*skeleton, *slice, fps);
   if (!resampled.ok()) return resampled.status();
 
