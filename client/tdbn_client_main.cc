@@ -472,9 +472,10 @@ int RunStream() {
     } else {
       tdbn::mocap::BvhWriteOptions bvh_options;
       bvh_options.scale = tdbn::client::BvhScaleCentimetres(mapper->skeleton());
-      absl::Status s = tdbn::util::WriteFileAtomically(
-          absl::GetFlag(FLAGS_bvh),
-          tdbn::mocap::FormatBvh(mapper->skeleton(), *motion, bvh_options));
+      absl::StatusOr<std::string> bvh =
+          tdbn::mocap::FormatBvh(mapper->skeleton(), *motion, bvh_options);
+      absl::Status s =
+          bvh.ok() ? tdbn::util::WriteFileAtomically(absl::GetFlag(FLAGS_bvh), *bvh) : bvh.status();
       if (!s.ok()) exit_code = Fail(s);
     }
   }

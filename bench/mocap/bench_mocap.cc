@@ -110,8 +110,12 @@ void BM_WriteBvh35_01(benchmark::State& state) {
   }
   absl::StatusOr<mocap::Motion> m = mocap::ReadAmcFile("data/cmu/35_01.amc", *skeleton);
   for (auto _ : state) {
-    std::string text = mocap::FormatBvh(*skeleton, *m);
-    benchmark::DoNotOptimize(text.data());
+    absl::StatusOr<std::string> text = mocap::FormatBvh(*skeleton, *m);
+    if (!text.ok()) {
+      state.SkipWithError(std::string(text.status().message()).c_str());
+      return;
+    }
+    benchmark::DoNotOptimize(text->data());
   }
 }
 BENCHMARK(BM_WriteBvh35_01)->Unit(benchmark::kMillisecond);

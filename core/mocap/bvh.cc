@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -19,14 +20,37 @@ constexpr int kMaxBvhJoints = 10'000;
 // about Y first, then X, then Z.
 constexpr std::array<int, 3> kZxyApplied = {1, 0, 2};
 
-void AppendHierarchy(const Skeleton& skeleton, int bone, int depth, double scale,
-                     std::string* out) {
+// ParseBvh refuses values beyond kMaxMagnitude (and non-finite ones) as corrupt, so the writer
+// refuses to produce them rather than write a file no reader here can open. Returns the index of
+// the first such component of `v`, or -1.
+int FirstUnwritable(const Eigen::Vector3d& v) {
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(v[i]) || std::abs(v[i]) > kMaxMagnitude) return i;
+  }
+  return -1;
+}
+
+// `scale` is named for lengths, since a --scale that is too large is the likely cause.
+absl::Status UnwritableError(absl::string_view where, absl::string_view what, double value,
+                             std::optional<double> scale) {
+  return absl::InvalidArgumentError(
+      absl::StrCat("cannot write BVH: ", where, " ", what, " is ", value,
+                   scale ? absl::StrCat(" at scale ", *scale) : "", ", beyond the ", kMaxMagnitude,
+                   " a BVH reader accepts"));
+}
+
+absl::Status AppendHierarchy(const Skeleton& skeleton, int bone, int depth, double scale,
+                             std::string* out) {
+  static constexpr const char* kOffset[] = {"OFFSET x", "OFFSET y", "OFFSET z"};
   const std::string indent(2 * depth, ' ');
   const Bone& b = skeleton.bones[bone];
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
   if (b.parent > 0) {
     const Bone& p = skeleton.bones[b.parent];
     offset = p.length * scale * p.direction;
+  }
+  if (int i = FirstUnwritable(offset); i >= 0) {
+    return UnwritableError(absl::StrCat("joint '", b.name, "'"), kOffset[i], offset[i], scale);
   }
   absl::StrAppend(out, indent, bone == 0 ? "ROOT " : "JOINT ", b.name, "\n", indent, "{\n");
   absl::StrAppendFormat(out, "%s  OFFSET %.6f %.6f %.6f\n", indent, offset.x(), offset.y(),
@@ -35,13 +59,22 @@ void AppendHierarchy(const Skeleton& skeleton, int bone, int depth, double scale
                   bone == 0 ? "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
                               "Yrotation\n"
                             : "  CHANNELS 3 Zrotation Xrotation Yrotation\n");
-  for (int child : b.children) AppendHierarchy(skeleton, child, depth + 1, scale, out);
+  for (int child : b.children) {
+    if (absl::Status s = AppendHierarchy(skeleton, child, depth + 1, scale, out); !s.ok()) {
+      return s;
+    }
+  }
   if (b.children.empty()) {
     const Eigen::Vector3d end = b.length * scale * b.direction;
+    if (int i = FirstUnwritable(end); i >= 0) {
+      return UnwritableError(absl::StrCat("joint '", b.name, "' End Site"), kOffset[i], end[i],
+                             scale);
+    }
     absl::StrAppendFormat(out, "%s  End Site\n%s  {\n%s    OFFSET %.6f %.6f %.6f\n%s  }\n", indent,
                           indent, indent, end.x(), end.y(), end.z(), indent);
   }
   absl::StrAppend(out, indent, "}\n");
+  return absl::OkStatus();
 }
 
 std::optional<BvhChannel> ParseChannel(absl::string_view name) {
@@ -57,24 +90,41 @@ std::optional<BvhChannel> ParseChannel(absl::string_view name) {
 
 }  // namespace
 
-std::string FormatBvh(const Skeleton& skeleton, const Motion& motion,
-                      const BvhWriteOptions& options) {
+absl::StatusOr<std::string> FormatBvh(const Skeleton& skeleton, const Motion& motion,
+                                      const BvhWriteOptions& options) {
+  // ParseBvh needs a positive frame time.
+  if (!(motion.fps > 0) || !std::isfinite(motion.fps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot write BVH: frame rate ", motion.fps, " is not positive"));
+  }
   std::string out = "HIERARCHY\n";
-  AppendHierarchy(skeleton, 0, 0, options.scale, &out);
-  const double frame_time = motion.fps > 0 ? 1.0 / motion.fps : 0.0;
+  if (absl::Status s = AppendHierarchy(skeleton, 0, 0, options.scale, &out); !s.ok()) return s;
   absl::StrAppendFormat(&out, "MOTION\nFrames: %d\nFrame Time: %.9g\n", motion.num_frames(),
-                        frame_time);
+                        1.0 / motion.fps);
   const Kinematics kinematics(skeleton);
   Pose pose;
   std::vector<std::optional<std::array<double, 3>>> previous(skeleton.bones.size());
   for (int f = 0; f < motion.num_frames(); ++f) {
     kinematics.Compute(motion.frames.row(f).data(), &pose);
     const Eigen::Vector3d p = pose.start[0] * options.scale;
+    if (int i = FirstUnwritable(p); i >= 0) {
+      static constexpr const char* kPosition[] = {"Xposition", "Yposition", "Zposition"};
+      return UnwritableError(absl::StrCat("frame ", f, " joint '", skeleton.bones[0].name, "'"),
+                             kPosition[i], p[i], options.scale);
+    }
     absl::StrAppendFormat(&out, "%.6f %.6f %.6f", p.x(), p.y(), p.z());
     for (int b : kinematics.order()) {
       const std::array<double, 3> e = EulerAngles(pose.local[b], kZxyApplied, previous[b]);
       previous[b] = e;
-      absl::StrAppendFormat(&out, " %.6f %.6f %.6f", e[2], e[1], e[0]);
+      // In channel order. Unwrapped from frame to frame, an angle of a joint that keeps spinning
+      // grows without bound.
+      const Eigen::Vector3d zxy(e[2], e[1], e[0]);
+      if (int i = FirstUnwritable(zxy); i >= 0) {
+        static constexpr const char* kRotation[] = {"Zrotation", "Xrotation", "Yrotation"};
+        return UnwritableError(absl::StrCat("frame ", f, " joint '", skeleton.bones[b].name, "'"),
+                               kRotation[i], zxy[i], std::nullopt);
+      }
+      absl::StrAppendFormat(&out, " %.6f %.6f %.6f", zxy[0], zxy[1], zxy[2]);
     }
     out += '\n';
   }

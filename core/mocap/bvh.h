@@ -24,9 +24,12 @@ struct BvhWriteOptions {
 // One JOINT per ASF bone (ROOT = ASF root), OFFSET = parent's length * direction, End Site on
 // leaves; root CHANNELS 6 (Xposition Yposition Zposition Zrotation Xrotation Yrotation), every
 // other joint 3 (Zrotation Xrotation Yrotation). Rotations are the bones' local C*M*C^-1, unwrapped
-// from frame to frame. Frame Time = 1 / motion.fps.
-std::string FormatBvh(const Skeleton& skeleton, const Motion& motion,
-                      const BvhWriteOptions& options = {});
+// from frame to frame. Frame Time = 1 / motion.fps. INVALID_ARGUMENT naming the joint, the
+// channel and the frame (counted from 0) instead of a file ParseBvh would refuse: a value beyond
+// kMaxMagnitude (e.g. a root position of 1e6 ASF units at scale 10) or not finite, or a frame
+// rate that is not positive.
+absl::StatusOr<std::string> FormatBvh(const Skeleton& skeleton, const Motion& motion,
+                                      const BvhWriteOptions& options = {});
 
 enum class BvhChannel { kXposition, kYposition, kZposition, kXrotation, kYrotation, kZrotation };
 

@@ -187,8 +187,9 @@ TEST_F(FrameExportTest, BvhFromFramesReadsBack) {
   ASSERT_TRUE(motion.ok());
   mocap::BvhWriteOptions options;
   options.scale = BvhScaleCentimetres(skeleton_);
-  absl::StatusOr<mocap::BvhClip> clip =
-      mocap::ParseBvh(mocap::FormatBvh(skeleton_, *motion, options), "test.bvh");
+  absl::StatusOr<std::string> text = mocap::FormatBvh(skeleton_, *motion, options);
+  ASSERT_TRUE(text.ok()) << text.status();
+  absl::StatusOr<mocap::BvhClip> clip = mocap::ParseBvh(*text, "test.bvh");
   ASSERT_TRUE(clip.ok()) << clip.status();
   EXPECT_EQ(clip->frames.rows(), 12);
   EXPECT_NEAR(clip->frame_time, 1.0 / 40, 1e-6);

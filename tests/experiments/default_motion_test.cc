@@ -109,7 +109,9 @@ Gait Measure(const mocap::BvhClip& clip, double fps) {
 
 absl::StatusOr<mocap::BvhClip> ThroughBvh(const mocap::Skeleton& skeleton,
                                           const mocap::Motion& motion, const std::string& name) {
-  return mocap::ParseBvh(mocap::FormatBvh(skeleton, motion), name);
+  absl::StatusOr<std::string> text = mocap::FormatBvh(skeleton, motion);
+  if (!text.ok()) return text.status();
+  return mocap::ParseBvh(*text, name);
 }
 
 class DefaultMotionTest : public ::testing::TestWithParam<std::string> {};

@@ -33,9 +33,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (!again.ok()) tdbn::fuzz::Die("FormatAmc output does not parse", again.status());
     auto resampled = tdbn::data::Resample(Skeleton(), *motion, 40.0);
     if (!resampled.ok()) tdbn::fuzz::Die("Resample to 40 fps", resampled.status());
-    auto clip = tdbn::mocap::ParseBvh(tdbn::mocap::FormatBvh(Skeleton(), *resampled), "fuzz.bvh");
-    if (!clip.ok()) tdbn::fuzz::Die("FormatBvh output does not parse", clip.status());
-    if (clip->frames.rows() != resampled->num_frames()) std::abort();
+    // Root translations near the limit plus the skeleton's root position can be beyond what BVH
+    // may hold; then FormatBvh must say so, and otherwise its output must parse.
+    auto text = tdbn::mocap::FormatBvh(Skeleton(), *resampled);
+    tdbn::fuzz::CheckRejection(text.status());
+    if (text.ok()) {
+      auto clip = tdbn::mocap::ParseBvh(*text, "fuzz.bvh");
+      if (!clip.ok()) tdbn::fuzz::Die("FormatBvh output does not parse", clip.status());
+      if (clip->frames.rows() != resampled->num_frames()) std::abort();
+    }
   }
   return 0;
 }

@@ -24,7 +24,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   mocap::Pose pose;
   for (int f = 0; f < motion.num_frames(); ++f)
     kinematics.Compute(motion.frames.row(f).data(), &pose);
-  auto clip = mocap::ParseBvh(mocap::FormatBvh(*skeleton, motion), "formatted.bvh");
+  // A skeleton may be too large for BVH (a root position near the limit plus a translation); then
+  // FormatBvh must say so, and otherwise its output must parse.
+  auto bvh = mocap::FormatBvh(*skeleton, motion);
+  tdbn::fuzz::CheckRejection(bvh.status());
+  if (!bvh.ok()) return 0;
+  auto clip = mocap::ParseBvh(*bvh, "formatted.bvh");
   if (!clip.ok()) tdbn::fuzz::Die("FormatBvh output does not parse", clip.status());
   if (clip->joints.size() != skeleton->bones.size() || clip->frames.rows() != 2) {
     std::fprintf(stderr, "FormatBvh: %zu joints and %ld frames for %zu bones and 2 frames\n",

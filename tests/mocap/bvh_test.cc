@@ -1,5 +1,6 @@
 #include "core/mocap/bvh.h"
 
+#include <cmath>
 #include <cstdio>
 
 #include "absl/strings/str_replace.h"
@@ -51,8 +52,9 @@ class BvhTest : public ::testing::Test {
 };
 
 TEST_F(BvhTest, RoundTripOf35_01MatchesAmcPosesFrameByFrame) {
-  const std::string text = FormatBvh(skeleton_, motion_);
-  absl::StatusOr<BvhClip> clip = ParseBvh(text, "35_01.bvh");
+  absl::StatusOr<std::string> text = FormatBvh(skeleton_, motion_);
+  ASSERT_TRUE(text.ok()) << text.status();
+  absl::StatusOr<BvhClip> clip = ParseBvh(*text, "35_01.bvh");
   ASSERT_TRUE(clip.ok()) << clip.status();
   EXPECT_EQ(clip->joints.size(), skeleton_.bones.size());
   EXPECT_EQ(clip->frames.rows(), motion_.num_frames());
@@ -68,13 +70,42 @@ TEST_F(BvhTest, RoundTripOf35_01MatchesAmcPosesFrameByFrame) {
 
 TEST_F(BvhTest, ScaleMultipliesAllPositions) {
   const double cm = 2.54 / 0.45;  // CMU: 1 unit = 1/0.45 inch
-  absl::StatusOr<BvhClip> clip = ParseBvh(FormatBvh(skeleton_, motion_, {.scale = cm}), "s.bvh");
+  absl::StatusOr<std::string> text = FormatBvh(skeleton_, motion_, {.scale = cm});
+  ASSERT_TRUE(text.ok()) << text.status();
+  absl::StatusOr<BvhClip> clip = ParseBvh(*text, "s.bvh");
   ASSERT_TRUE(clip.ok());
   EXPECT_LT(MaxPoseError(*clip, cm), 1e-3);
 }
 
+// ParseBvh refuses values beyond 1e7, so FormatBvh refuses to write them rather than produce a
+// file no reader here opens.
+TEST_F(BvhTest, ValuesBeyondWhatParseBvhReadsAreRefused) {
+  auto expect = [](const absl::StatusOr<std::string>& text, const std::string& what) {
+    EXPECT_EQ(text.status().code(), absl::StatusCode::kInvalidArgument) << text.status();
+    EXPECT_THAT(std::string(text.status().message()), HasSubstr(what)) << text.status();
+  };
+  Motion far = motion_;
+  far.frames(5, 0) = 2e6;  // root tx
+  ASSERT_TRUE(FormatBvh(skeleton_, far).ok());
+  ASSERT_TRUE(ParseBvh(*FormatBvh(skeleton_, far), "far.bvh").ok());
+  expect(FormatBvh(skeleton_, far, {.scale = 10}),
+         "frame 5 joint 'root' Xposition is 2e+07 at scale 10");
+  Skeleton moved = skeleton_;
+  moved.root_position = Eigen::Vector3d(0, 0, 9e6);
+  far.frames(7, 2) = 2e6;  // root tz
+  expect(FormatBvh(moved, far), "frame 7 joint 'root' Zposition");
+  expect(FormatBvh(skeleton_, motion_, {.scale = 1e7}), "OFFSET");
+  far.frames(3, 1) = std::nan("");
+  expect(FormatBvh(skeleton_, far), "frame 3 joint 'root' Yposition is nan");
+  Motion still = motion_;
+  still.fps = 0;
+  expect(FormatBvh(skeleton_, still), "frame rate 0");
+}
+
 TEST_F(BvhTest, RotationCurvesAreContinuous) {
-  absl::StatusOr<BvhClip> clip = ParseBvh(FormatBvh(skeleton_, motion_), "c.bvh");
+  absl::StatusOr<std::string> text = FormatBvh(skeleton_, motion_);
+  ASSERT_TRUE(text.ok()) << text.status();
+  absl::StatusOr<BvhClip> clip = ParseBvh(*text, "c.bvh");
   ASSERT_TRUE(clip.ok());
   double worst = 0;
   for (int f = 1; f < clip->frames.rows(); ++f) {

@@ -134,5 +134,21 @@ TEST_F(ConvertCliTest, BadInputFailsWithoutOutput) {
   EXPECT_EQ(files, 1);
 }
 
+// Values beyond what ParseBvh reads (1e7) are an error, not a file our own reader refuses.
+TEST_F(ConvertCliTest, BvhBeyondWhatReadsBackFailsWithoutOutput) {
+  absl::StatusOr<std::string> amc = util::ReadFile("data/cmu/35_01.amc");
+  ASSERT_TRUE(amc.ok());
+  std::string far = *amc;
+  far.replace(far.find("4.40047"), 7, "2000000");  // root tx of frame 1
+  ASSERT_TRUE(util::WriteFileAtomically(Path("far.amc"), far).ok());
+  const std::string input = absl::StrCat("--asf data/cmu/35.asf --amc ", Path("far.amc"));
+  ASSERT_EQ(Convert(absl::StrCat(input, " --out ", Path("ok.bvh"))), 0) << stderr_;
+  EXPECT_TRUE(ReadBvhFile(Path("ok.bvh")).ok());
+  const std::string out = Path("out.bvh");
+  EXPECT_NE(Convert(absl::StrCat(input, " --out ", out, " --scale 10")), 0);
+  EXPECT_THAT(stderr_, HasSubstr("cannot write BVH: frame 0 joint 'root' Xposition"));
+  EXPECT_FALSE(fs::exists(out));
+}
+
 }  // namespace
 }  // namespace tdbn::mocap

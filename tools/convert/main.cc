@@ -109,7 +109,9 @@ absl::Status Run() {
 
   std::string text;
   if (ext == ".bvh") {
-    text = mocap::FormatBvh(*skeleton, *resampled, {.scale = scale});
+    absl::StatusOr<std::string> bvh = mocap::FormatBvh(*skeleton, *resampled, {.scale = scale});
+    if (!bvh.ok()) return bvh.status();
+    text = *std::move(bvh);
   } else if (ext == ".amc") {
     text = mocap::FormatAmc(*skeleton, *resampled);
   } else {
