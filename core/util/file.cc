@@ -5,7 +5,9 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <climits>
 #include <cstring>
+#include <optional>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -75,16 +77,62 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, int64_t max_bytes)
   return out;
 }
 
+namespace {
+
+constexpr int kMaxSymlinks = 40;  // as Linux's path resolution (ELOOP)
+
+// The file a write to `path` should replace: `path` itself, or the final target when it is a
+// symbolic link, so that the link keeps pointing at a file that is up to date instead of being
+// replaced by a regular file. The target need not exist (a dangling link creates it).
+absl::StatusOr<std::string> ResolveSymlinks(const std::string& path) {
+  std::string current = path;
+  for (int i = 0; i < kMaxSymlinks; ++i) {
+    struct stat st;
+    if (::lstat(current.c_str(), &st) != 0) {
+      if (errno == ENOENT) return current;
+      return ErrnoStatus(errno, "cannot stat", current);
+    }
+    if (!S_ISLNK(st.st_mode)) return current;
+    std::string target(PATH_MAX, '\0');
+    const ssize_t n = ::readlink(current.c_str(), target.data(), target.size());
+    if (n < 0) return ErrnoStatus(errno, "cannot read link", current);
+    if (static_cast<size_t>(n) >= target.size()) {
+      return ErrnoStatus(ENAMETOOLONG, "cannot read link", current);
+    }
+    target.resize(static_cast<size_t>(n));
+    if (target.empty() || target[0] != '/') {
+      // Relative to the directory holding the link.
+      const size_t slash = current.rfind('/');
+      if (slash != std::string::npos) target = absl::StrCat(current.substr(0, slash + 1), target);
+    }
+    current = std::move(target);
+  }
+  return ErrnoStatus(ELOOP, "cannot resolve", path);
+}
+
+}  // namespace
+
+// Errors name `path` as the caller gave it: the temporary's name means nothing to a user.
 absl::Status WriteFileAtomically(const std::string& path, std::string_view contents) {
+  absl::StatusOr<std::string> resolved = ResolveSymlinks(path);
+  if (!resolved.ok()) return resolved.status();
+  const std::string& dest = *resolved;
+  const std::string name = dest == path ? path : absl::StrCat(path, " (a link to ", dest, ")");
+  // An existing file keeps its permission bits (a 0600 file stays private).
+  std::optional<mode_t> mode;
+  struct stat st;
+  if (::stat(dest.c_str(), &st) == 0 && S_ISREG(st.st_mode)) mode = st.st_mode & 07777;
+
   std::random_device rd;
-  std::string tmp = absl::StrCat(path, ".tmp.", ::getpid(), ".", rd());
+  std::string tmp = absl::StrCat(dest, ".tmp.", ::getpid(), ".", rd());
   Fd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644));
-  if (fd.get() < 0) return ErrnoStatus(errno, "cannot create", tmp);
+  if (fd.get() < 0) return ErrnoStatus(errno, "cannot create", name);
   auto fail = [&](int err, absl::string_view what) {
     fd.Close();
     ::unlink(tmp.c_str());
-    return ErrnoStatus(err, what, tmp);
+    return ErrnoStatus(err, what, name);
   };
+  if (mode && ::fchmod(fd.get(), *mode) != 0) return fail(errno, "cannot set the mode of");
   size_t done = 0;
   while (done < contents.size()) {
     ssize_t n = ::write(fd.get(), contents.data() + done, contents.size() - done);
@@ -94,10 +142,10 @@ absl::Status WriteFileAtomically(const std::string& path, std::string_view conte
   }
   if (::fsync(fd.get()) != 0) return fail(errno, "cannot sync");
   if (fd.Close() != 0) return fail(errno, "cannot close");
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+  if (::rename(tmp.c_str(), dest.c_str()) != 0) {
     int err = errno;
     ::unlink(tmp.c_str());
-    return ErrnoStatus(err, "cannot rename onto", path);
+    return ErrnoStatus(err, "cannot rename onto", name);
   }
   return absl::OkStatus();
 }
