@@ -43,6 +43,21 @@ bool ParseLimit(absl::string_view token, double* value) {
   return ParseNumber(token, value);
 }
 
+// A bone's name starts the bone's lines in AMC files and names it in :hierarchy, so it must not
+// read as anything else there.
+std::optional<std::string> BadBoneNameReason(absl::string_view name) {
+  const std::string lower = absl::AsciiStrToLower(name);
+  if (lower == "root") return "is reserved for the root";
+  if (lower == "end") return "would end :hierarchy";
+  const char c = name[0];
+  if (c == '#') return "would start a comment in an AMC file";
+  if (c == ':') return "would be a header keyword in an AMC file";
+  if ((c >= '0' && c <= '9') || c == '-' || c == '+') {
+    return "would be a frame number in an AMC file";
+  }
+  return std::nullopt;
+}
+
 enum class Section { kNone, kUnits, kDocumentation, kRoot, kBoneData, kHierarchy, kSkipped };
 
 class AsfParser {
@@ -256,7 +271,9 @@ absl::Status AsfParser::BoneLine(const std::vector<absl::string_view>& tokens) {
     bone_has_id_ = true;
   } else if (key == "name") {
     if (tokens.size() != 2) return Error("bone name must be one word");
-    if (absl::AsciiStrToLower(tokens[1]) == "root") return Error("bone name 'root' is reserved");
+    if (std::optional<std::string> why = BadBoneNameReason(tokens[1])) {
+      return Error(absl::StrCat("bone name '", tokens[1], "' ", *why));
+    }
     bone_.name = std::string(tokens[1]);
     bone_has_name_ = true;
   } else if (key == "direction") {

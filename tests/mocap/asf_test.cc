@@ -189,6 +189,28 @@ TEST(AsfTest, BrokenInputsReportFileAndLine) {
               "t.asf:1:", "longer than");
 }
 
+// An AMC file could not name these bones (its lines starting '#', ':' or a number are comments,
+// header keywords and frame numbers), and a line starting 'end' closes :hierarchy, so a bone named
+// 'end' could not be a parent there.
+TEST(AsfTest, BoneNamesThatAmcOrTheHierarchyWouldMisreadAreRefused) {
+  ExpectError(ParseSmall("name b\n", "name :b\n"),
+              "t.asf:24:", "bone name ':b' would be a header keyword in an AMC file");
+  ExpectError(ParseSmall("name b\n", "name 2b\n"),
+              "t.asf:24:", "bone name '2b' would be a frame number in an AMC file");
+  ExpectError(ParseSmall("name b\n", "name -b\n"), "t.asf:24:", "would be a frame number");
+  ExpectError(ParseSmall("name b\n", "name +b\n"), "t.asf:24:", "would be a frame number");
+  ExpectError(ParseSmall("name b\n", "name #b\n"), "t.asf:24:", "#b");
+  ExpectError(ParseSmall("name a\n", "name End\n"),
+              "t.asf:14:", "bone name 'End' would end :hierarchy");
+  ExpectError(ParseSmall("name a\n", "name ROOT\n"), "t.asf:14:", "reserved for the root");
+  // Such characters later in a name are fine.
+  std::string text =
+      absl::StrReplaceAll(kSmall, {{"name b\n", "name b-2:x+\n"}, {"    a b\n", "    a b-2:x+\n"}});
+  absl::StatusOr<Skeleton> s = ParseAsf(text, "t.asf");
+  ASSERT_TRUE(s.ok()) << s.status();
+  EXPECT_EQ(s->bones[2].name, "b-2:x+");
+}
+
 TEST(AsfTest, TruncatedRealFileFailsCleanlyAtEveryCut) {
   const std::string text = ReadData("35.asf");
   ASSERT_FALSE(text.empty());
