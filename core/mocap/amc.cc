@@ -54,8 +54,8 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const Skeleton& skeleton
 
   absl::string_view line;
   while (reader.Next(&line)) {
-    TokensInto(line, &tokens);
-    if (tokens.empty() || tokens[0][0] == '#') continue;
+    TokensInto(StripComment(line), &tokens);
+    if (tokens.empty()) continue;
     any_content = true;
     if (tokens[0][0] == ':') {
       if (frame_number > 0) return reader.Error("header keyword after the first frame");

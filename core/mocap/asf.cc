@@ -7,6 +7,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "core/mocap/text_reader.h"
 #include "core/util/file.h"
 
@@ -27,10 +28,8 @@ std::optional<Dof> ParseDof(absl::string_view token) {
   return std::nullopt;
 }
 
-// Values like "(-160.0" "20.0)" or "(-inf" "inf)": parentheses stripped, +-inf allowed.
+// A number, or +-inf for an unlimited side.
 bool ParseLimit(absl::string_view token, double* value) {
-  while (!token.empty() && token.front() == '(') token.remove_prefix(1);
-  while (!token.empty() && token.back() == ')') token.remove_suffix(1);
   std::string lower = absl::AsciiStrToLower(token);
   if (lower == "inf" || lower == "+inf") {
     *value = INFINITY;
@@ -44,13 +43,12 @@ bool ParseLimit(absl::string_view token, double* value) {
 }
 
 // A bone's name starts the bone's lines in AMC files and names it in :hierarchy, so it must not
-// read as anything else there.
+// read as anything else there. ('#' cannot start one: it starts a comment in ASF files too.)
 std::optional<std::string> BadBoneNameReason(absl::string_view name) {
   const std::string lower = absl::AsciiStrToLower(name);
   if (lower == "root") return "is reserved for the root";
   if (lower == "end") return "would end :hierarchy";
   const char c = name[0];
-  if (c == '#') return "would start a comment in an AMC file";
   if (c == ':') return "would be a header keyword in an AMC file";
   if ((c >= '0' && c <= '9') || c == '-' || c == '+') {
     return "would be a frame number in an AMC file";
@@ -270,6 +268,7 @@ absl::Status AsfParser::BoneLine(const std::vector<absl::string_view>& tokens) {
     bone_.id = static_cast<int>(id);
     bone_has_id_ = true;
   } else if (key == "name") {
+    if (tokens.size() == 1) return Error("'name' without a name (a '#' starts a comment)");
     if (tokens.size() != 2) return Error("bone name must be one word");
     if (std::optional<std::string> why = BadBoneNameReason(tokens[1])) {
       return Error(absl::StrCat("bone name '", tokens[1], "' ", *why));
@@ -314,17 +313,26 @@ absl::Status AsfParser::BoneLine(const std::vector<absl::string_view>& tokens) {
       limits_expected_ = bone_.dofs.size();
       first = 1;
     }
-    if ((tokens.size() - first) % 2 != 0 || tokens.size() == first) {
+    // Acclaim lets parentheses and commas separate limit values as whitespace does: "(-160 20)",
+    // "(-160.0, 20.0)" and "( -160 20 )" are one pair.
+    std::vector<absl::string_view> values;
+    for (size_t i = first; i < tokens.size(); ++i) {
+      for (absl::string_view v :
+           absl::StrSplit(tokens[i], absl::ByAnyChar("(),"), absl::SkipEmpty())) {
+        values.push_back(v);
+      }
+    }
+    if (values.size() % 2 != 0 || values.empty()) {
       return Error("limits must be pairs '(min max)'");
     }
-    for (size_t i = first; i < tokens.size(); i += 2) {
+    for (size_t i = 0; i < values.size(); i += 2) {
       if (limits_expected_ == 0) {
         return Error(absl::StrCat("bone '", bone_.name, "' has more limits than its ",
                                   bone_.dofs.size(), " dofs"));
       }
       double lo = 0, hi = 0;
-      if (!ParseLimit(tokens[i], &lo) || !ParseLimit(tokens[i + 1], &hi) || lo > hi) {
-        return Error(absl::StrCat("bad limits '", tokens[i], " ", tokens[i + 1], "'"));
+      if (!ParseLimit(values[i], &lo) || !ParseLimit(values[i + 1], &hi) || lo > hi) {
+        return Error(absl::StrCat("bad limits '", values[i], " ", values[i + 1], "'"));
       }
       if (!skeleton_.degrees) {
         lo *= kRadToDeg;
@@ -420,8 +428,8 @@ absl::StatusOr<Skeleton> AsfParser::Parse() {
   absl::string_view line;
   std::vector<absl::string_view> tokens;
   while (reader_.Next(&line)) {
-    TokensInto(line, &tokens);
-    if (tokens.empty() || tokens[0][0] == '#') continue;
+    TokensInto(StripComment(line), &tokens);
+    if (tokens.empty()) continue;
     any = true;
     absl::Status s;
     if (tokens[0][0] == ':') {

@@ -32,6 +32,8 @@ absl::Status TextReader::ErrorAt(int line, absl::string_view message) const {
   return absl::InvalidArgumentError(absl::StrCat(filename_, ":", line, ": ", message));
 }
 
+absl::string_view StripComment(absl::string_view line) { return line.substr(0, line.find('#')); }
+
 void TokensInto(absl::string_view line, std::vector<absl::string_view>* tokens) {
   tokens->clear();
   size_t i = 0;

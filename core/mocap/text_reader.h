@@ -37,6 +37,10 @@ class TextReader {
   absl::Status status_;
 };
 
+// `line` up to its first '#': in ASF and AMC files a '#' starts a comment anywhere on a line
+// ("length 2  # thigh").
+absl::string_view StripComment(absl::string_view line);
+
 // Whitespace-separated tokens of `line`.
 std::vector<absl::string_view> Tokens(absl::string_view line);
 // Tokens into a caller-owned vector (cleared first), so hot loops do not allocate.

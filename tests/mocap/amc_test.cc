@@ -196,6 +196,16 @@ TEST_F(SmallAmcTest, BrokenInputs) {
               "m.amc:2:", "longer than");
 }
 
+TEST_F(SmallAmcTest, InlineCommentsAreSkipped) {
+  const std::string text = absl::StrReplaceAll(
+      kAmc, {{":DEGREES\n", ":DEGREES # angles\n"}, {"a 8 9\n2\n", "a 8 9# last of 1\n2  #\n"}});
+  ASSERT_NE(text.find("9# last"), std::string::npos);
+  absl::StatusOr<Motion> m = ParseAmc(text, skeleton_, "m.amc");
+  ASSERT_TRUE(m.ok()) << m.status();
+  ASSERT_EQ(m->num_frames(), 2);
+  EXPECT_EQ(m->frames(0, 7), 9);
+}
+
 // The capture rate is an argument, not something in the file, so its error has no file:line.
 TEST_F(SmallAmcTest, BadFrameRateNamesTheRateNotALine) {
   for (double fps : {0.0, -40.0, std::numeric_limits<double>::infinity(),

@@ -199,7 +199,7 @@ TEST(AsfTest, BoneNamesThatAmcOrTheHierarchyWouldMisreadAreRefused) {
               "t.asf:24:", "bone name '2b' would be a frame number in an AMC file");
   ExpectError(ParseSmall("name b\n", "name -b\n"), "t.asf:24:", "would be a frame number");
   ExpectError(ParseSmall("name b\n", "name +b\n"), "t.asf:24:", "would be a frame number");
-  ExpectError(ParseSmall("name b\n", "name #b\n"), "t.asf:24:", "#b");
+  ExpectError(ParseSmall("name b\n", "name #b\n"), "t.asf:24:", "a '#' starts a comment");
   ExpectError(ParseSmall("name a\n", "name End\n"),
               "t.asf:14:", "bone name 'End' would end :hierarchy");
   ExpectError(ParseSmall("name a\n", "name ROOT\n"), "t.asf:14:", "reserved for the root");
@@ -209,6 +209,28 @@ TEST(AsfTest, BoneNamesThatAmcOrTheHierarchyWouldMisreadAreRefused) {
   absl::StatusOr<Skeleton> s = ParseAsf(text, "t.asf");
   ASSERT_TRUE(s.ok()) << s.status();
   EXPECT_EQ(s->bones[2].name, "b-2:x+");
+}
+
+// Acclaim: '#' starts a comment anywhere on a line, and parentheses and commas separate limit
+// values as whitespace does.
+TEST(AsfTest, InlineCommentsAndCommasInLimits) {
+  const std::string text =
+      absl::StrReplaceAll(kSmall, {{"    length 2\n", "    length 2   # thigh\n"},
+                                   {"    name a\n", "    name a# left\n"},
+                                   {"    limits (-10 10)\n           (-20 20)\n",
+                                    "    limits (-10, 10)  # rx\n           ( -20 ,20 )\n"},
+                                   {"    a b\n", "    a b  # a's child\n"}});
+  absl::StatusOr<Skeleton> s = ParseAsf(text, "t.asf");
+  ASSERT_TRUE(s.ok()) << s.status();
+  const Bone& a = s->bones[1];
+  EXPECT_EQ(a.name, "a");
+  EXPECT_EQ(a.length, 2);
+  ASSERT_EQ(a.limits.size(), 2u);
+  EXPECT_EQ(a.limits[0], std::make_pair(-10.0, 10.0));
+  EXPECT_EQ(a.limits[1], std::make_pair(-20.0, 20.0));
+  EXPECT_EQ(s->bones[2].parent, 1);
+  ExpectError(ParseSmall("    limits (-10 170)\n", "    limits (-10, 170, 5)\n"),
+              "t.asf:29:", "pairs");
 }
 
 TEST(AsfTest, TruncatedRealFileFailsCleanlyAtEveryCut) {
