@@ -1,5 +1,6 @@
 #include "core/mocap/amc.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "absl/container/flat_hash_map.h"
@@ -11,7 +12,29 @@
 
 namespace tdbn::mocap {
 namespace {
+
 constexpr double kRadToDeg = 180.0 / M_PI;
+
+// An upper bound of the frames in `text`, so that the frame matrix is allocated once instead of
+// grown and then copied (which peaked at about twice the values' size on top of the text): its
+// lines whose first non-blank character could start a frame number, and no more complete frames
+// than the text has room for (each value takes at least 2 bytes).
+long FrameCapacity(absl::string_view text, int num_channels) {
+  long lines = 0;
+  for (size_t pos = 0; pos < text.size();) {
+    while (pos < text.size() && (text[pos] == ' ' || text[pos] == '\t')) ++pos;
+    if (pos < text.size()) {
+      const char c = text[pos];
+      if ((c >= '0' && c <= '9') || c == '-' || c == '+') ++lines;
+    }
+    const size_t end = text.find('\n', pos);
+    if (end == absl::string_view::npos) break;
+    pos = end + 1;
+  }
+  const long room = static_cast<long>(text.size() / (2 * static_cast<size_t>(num_channels) + 2));
+  return std::min({lines, room, static_cast<long>(kMaxAmcFrames)});
+}
+
 }  // namespace
 
 absl::StatusOr<Motion> ParseAmc(absl::string_view text, const Skeleton& skeleton,
@@ -37,7 +60,10 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const Skeleton& skeleton
   int frame_line = 0;
   int bones_seen = 0;
   std::vector<int> seen_in_frame(skeleton.bones.size(), 0);
-  std::vector<double> values;
+  Motion motion;
+  motion.fps = fps;
+  FrameMatrix& frames = motion.frames;
+  frames.resize(FrameCapacity(text, num_channels), num_channels);
   std::vector<absl::string_view> tokens;
   double* row = nullptr;
 
@@ -85,8 +111,12 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const Skeleton& skeleton
       frame_number = n;
       frame_line = reader.line_number();
       bones_seen = 0;
-      values.resize(values.size() + num_channels, 0.0);
-      row = values.data() + values.size() - num_channels;
+      if (n > frames.rows()) {
+        // Only when the capacity guessed short; conservativeResize keeps the rows read so far.
+        frames.conservativeResize(std::max<Eigen::Index>(2 * frames.rows(), n), num_channels);
+      }
+      row = frames.row(n - 1).data();
+      std::fill(row, row + num_channels, 0.0);
       continue;
     }
     if (frame_number == 0) {
@@ -132,9 +162,7 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const Skeleton& skeleton
   if (frame_number == 0) return reader.Error("no frames");
   if (absl::Status s = check_frame_complete(); !s.ok()) return s;
 
-  Motion motion;
-  motion.fps = fps;
-  motion.frames = Eigen::Map<FrameMatrix>(values.data(), frame_number, num_channels);
+  if (frames.rows() != frame_number) frames.conservativeResize(frame_number, num_channels);
   return motion;
 }
 
