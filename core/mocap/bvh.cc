@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -19,14 +20,37 @@ constexpr int kMaxBvhJoints = 10'000;
 // about Y first, then X, then Z.
 constexpr std::array<int, 3> kZxyApplied = {1, 0, 2};
 
-void AppendHierarchy(const Skeleton& skeleton, int bone, int depth, double scale,
-                     std::string* out) {
+// ParseBvh refuses values beyond kMaxMagnitude (and non-finite ones) as corrupt, so the writer
+// refuses to produce them rather than write a file no reader here can open. Returns the index of
+// the first such component of `v`, or -1.
+int FirstUnwritable(const Eigen::Vector3d& v) {
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(v[i]) || std::abs(v[i]) > kMaxMagnitude) return i;
+  }
+  return -1;
+}
+
+// `scale` is named for lengths, since a --scale that is too large is the likely cause.
+absl::Status UnwritableError(absl::string_view where, absl::string_view what, double value,
+                             std::optional<double> scale) {
+  return absl::InvalidArgumentError(
+      absl::StrCat("cannot write BVH: ", where, " ", what, " is ", value,
+                   scale ? absl::StrCat(" at scale ", *scale) : "", ", beyond the ", kMaxMagnitude,
+                   " a BVH reader accepts"));
+}
+
+absl::Status AppendHierarchy(const Skeleton& skeleton, int bone, int depth, double scale,
+                             std::string* out) {
+  static constexpr const char* kOffset[] = {"OFFSET x", "OFFSET y", "OFFSET z"};
   const std::string indent(2 * depth, ' ');
   const Bone& b = skeleton.bones[bone];
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
   if (b.parent > 0) {
     const Bone& p = skeleton.bones[b.parent];
     offset = p.length * scale * p.direction;
+  }
+  if (int i = FirstUnwritable(offset); i >= 0) {
+    return UnwritableError(absl::StrCat("joint '", b.name, "'"), kOffset[i], offset[i], scale);
   }
   absl::StrAppend(out, indent, bone == 0 ? "ROOT " : "JOINT ", b.name, "\n", indent, "{\n");
   absl::StrAppendFormat(out, "%s  OFFSET %.6f %.6f %.6f\n", indent, offset.x(), offset.y(),
@@ -35,13 +59,22 @@ void AppendHierarchy(const Skeleton& skeleton, int bone, int depth, double scale
                   bone == 0 ? "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
                               "Yrotation\n"
                             : "  CHANNELS 3 Zrotation Xrotation Yrotation\n");
-  for (int child : b.children) AppendHierarchy(skeleton, child, depth + 1, scale, out);
+  for (int child : b.children) {
+    if (absl::Status s = AppendHierarchy(skeleton, child, depth + 1, scale, out); !s.ok()) {
+      return s;
+    }
+  }
   if (b.children.empty()) {
     const Eigen::Vector3d end = b.length * scale * b.direction;
+    if (int i = FirstUnwritable(end); i >= 0) {
+      return UnwritableError(absl::StrCat("joint '", b.name, "' End Site"), kOffset[i], end[i],
+                             scale);
+    }
     absl::StrAppendFormat(out, "%s  End Site\n%s  {\n%s    OFFSET %.6f %.6f %.6f\n%s  }\n", indent,
                           indent, indent, end.x(), end.y(), end.z(), indent);
   }
   absl::StrAppend(out, indent, "}\n");
+  return absl::OkStatus();
 }
 
 std::optional<BvhChannel> ParseChannel(absl::string_view name) {
@@ -57,75 +90,121 @@ std::optional<BvhChannel> ParseChannel(absl::string_view name) {
 
 }  // namespace
 
-std::string FormatBvh(const Skeleton& skeleton, const Motion& motion,
-                      const BvhWriteOptions& options) {
+absl::StatusOr<std::string> FormatBvh(const Skeleton& skeleton, const Motion& motion,
+                                      const BvhWriteOptions& options) {
+  // ParseBvh needs a positive frame time.
+  if (!(motion.fps > 0) || !std::isfinite(motion.fps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot write BVH: frame rate ", motion.fps, " is not positive"));
+  }
   std::string out = "HIERARCHY\n";
-  AppendHierarchy(skeleton, 0, 0, options.scale, &out);
-  const double frame_time = motion.fps > 0 ? 1.0 / motion.fps : 0.0;
+  if (absl::Status s = AppendHierarchy(skeleton, 0, 0, options.scale, &out); !s.ok()) return s;
   absl::StrAppendFormat(&out, "MOTION\nFrames: %d\nFrame Time: %.9g\n", motion.num_frames(),
-                        frame_time);
+                        1.0 / motion.fps);
   const Kinematics kinematics(skeleton);
   Pose pose;
   std::vector<std::optional<std::array<double, 3>>> previous(skeleton.bones.size());
   for (int f = 0; f < motion.num_frames(); ++f) {
     kinematics.Compute(motion.frames.row(f).data(), &pose);
     const Eigen::Vector3d p = pose.start[0] * options.scale;
+    if (int i = FirstUnwritable(p); i >= 0) {
+      static constexpr const char* kPosition[] = {"Xposition", "Yposition", "Zposition"};
+      return UnwritableError(absl::StrCat("frame ", f, " joint '", skeleton.bones[0].name, "'"),
+                             kPosition[i], p[i], options.scale);
+    }
     absl::StrAppendFormat(&out, "%.6f %.6f %.6f", p.x(), p.y(), p.z());
     for (int b : kinematics.order()) {
       const std::array<double, 3> e = EulerAngles(pose.local[b], kZxyApplied, previous[b]);
       previous[b] = e;
-      absl::StrAppendFormat(&out, " %.6f %.6f %.6f", e[2], e[1], e[0]);
+      // In channel order. Unwrapped from frame to frame, an angle of a joint that keeps spinning
+      // grows without bound.
+      const Eigen::Vector3d zxy(e[2], e[1], e[0]);
+      if (int i = FirstUnwritable(zxy); i >= 0) {
+        static constexpr const char* kRotation[] = {"Zrotation", "Xrotation", "Yrotation"};
+        return UnwritableError(absl::StrCat("frame ", f, " joint '", skeleton.bones[b].name, "'"),
+                               kRotation[i], zxy[i], std::nullopt);
+      }
+      absl::StrAppendFormat(&out, " %.6f %.6f %.6f", zxy[0], zxy[1], zxy[2]);
     }
     out += '\n';
   }
   return out;
 }
 
+namespace {
+
+// The hierarchy is free-form (braces may share lines), so it is read as a token stream. Tokens
+// are pulled a line at a time as the parser needs them, so malformed input is reported as soon as
+// it is reached, with memory bounded by one line's tokens rather than the whole hierarchy's.
+class HierarchyTokens {
+ public:
+  explicit HierarchyTokens(TextReader* reader) : reader_(reader) {}
+
+  // False at the MOTION line, at the end of input, or on a reader error (reader->status()).
+  bool Peek(absl::string_view* token) {
+    while (next_ >= line_tokens_.size()) {
+      if (saw_motion_) return false;
+      absl::string_view line;
+      if (!reader_->Next(&line)) return false;
+      TokensInto(line, &line_tokens_);
+      next_ = 0;
+      if (line_tokens_.empty()) continue;
+      any_ = true;
+      if (absl::AsciiStrToUpper(line_tokens_[0]) == "MOTION") {
+        saw_motion_ = true;
+        line_tokens_.clear();
+        return false;
+      }
+      line_ = reader_->line_number();
+    }
+    *token = line_tokens_[next_];
+    return true;
+  }
+  void Advance() { ++next_; }
+  // The line of the token Peek returns, or of the last token when there is none.
+  int line() const { return line_ > 0 ? line_ : reader_->line_number(); }
+  bool saw_motion() const { return saw_motion_; }
+  bool any() const { return any_; }
+
+ private:
+  TextReader* reader_;
+  std::vector<absl::string_view> line_tokens_;
+  size_t next_ = 0;
+  int line_ = 0;
+  bool saw_motion_ = false;
+  bool any_ = false;
+};
+
+}  // namespace
+
 absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filename) {
   TextReader reader(text, filename);
   BvhClip clip;
-  struct Token {
-    absl::string_view text;
-    int line;
-  };
-  // The hierarchy is free-form (braces may share lines), so it is read as a token stream.
-  std::vector<Token> tokens;
-  std::vector<absl::string_view> line_tokens;
-  absl::string_view line;
-  bool saw_motion = false;
-  bool any = false;
-  while (reader.Next(&line)) {
-    TokensInto(line, &line_tokens);
-    if (!line_tokens.empty()) any = true;
-    if (!line_tokens.empty() && absl::AsciiStrToUpper(line_tokens[0]) == "MOTION") {
-      saw_motion = true;
-      break;
-    }
-    for (absl::string_view t : line_tokens) tokens.push_back({t, reader.line_number()});
+  HierarchyTokens tokens(&reader);
+  absl::string_view token;
+  if (!tokens.Peek(&token)) {
+    if (!reader.status().ok()) return reader.status();
+    if (!tokens.any()) return reader.ErrorAt(std::max(1, reader.line_number()), "empty file");
   }
-  if (!reader.status().ok()) return reader.status();
-  if (!any) return reader.ErrorAt(std::max(1, reader.line_number()), "empty file");
 
-  size_t pos = 0;
   auto error_at_token = [&](absl::string_view message) {
-    const int l = pos < tokens.size()
-                      ? tokens[pos].line
-                      : (tokens.empty() ? reader.line_number() : tokens.back().line);
-    return reader.ErrorAt(l, message);
+    // A line the reader refused comes before anything the parser could say about it.
+    if (!reader.status().ok()) return reader.status();
+    return reader.ErrorAt(tokens.line(), message);
   };
   auto expect = [&](absl::string_view word) -> absl::Status {
-    if (pos >= tokens.size() || absl::AsciiStrToUpper(tokens[pos].text) != word) {
+    if (!tokens.Peek(&token) || absl::AsciiStrToUpper(token) != word) {
       return error_at_token(absl::StrCat("expected '", word, "'"));
     }
-    ++pos;
+    tokens.Advance();
     return absl::OkStatus();
   };
   auto read_vec3 = [&](Eigen::Vector3d* v) -> absl::Status {
     for (int i = 0; i < 3; ++i) {
-      if (pos >= tokens.size() || !ParseNumber(tokens[pos].text, &(*v)[i])) {
+      if (!tokens.Peek(&token) || !ParseNumber(token, &(*v)[i])) {
         return error_at_token("OFFSET needs 3 finite numbers");
       }
-      ++pos;
+      tokens.Advance();
     }
     return absl::OkStatus();
   };
@@ -135,28 +214,27 @@ absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filen
   std::vector<int> stack;  // open joints
   int num_channels = 0;
   auto open_joint = [&](int parent) -> absl::Status {
-    if (pos >= tokens.size()) return error_at_token("joint name missing");
+    if (!tokens.Peek(&token)) return error_at_token("joint name missing");
     if (clip.joints.size() >= kMaxBvhJoints) return error_at_token("too many joints");
     BvhJoint joint;
-    joint.name = std::string(tokens[pos].text);
+    joint.name = std::string(token);
     joint.parent = parent;
-    ++pos;
+    tokens.Advance();
     if (absl::Status s = expect("{"); !s.ok()) return s;
     if (absl::Status s = expect("OFFSET"); !s.ok()) return s;
     if (absl::Status s = read_vec3(&joint.offset); !s.ok()) return s;
-    if (pos < tokens.size() && absl::AsciiStrToUpper(tokens[pos].text) == "CHANNELS") {
-      ++pos;
+    if (tokens.Peek(&token) && absl::AsciiStrToUpper(token) == "CHANNELS") {
+      tokens.Advance();
       long n = 0;
-      if (pos >= tokens.size() || !ParseInt(tokens[pos].text, 0, 6, &n)) {
+      if (!tokens.Peek(&token) || !ParseInt(token, 0, 6, &n)) {
         return error_at_token("CHANNELS needs a count from 0 to 6");
       }
-      ++pos;
+      tokens.Advance();
       for (long k = 0; k < n; ++k) {
-        std::optional<BvhChannel> c =
-            pos < tokens.size() ? ParseChannel(tokens[pos].text) : std::nullopt;
+        std::optional<BvhChannel> c = tokens.Peek(&token) ? ParseChannel(token) : std::nullopt;
         if (!c) return error_at_token("expected a channel name (e.g. Zrotation)");
         joint.channels.push_back(*c);
-        ++pos;
+        tokens.Advance();
       }
     }
     joint.first_channel = num_channels;
@@ -167,16 +245,16 @@ absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filen
   };
   if (absl::Status s = open_joint(-1); !s.ok()) return s;
   while (!stack.empty()) {
-    if (pos >= tokens.size()) {
-      return error_at_token(saw_motion ? "MOTION before the hierarchy was closed"
-                                       : "file ends inside the hierarchy");
+    if (!tokens.Peek(&token)) {
+      return error_at_token(tokens.saw_motion() ? "MOTION before the hierarchy was closed"
+                                                : "file ends inside the hierarchy");
     }
-    const std::string word = absl::AsciiStrToUpper(tokens[pos].text);
+    const std::string word = absl::AsciiStrToUpper(token);
     if (word == "JOINT") {
-      ++pos;
+      tokens.Advance();
       if (absl::Status s = open_joint(stack.back()); !s.ok()) return s;
     } else if (word == "END") {
-      ++pos;
+      tokens.Advance();
       if (absl::Status s = expect("SITE"); !s.ok()) return s;
       if (absl::Status s = expect("{"); !s.ok()) return s;
       if (absl::Status s = expect("OFFSET"); !s.ok()) return s;
@@ -187,15 +265,18 @@ absl::StatusOr<BvhClip> ParseBvh(absl::string_view text, absl::string_view filen
       if (joint.end_site) return error_at_token("second End Site in one joint");
       joint.end_site = end;
     } else if (word == "}") {
-      ++pos;
+      tokens.Advance();
       stack.pop_back();
     } else {
-      return error_at_token(absl::StrCat("unexpected '", tokens[pos].text, "'"));
+      return error_at_token(absl::StrCat("unexpected '", token, "'"));
     }
   }
-  if (pos != tokens.size()) return error_at_token("text after the root joint's closing brace");
-  if (!saw_motion) return reader.ErrorAt(reader.line_number(), "missing MOTION section");
+  if (tokens.Peek(&token)) return error_at_token("text after the root joint's closing brace");
+  if (!reader.status().ok()) return reader.status();
+  if (!tokens.saw_motion()) return reader.ErrorAt(reader.line_number(), "missing MOTION section");
 
+  absl::string_view line;
+  std::vector<absl::string_view> line_tokens;
   // Frames: N / Frame Time: t
   long num_frames = -1;
   clip.frame_time = -1;

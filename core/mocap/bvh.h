@@ -16,15 +16,20 @@
 namespace tdbn::mocap {
 
 struct BvhWriteOptions {
-  double scale = 1.0;  // ASF length units → BVH units (e.g. CMU: 0.45 in/unit * 2.54 cm/in)
+  // ASF length units → BVH units. CMU files say `length 0.45`: one unit is 1/0.45 in, so to
+  // centimetres the scale is 2.54 / 0.45 = 5.64.
+  double scale = 1.0;
 };
 
 // One JOINT per ASF bone (ROOT = ASF root), OFFSET = parent's length * direction, End Site on
 // leaves; root CHANNELS 6 (Xposition Yposition Zposition Zrotation Xrotation Yrotation), every
 // other joint 3 (Zrotation Xrotation Yrotation). Rotations are the bones' local C*M*C^-1, unwrapped
-// from frame to frame. Frame Time = 1 / motion.fps.
-std::string FormatBvh(const Skeleton& skeleton, const Motion& motion,
-                      const BvhWriteOptions& options = {});
+// from frame to frame. Frame Time = 1 / motion.fps. INVALID_ARGUMENT naming the joint, the
+// channel and the frame (counted from 0) instead of a file ParseBvh would refuse: a value beyond
+// kMaxMagnitude (e.g. a root position of 1e6 ASF units at scale 10) or not finite, or a frame
+// rate that is not positive.
+absl::StatusOr<std::string> FormatBvh(const Skeleton& skeleton, const Motion& motion,
+                                      const BvhWriteOptions& options = {});
 
 enum class BvhChannel { kXposition, kYposition, kZposition, kXrotation, kYrotation, kZrotation };
 

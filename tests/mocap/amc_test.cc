@@ -1,6 +1,7 @@
 #include "core/mocap/amc.h"
 
 #include <filesystem>
+#include <limits>
 #include <string>
 
 #include "absl/strings/str_replace.h"
@@ -13,6 +14,7 @@ namespace tdbn::mocap {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using testing::ReadData;
 
 class AmcTest : public ::testing::Test {
@@ -192,6 +194,27 @@ TEST_F(SmallAmcTest, BrokenInputs) {
   ExpectError(Edited("a 8 9\n2\n", "2\n"), "m.amc:6:", "frame 1 (line 3) is missing bone 'a'");
   ExpectError(ParseAmc("1\nroot " + std::string(2 << 20, '1') + "\n", skeleton_, "m.amc").status(),
               "m.amc:2:", "longer than");
+}
+
+TEST_F(SmallAmcTest, InlineCommentsAreSkipped) {
+  const std::string text = absl::StrReplaceAll(
+      kAmc, {{":DEGREES\n", ":DEGREES # angles\n"}, {"a 8 9\n2\n", "a 8 9# last of 1\n2  #\n"}});
+  ASSERT_NE(text.find("9# last"), std::string::npos);
+  absl::StatusOr<Motion> m = ParseAmc(text, skeleton_, "m.amc");
+  ASSERT_TRUE(m.ok()) << m.status();
+  ASSERT_EQ(m->num_frames(), 2);
+  EXPECT_EQ(m->frames(0, 7), 9);
+}
+
+// The capture rate is an argument, not something in the file, so its error has no file:line.
+TEST_F(SmallAmcTest, BadFrameRateNamesTheRateNotALine) {
+  for (double fps : {0.0, -40.0, std::numeric_limits<double>::infinity(),
+                     std::numeric_limits<double>::quiet_NaN()}) {
+    const absl::Status s = ParseAmc(kAmc, skeleton_, "m.amc", fps).status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << s;
+    EXPECT_THAT(std::string(s.message()), HasSubstr("capture frame rate for m.amc")) << s;
+    EXPECT_THAT(std::string(s.message()), Not(HasSubstr("m.amc:"))) << s;
+  }
 }
 
 TEST_F(AmcTest, RealClipCutAnywhereFailsOrIsAPrefix) {

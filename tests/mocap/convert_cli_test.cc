@@ -57,6 +57,14 @@ TEST_F(ConvertCliTest, BvhAt40Fps) {
   EXPECT_EQ(clip->joints.size(), 31u);
 }
 
+TEST_F(ConvertCliTest, FpsZeroIsTheCaptureRate) {
+  ASSERT_EQ(Convert(absl::StrCat(kInput, " --out ", Path("w.bvh"), " --fps 0")), 0) << stderr_;
+  absl::StatusOr<BvhClip> clip = ReadBvhFile(Path("w.bvh"));
+  ASSERT_TRUE(clip.ok()) << clip.status();
+  EXPECT_EQ(clip->frames.rows(), 358);
+  EXPECT_NEAR(clip->frame_time, 1.0 / 120, 1e-9);
+}
+
 TEST_F(ConvertCliTest, CsvHasNamedColumnsFrameAndTime) {
   ASSERT_EQ(Convert(absl::StrCat(kInput, " --out ", Path("w.csv"), " --fps 40")), 0) << stderr_;
   absl::StatusOr<std::string> text = util::ReadFile(Path("w.csv"));
@@ -102,6 +110,15 @@ TEST_F(ConvertCliTest, BadInputFailsWithoutOutput) {
 
   EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --fps 50")), 0);
   EXPECT_THAT(stderr_, HasSubstr("whole number"));
+  for (const char* rate : {"-40", "nan", "inf"}) {
+    EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --fps ", rate)), 0) << rate;
+    EXPECT_THAT(stderr_, HasSubstr("--fps must be a positive number, or 0 for the capture rate"))
+        << rate;
+  }
+  for (const char* rate : {"0", "inf", "-120", "nan"}) {
+    EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --capture_fps ", rate)), 0) << rate;
+    EXPECT_THAT(stderr_, HasSubstr("--capture_fps must be a positive number")) << rate;
+  }
   EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --frames 0:5")), 0);
   EXPECT_NE(Convert(absl::StrCat(kInput, " --out ", out, " --frames 300:400")), 0);
   EXPECT_THAT(stderr_, HasSubstr("beyond its 358 frames"));
@@ -115,6 +132,22 @@ TEST_F(ConvertCliTest, BadInputFailsWithoutOutput) {
   int files = 0;
   for (const auto& e : fs::directory_iterator(dir_)) files += e.is_regular_file() ? 1 : 0;
   EXPECT_EQ(files, 1);
+}
+
+// Values beyond what ParseBvh reads (1e7) are an error, not a file our own reader refuses.
+TEST_F(ConvertCliTest, BvhBeyondWhatReadsBackFailsWithoutOutput) {
+  absl::StatusOr<std::string> amc = util::ReadFile("data/cmu/35_01.amc");
+  ASSERT_TRUE(amc.ok());
+  std::string far = *amc;
+  far.replace(far.find("4.40047"), 7, "2000000");  // root tx of frame 1
+  ASSERT_TRUE(util::WriteFileAtomically(Path("far.amc"), far).ok());
+  const std::string input = absl::StrCat("--asf data/cmu/35.asf --amc ", Path("far.amc"));
+  ASSERT_EQ(Convert(absl::StrCat(input, " --out ", Path("ok.bvh"))), 0) << stderr_;
+  EXPECT_TRUE(ReadBvhFile(Path("ok.bvh")).ok());
+  const std::string out = Path("out.bvh");
+  EXPECT_NE(Convert(absl::StrCat(input, " --out ", out, " --scale 10")), 0);
+  EXPECT_THAT(stderr_, HasSubstr("cannot write BVH: frame 0 joint 'root' Xposition"));
+  EXPECT_FALSE(fs::exists(out));
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // tdbn-convert: ASF/AMC capture → BVH, CSV (the model's 59 joint angles) or AMC, optionally cut to
 // a frame range and resampled (anti-aliased) to another frame rate. Writes atomically: on any error
 // it prints one line "file:line: message" to stderr, exits non-zero and leaves no output file.
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -79,10 +80,21 @@ absl::Status Run() {
     return absl::InvalidArgumentError("--scale must be positive");
   }
 
+  // Only 0 means the capture rate: a negative or NaN rate is a mistake, not a request for it.
+  const double out_fps = absl::GetFlag(FLAGS_fps);
+  if (!(out_fps >= 0) || !std::isfinite(out_fps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--fps must be a positive number, or 0 for the capture rate, not ", out_fps));
+  }
+  const double capture_fps = absl::GetFlag(FLAGS_capture_fps);
+  if (!(capture_fps > 0) || !std::isfinite(capture_fps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--capture_fps must be a positive number, not ", capture_fps));
+  }
+
   absl::StatusOr<mocap::Skeleton> skeleton = mocap::ReadAsfFile(asf);
   if (!skeleton.ok()) return skeleton.status();
-  absl::StatusOr<mocap::Motion> motion =
-      mocap::ReadAmcFile(amc, *skeleton, absl::GetFlag(FLAGS_capture_fps));
+  absl::StatusOr<mocap::Motion> motion = mocap::ReadAmcFile(amc, *skeleton, capture_fps);
   if (!motion.ok()) return motion.status();
   if (last == 0) last = motion->num_frames();
   if (last > motion->num_frames()) {
@@ -91,13 +103,15 @@ absl::Status Run() {
   }
   absl::StatusOr<mocap::Motion> slice = data::SliceFrames(*motion, first - 1, last);
   if (!slice.ok()) return slice.status();
-  const double fps = absl::GetFlag(FLAGS_fps) > 0 ? absl::GetFlag(FLAGS_fps) : slice->fps;
+  const double fps = out_fps > 0 ? out_fps : slice->fps;
   absl::StatusOr<mocap::Motion> resampled = data::Resample(*skeleton, *slice, fps);
   if (!resampled.ok()) return resampled.status();
 
   std::string text;
   if (ext == ".bvh") {
-    text = mocap::FormatBvh(*skeleton, *resampled, {.scale = scale});
+    absl::StatusOr<std::string> bvh = mocap::FormatBvh(*skeleton, *resampled, {.scale = scale});
+    if (!bvh.ok()) return bvh.status();
+    text = *std::move(bvh);
   } else if (ext == ".amc") {
     text = mocap::FormatAmc(*skeleton, *resampled);
   } else {
