@@ -19,11 +19,11 @@ bool IsPart(absl::string_view name) {
   return false;
 }
 
-absl::StatusOr<int> ParseFrames(absl::string_view text, absl::string_view what) {
+absl::StatusOr<int> ParseFrames(absl::string_view text, absl::string_view what, int min, int max) {
   int value = 0;
-  if (!absl::SimpleAtoi(text, &value) || value < 0 || value > 100000) {
+  if (!absl::SimpleAtoi(text, &value) || value < min || value > max) {
     return absl::InvalidArgumentError(
-        absl::StrCat("bad ", what, " '", text, "': expected frames in [0, 100000]"));
+        absl::StrCat("bad ", what, " '", text, "': expected frames in [", min, ", ", max, "]"));
   }
   return value;
 }
@@ -66,12 +66,14 @@ absl::StatusOr<Command> ParseCommand(absl::string_view line) {
     command.kind = Command::Kind::kPerturb;
     command.part = part;
     if (words.size() >= 3) {
-      absl::StatusOr<int> delay = ParseFrames(words[2], "delay");
+      absl::StatusOr<int> delay =
+          ParseFrames(words[2], "delay", kMinPerturbDelay, kMaxPerturbDelay);
       if (!delay.ok()) return delay.status();
       command.delay_frames = *delay;
     }
     if (words.size() == 4) {
-      absl::StatusOr<int> duration = ParseFrames(words[3], "duration");
+      absl::StatusOr<int> duration =
+          ParseFrames(words[3], "duration", kMinPerturbDuration, kMaxPerturbDuration);
       if (!duration.ok()) return duration.status();
       command.duration_frames = *duration;
     }

@@ -4,6 +4,8 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
@@ -50,9 +52,11 @@ absl::StatusOr<ControlSpec> ParseMix(absl::string_view text, absl::string_view s
     }
     absl::StatusOr<float> w = ParseWeight(kv.second, absl::StrCat("weight of '", name, "'"));
     if (!w.ok()) return w.status();
-    if (*w < 0) {
+    // The server refuses a weight outside [0, 1] and ends the stream on it, so an interactive
+    // typo ("walk=2") must be caught here, where it only costs a "?".
+    if (*w < 0 || *w > 1) {
       return absl::InvalidArgumentError(
-          absl::StrCat("bad weight of '", name, "': ", *w, " is negative"));
+          absl::StrCat("bad weight of '", name, "': ", *w, " is outside [0, 1]"));
     }
     for (const auto& [existing, unused] : weights) {
       if (existing == name) {
@@ -214,6 +218,36 @@ absl::Status CheckControlNames(const ControlSpec& spec, const std::vector<std::s
       break;
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<int64_t>> ScheduleFrames(const std::vector<ScheduledControl>& schedule,
+                                                    double fps, int64_t first_frame) {
+  std::vector<int64_t> frames;
+  frames.reserve(schedule.size());
+  // Far below INT64_MAX, so that the double -> int64 conversion and first_frame + offset are
+  // exact and cannot overflow (llround of 1e300 s gave INT64_MIN); 2^53 frames at 40 fps are
+  // seven million years.
+  constexpr double kMaxOffset = 9007199254740992.0;  // 2^53
+  for (size_t i = 0; i < schedule.size(); ++i) {
+    const double offset = std::round(schedule[i].at_seconds * fps);
+    if (!(offset >= 0 && offset <= kMaxOffset) ||
+        first_frame > std::numeric_limits<int64_t>::max() - static_cast<int64_t>(offset)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("schedule entry ", i + 1, " (", schedule[i].at_seconds,
+                       "s): its frame does not fit (at ", fps, " fps)"));
+    }
+    const int64_t frame = first_frame + static_cast<int64_t>(offset);
+    // The server applies the last change scheduled for a frame, so an entry sharing its frame
+    // with the next one would be dropped without a word.
+    if (!frames.empty() && frame <= frames.back()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("schedule entries ", i, " (", schedule[i - 1].at_seconds, "s) and ", i + 1,
+                       " (", schedule[i].at_seconds, "s) both land on frame ", frame, " at ", fps,
+                       " fps: space them at least one frame apart"));
+    }
+    frames.push_back(frame);
+  }
+  return frames;
 }
 
 const ScheduledControl* ControlAt(const std::vector<ScheduledControl>& schedule, double t_seconds) {

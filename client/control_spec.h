@@ -3,6 +3,7 @@
 #ifndef TDBN_CLIENT_CONTROL_SPEC_H_
 #define TDBN_CLIENT_CONTROL_SPEC_H_
 
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -18,7 +19,7 @@ struct ControlSpec {
   Kind kind = Kind::kNamed;
   std::string name;                                // kNamed
   float gait = 0;                                  // kGait, in [0, 1]
-  std::vector<std::pair<std::string, float>> mix;  // kMix, name -> weight (>= 0)
+  std::vector<std::pair<std::string, float>> mix;  // kMix, name -> weight in [0, 1]
 
   static ControlSpec Named(std::string name);
   static ControlSpec Gait(float g);
@@ -32,7 +33,8 @@ struct ControlSpec {
 // Accepts
 //   NAME                  a named control (letters, digits, '_', '-')
 //   gait=G  | gait G      gait parameter G in [0, 1]
-//   N1=W1+N2=W2...        a mix; ',' also separates terms when the text is not inside a schedule
+//   N1=W1+N2=W2...        a mix, weights in [0, 1] (as the server takes them); ',' also
+//                         separates terms when the text is not inside a schedule
 // Fails with INVALID_ARGUMENT saying what is wrong.
 absl::StatusOr<ControlSpec> ParseControlSpec(absl::string_view text);
 
@@ -46,6 +48,13 @@ struct ScheduledControl {
 // "9s:walk=0.5+run=0.5"). Times must be finite, >= 0 and strictly increasing. An empty text is an
 // empty schedule.
 absl::StatusOr<std::vector<ScheduledControl>> ParseControlSchedule(absl::string_view text);
+
+// The frame each entry of `schedule` applies from, for a model at `fps` whose stream starts at
+// `first_frame`: first_frame + round(at_seconds x fps). INVALID_ARGUMENT naming the entries when
+// two land on the same frame (the first would never show), or when a frame does not fit in an
+// int64.
+absl::StatusOr<std::vector<int64_t>> ScheduleFrames(const std::vector<ScheduledControl>& schedule,
+                                                    double fps, int64_t first_frame);
 
 // The schedule entry in force at `t_seconds` (the last with at_seconds <= t), or nullptr before
 // the first entry.

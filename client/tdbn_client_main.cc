@@ -413,9 +413,8 @@ int RunStream() {
             say(absl::StrCat("> control ", command->control.ToString()));
             break;
           case Command::Kind::kPerturb: {
-            const int delay = command->delay_frames > 0 ? command->delay_frames : 22;
-            const int duration =
-                command->duration_frames > 0 ? command->duration_frames : static_cast<int>(fps);
+            const int delay = command->delay_frames.value_or(22);
+            const int duration = command->duration_frames.value_or(static_cast<int>(fps));
             sent = (*stream)->Perturb(tdbn::BodyPartFromName(command->part), delay, duration);
             say(absl::StrCat("> perturb ", command->part, " delay ", delay, " for ", duration));
             break;

@@ -42,11 +42,28 @@ TEST(ParseCommandTest, Perturb) {
   Command p = Parse("perturb left_leg");
   EXPECT_EQ(p.kind, Command::Kind::kPerturb);
   EXPECT_EQ(p.part, "left_leg");
-  EXPECT_EQ(p.delay_frames, 0);
+  EXPECT_EQ(p.delay_frames, std::nullopt);
+  EXPECT_EQ(p.duration_frames, std::nullopt);
   Command q = Parse("perturb Right_Arm 22 40");
   EXPECT_EQ(q.part, "right_arm");
   EXPECT_EQ(q.delay_frames, 22);
   EXPECT_EQ(q.duration_frames, 40);
+}
+
+// Outside what the server takes ([1, 10000] and [1, 100000]) the perturbation ended the stream;
+// 0 was taken for "not given" and became the default delay and duration.
+TEST(ParseCommandTest, PerturbRangesAreTheServers) {
+  Command edges = Parse("perturb trunk 10000 100000");
+  EXPECT_EQ(edges.delay_frames, 10000);
+  EXPECT_EQ(edges.duration_frames, 100000);
+  EXPECT_EQ(Parse("perturb trunk 1 1").delay_frames, 1);
+  EXPECT_THAT(ParseCommand("perturb left_leg 0 0").status().message(),
+              HasSubstr("bad delay '0': expected frames in [1, 10000]"));
+  EXPECT_THAT(ParseCommand("perturb left_leg 10001").status().message(), HasSubstr("delay"));
+  EXPECT_THAT(ParseCommand("perturb left_leg 22 0").status().message(),
+              HasSubstr("bad duration '0': expected frames in [1, 100000]"));
+  EXPECT_THAT(ParseCommand("perturb left_leg 22 100001").status().message(), HasSubstr("duration"));
+  EXPECT_THAT(ParseCommand("mix walk=1e30").status().message(), HasSubstr("outside [0, 1]"));
 }
 
 TEST(ParseCommandTest, RejectsWithHints) {

@@ -1,5 +1,8 @@
 #include "client/control_spec.h"
 
+#include <cstdint>
+#include <limits>
+
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
@@ -29,7 +32,7 @@ TEST(ParseControlSpecTest, ToStringRoundTrips) {
   // Exactly, whatever the digits: six significant ones ("%g") turned 0.1234567 into 0.123457, and
   // a huge or tiny weight into an exponent ("8.9e+15") whose '+' split the mix on reading.
   for (const char* text : {"gait=0.1234567", "walk=0.33333334+run=0.0000001", "gait=1",
-                           "walk=0.5+bend=8888889011863552"}) {
+                           "walk=0.5+bend=0.0000000001"}) {
     absl::StatusOr<ControlSpec> spec = ParseControlSpec(text);
     ASSERT_TRUE(spec.ok()) << text << ": " << spec.status();
     EXPECT_EQ(spec->ToString(), text);
@@ -46,6 +49,18 @@ TEST(ParseControlSpecTest, RejectsBadInput) {
     EXPECT_EQ(spec.status().code(), absl::StatusCode::kInvalidArgument) << "'" << text << "'";
   }
   EXPECT_THAT(ParseControlSpec("gait=2").status().message(), HasSubstr("outside [0, 1]"));
+}
+
+// The server refuses a weight above 1 and ends the stream on it: `mix walk=2` typed into an
+// interactive stream ended it with INVALID_ARGUMENT.
+TEST(ParseControlSpecTest, RejectsWeightsTheServerRefuses) {
+  for (const char* text : {"walk=2", "walk=1e30", "walk=0.5+run=1.0001", "walk=1.5,run=0"}) {
+    absl::StatusOr<ControlSpec> spec = ParseControlSpec(text);
+    EXPECT_EQ(spec.status().code(), absl::StatusCode::kInvalidArgument) << "'" << text << "'";
+    EXPECT_THAT(spec.status().message(), HasSubstr("outside [0, 1]")) << text;
+  }
+  EXPECT_TRUE(ParseControlSpec("walk=1+run=0").ok());
+  EXPECT_THAT(ParseControlSchedule("0s:walk,1s:walk=2").status().message(), HasSubstr("entry 2"));
 }
 
 TEST(ParseSecondsTest, Units) {
@@ -90,6 +105,36 @@ TEST(ParseControlScheduleTest, RejectsBadSchedulesWithPosition) {
   EXPECT_THAT(ParseControlSchedule("0s:").status().message(), HasSubstr("empty control"));
   EXPECT_FALSE(ParseControlSchedule("0s:walk,,4s:run").ok());
   EXPECT_FALSE(ParseControlSchedule("-1s:walk").ok());
+}
+
+TEST(ScheduleFramesTest, FramesFromTheFirstFrame) {
+  std::vector<ScheduledControl> schedule = *ParseControlSchedule("0s:walk,4s:run,8.5s:bend");
+  EXPECT_THAT(*ScheduleFrames(schedule, 40, 0), ::testing::ElementsAre(0, 160, 340));
+  EXPECT_THAT(*ScheduleFrames(schedule, 40, 1000), ::testing::ElementsAre(1000, 1160, 1340));
+  EXPECT_TRUE(ScheduleFrames({}, 40, 0)->empty());
+}
+
+// Two entries on one frame: the server applied the later, and the first never showed.
+TEST(ScheduleFramesTest, RefusesEntriesOnTheSameFrameNamingThem) {
+  absl::StatusOr<std::vector<int64_t>> frames =
+      ScheduleFrames(*ParseControlSchedule("0s:walk,10ms:run"), 40, 0);
+  EXPECT_EQ(frames.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(frames.status().message(), HasSubstr("entries 1 (0s) and 2 (0.01s)"));
+  EXPECT_THAT(frames.status().message(), HasSubstr("frame 0"));
+  EXPECT_THAT(
+      ScheduleFrames(*ParseControlSchedule("0s:walk,1s:run,1010ms:bend"), 40, 0).status().message(),
+      HasSubstr("entries 2 (1s) and 3 (1.01s) both land on frame 40"));
+  EXPECT_TRUE(ScheduleFrames(*ParseControlSchedule("0s:walk,25ms:run"), 40, 0).ok());
+}
+
+// llround(1e300 * 40) is INT64_MIN: the request said "at_frame: must be >= 0, got -9223...".
+TEST(ScheduleFramesTest, RefusesFramesThatDoNotFit) {
+  EXPECT_THAT(ScheduleFrames(*ParseControlSchedule("0s:walk,1e300s:run"), 40, 0).status().message(),
+              HasSubstr("entry 2 (1e+300s): its frame does not fit"));
+  EXPECT_FALSE(ScheduleFrames(*ParseControlSchedule("1e17s:run"), 40, 0).ok());
+  EXPECT_FALSE(
+      ScheduleFrames(*ParseControlSchedule("1s:run"), 40, std::numeric_limits<int64_t>::max() - 10)
+          .ok());
 }
 
 TEST(ControlAtTest, PicksTheEntryInForce) {
