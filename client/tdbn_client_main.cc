@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <iostream>
@@ -269,6 +270,9 @@ int RunStream() {
   if (!(seconds >= 0) || seconds > 24 * 3600 || (seconds == 0 && !interactive)) {
     return UsageError("--seconds must be in (0, 86400] (0 only with --interactive)");
   }
+  if (const double h = absl::GetFlag(FLAGS_transition_halflife); !std::isfinite(h)) {
+    return UsageError(absl::StrCat("--transition_halflife must be a number of seconds, not ", h));
+  }
   const std::string pacing_name = absl::GetFlag(FLAGS_pacing);
   tdbn::v1::Pacing pacing;
   if (pacing_name == "realtime") {
@@ -506,6 +510,7 @@ int main(int argc, char** argv) {
       "--tls_ca F]");
   std::vector<char*> args = absl::ParseCommandLine(argc, argv);
   const std::string command = args.size() >= 2 ? args[1] : "";
+  if (absl::Status s = tdbn::CheckConnectionFlags(); !s.ok()) return UsageError(s.message());
   if (command == "steer") return RunSteer(std::vector<std::string>(args.begin() + 2, args.end()));
   if (args.size() != 2) {
     std::fprintf(stderr, "%s\n", absl::ProgramUsageMessage().data());

@@ -38,7 +38,7 @@ ABSL_FLAG(std::string, pacing, "realtime", "realtime | fast");
 ABSL_FLAG(int, chunk, 0, "fast: frames per message to ask for (0 = the server's default cap)");
 ABSL_FLAG(absl::Duration, switch_every, absl::Seconds(2),
           "Alternate every stream between the model's first two controls this often (0 = never)");
-ABSL_FLAG(int, connections, 4, "HTTP/2 connections to spread the streams over");
+ABSL_FLAG(int, connections, 4, "HTTP/2 connections to spread the streams over, in [1, 64]");
 ABSL_FLAG(int, sessions_per_stream, 1,
           "Sessions per StreamMotion call: > 1 attaches them together (attach_many), so each "
           "server message carries a tick of all of them, as a game server hosting many characters "
@@ -95,7 +95,21 @@ int main(int argc, char** argv) {
   }
   const int num_sessions = absl::GetFlag(FLAGS_sessions);
   const double seconds = absl::GetFlag(FLAGS_seconds);
-  const int num_connections = std::clamp(absl::GetFlag(FLAGS_connections), 1, 64);
+  if (absl::Status s = tdbn::CheckConnectionFlags(); !s.ok()) {
+    std::fprintf(stderr, "tdbn-load: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
+  // Said, not clamped: a run with other connections than asked measures something else.
+  const int num_connections = absl::GetFlag(FLAGS_connections);
+  if (num_connections < 1 || num_connections > 64) {
+    std::fprintf(stderr, "tdbn-load: need --connections in [1, 64], not %d\n", num_connections);
+    return 2;
+  }
+  if (absl::GetFlag(FLAGS_switch_every) < absl::ZeroDuration()) {
+    std::fprintf(stderr, "tdbn-load: --switch_every must be >= 0 (0 = never), not %s\n",
+                 absl::FormatDuration(absl::GetFlag(FLAGS_switch_every)).c_str());
+    return 2;
+  }
   const std::string pacing_name = absl::GetFlag(FLAGS_pacing);
   const int chunk = absl::GetFlag(FLAGS_chunk);
   const int per_stream = absl::GetFlag(FLAGS_sessions_per_stream);

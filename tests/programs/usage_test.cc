@@ -74,5 +74,55 @@ TEST(UsageTest, HelpListsEachProgramsOwnFlags) {
   EXPECT_GE(found, 1) << "no program found under " << testing::BinaryDir();
 }
 
+struct Mistake {
+  std::vector<std::string> argv;  // argv[0] is the program's path under the build tree
+  std::string message;            // part of what it must say
+};
+
+// Nonsense the programs used to run with anyway: --connections clamped into [1, 64], a negative
+// --switch_every that never switched, a NaN half-life taken for "the default", a port that
+// wrapped round (99999 became 34463), positional arguments ignored, --segments out of order.
+// Each is now a usage error, exit 2, said before connecting or reading anything.
+TEST(UsageTest, NonsenseFlagsAreUsageErrors) {
+  const std::vector<Mistake> mistakes = {
+      {{"client/tdbn-load", "--connections", "-3"}, "--connections in [1, 64], not -3"},
+      {{"client/tdbn-load", "--connections", "1000"}, "--connections in [1, 64], not 1000"},
+      {{"client/tdbn-load", "--switch_every=-1s"}, "--switch_every must be >= 0"},
+      {{"client/tdbn-load", "--server", "127.0.0.1:99999"}, "port '99999' is not a number"},
+      {{"client/tdbn-client", "stream", "--transition_halflife", "nan"},
+       "--transition_halflife must be a number"},
+      {{"client/tdbn-client", "health", "--server", "127.0.0.1:99999"},
+       "--server 127.0.0.1:99999: port '99999' is not a number in [1, 65535]"},
+      {{"client/tdbn-client", "models", "--server", "localhost:0"}, "port '0'"},
+      {{"client/tdbn-client", "models", "--server", "localhost:"}, "port ''"},
+      {{"client/tdbn-client", "models", "--server", "[::1]:70000"}, "port '70000'"},
+      {{"client/tdbn-client", "models", "--server", "dns:///localhost:123456"}, "port '123456'"},
+      {{"tools/render/tdbn-render", "--bvh", "x.bvh", "--out", "x.png", "extra"},
+       "unexpected argument 'extra'"},
+      {{"tools/render/tdbn-render", "--bvh", "x.bvh", "--out", "x.png", "--segments",
+        "80:bend,0:walk"},
+       "first entry '80:bend' must start at frame 0"},
+      {{"tools/render/tdbn-render", "--bvh", "x.bvh", "--out", "x.png", "--segments",
+        "0:walk,80:bend,40:run"},
+       "entry '40:run' must start after frame 80"},
+      {{"tools/render/tdbn-render", "--bvh", "x.bvh", "--out", "x.png", "--segments",
+        "0:walk,0:run"},
+       "entry '0:run' must start after frame 0"},
+  };
+  const std::filesystem::path out = std::filesystem::path(::testing::TempDir()) / "cli_mistakes";
+  std::filesystem::create_directories(out);
+  int found = 0;
+  for (Mistake mistake : mistakes) {
+    const std::string shown = mistake.argv[0];
+    mistake.argv[0] = testing::BinaryDir() + "/" + mistake.argv[0];
+    if (!std::filesystem::exists(mistake.argv[0])) continue;  // not built in this configuration
+    ++found;
+    testing::Subprocess run(mistake.argv, out);
+    EXPECT_EQ(run.Wait(std::chrono::seconds(20)), 2) << shown << ": " << run.Stderr();
+    EXPECT_THAT(run.Stderr(), HasSubstr(mistake.message)) << shown;
+  }
+  EXPECT_GE(found, 1) << "no program found under " << testing::BinaryDir();
+}
+
 }  // namespace
 }  // namespace tdbn::cli

@@ -19,7 +19,8 @@ ABSL_FLAG(std::string, bvh, "", "BVH file to draw");
 ABSL_FLAG(std::string, out, "", "PNG to write (a .dat and .gp are written next to it)");
 ABSL_FLAG(int, step, 8, "draw every Nth frame");
 ABSL_FLAG(std::string, segments, "",
-          "colour and name frame ranges: \"0:walk,160:run,320:bend\" (first frame of each)");
+          "colour and name frame ranges: \"0:walk,160:run,320:bend\" (first frame of each: the "
+          "first 0, then increasing)");
 ABSL_FLAG(std::string, title, "", "picture title (default: the file name)");
 
 namespace {
@@ -33,6 +34,12 @@ int Fail(const std::string& message) {
   return 1;
 }
 
+// A mistake in the command line, said before anything is read: exit 2, as the other tools do.
+int UsageError(const std::string& message) {
+  std::fprintf(stderr, "tdbn-render: %s\n", message.c_str());
+  return 2;
+}
+
 struct Segment {
   int first_frame;
   std::string name;
@@ -42,20 +49,39 @@ struct Segment {
 
 int main(int argc, char** argv) {
   tdbn::cli::SetUsage("tdbn-render --bvh M.bvh --out M.png [--step N] [--segments ...]");
-  absl::ParseCommandLine(argc, argv);
+  const std::vector<char*> positional = absl::ParseCommandLine(argc, argv);
+  if (positional.size() > 1) {
+    return UsageError(absl::StrCat("unexpected argument '", positional[1],
+                                   "' (everything is a flag: --bvh, --out, ...)"));
+  }
   const std::string bvh_path = absl::GetFlag(FLAGS_bvh);
   const std::string out = absl::GetFlag(FLAGS_out);
   const int step = absl::GetFlag(FLAGS_step);
-  if (bvh_path.empty() || out.empty()) return Fail("--bvh and --out are required");
-  if (out.size() < 5 || out.substr(out.size() - 4) != ".png") return Fail("--out must end in .png");
-  if (step < 1) return Fail("--step must be at least 1");
+  if (bvh_path.empty() || out.empty()) return UsageError("--bvh and --out are required");
+  if (out.size() < 5 || out.substr(out.size() - 4) != ".png") {
+    return UsageError("--out must end in .png");
+  }
+  if (step < 1) return UsageError("--step must be at least 1");
   std::vector<Segment> segments;
   if (!absl::GetFlag(FLAGS_segments).empty()) {
     for (absl::string_view part : absl::StrSplit(absl::GetFlag(FLAGS_segments), ',')) {
       std::vector<std::string> kv = absl::StrSplit(part, absl::MaxSplits(':', 1));
       int frame = 0;
-      if (kv.size() != 2 || !absl::SimpleAtoi(kv[0], &frame) || frame < 0) {
-        return Fail(absl::StrCat("bad --segments entry '", std::string(part), "'"));
+      if (kv.size() != 2 || !absl::SimpleAtoi(kv[0], &frame) || frame < 0 || kv[1].empty()) {
+        return UsageError(absl::StrCat("bad --segments entry '", std::string(part),
+                                       "': expected FIRST_FRAME:NAME"));
+      }
+      // Each frame is drawn in the last segment that starts at or before it, which takes the
+      // segments in order from frame 0: out of order, "80:bend,0:walk" drew everything as walk,
+      // and a first segment after 0 coloured the frames before it with its own name.
+      if (segments.empty() && frame != 0) {
+        return UsageError(absl::StrCat("--segments: the first entry '", std::string(part),
+                                       "' must start at frame 0"));
+      }
+      if (!segments.empty() && frame <= segments.back().first_frame) {
+        return UsageError(absl::StrCat("--segments: entry '", std::string(part),
+                                       "' must start after frame ", segments.back().first_frame,
+                                       " (first frames increase)"));
       }
       segments.push_back({frame, kv[1]});
     }
