@@ -1,8 +1,11 @@
 // tdbn-client: list models, check health, and stream a session to BVH/CSV while steering it from a
 // schedule or interactively from stdin.
 #include <poll.h>
+#include <signal.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -35,19 +38,24 @@
 ABSL_FLAG(absl::Duration, timeout, absl::Seconds(5), "Deadline of each unary call");
 ABSL_FLAG(std::string, model, "default", "Model to stream");
 ABSL_FLAG(double, seconds, 12,
-          "Stream length in seconds of motion (0 with --interactive = until quit)");
+          "Stream length in seconds of motion, at least one frame (0 with --interactive = until "
+          "quit); at most 3600 with --csv/--bvh, which keep every frame in memory");
 ABSL_FLAG(std::string, control, "",
           "Control schedule, e.g. \"0s:walk,4s:run,8s:bend\": each switch is scheduled on the "
           "server for its frame (time x fps), so it lands there with either pacing");
-ABSL_FLAG(std::string, bvh, "", "Write the stream as BVH to this file");
-ABSL_FLAG(std::string, csv, "", "Write the frames as CSV to this file");
+ABSL_FLAG(std::string, bvh, "",
+          "Write the stream as BVH to this file, once it has completed: a stream that fails or is "
+          "interrupted (SIGINT/SIGTERM) writes nothing and leaves an existing file as it was");
+ABSL_FLAG(std::string, csv, "", "Write the frames as CSV to this file (like --bvh)");
 ABSL_FLAG(std::string, pacing, "realtime", "realtime | fast");
 ABSL_FLAG(uint64_t, seed, 0, "Session RNG seed (0 = server's choice)");
 ABSL_FLAG(std::string, start_clip, "", "Seed clip name or label to start from");
 ABSL_FLAG(double, transition_halflife, -1,
           "Half-life (s) of the blend over control changes, in [0, 10] (0 = the model's raw "
           "frames); negative = the model's default");
-ABSL_FLAG(bool, interactive, false, "Read steering commands from stdin while streaming");
+ABSL_FLAG(bool, interactive, false,
+          "Read steering commands from stdin while streaming; `quit` or the end of input ends the "
+          "stream and writes --csv/--bvh, Ctrl-C ends it without writing them");
 ABSL_FLAG(std::string, session, "",
           "An existing session (its id): stream attaches to it and leaves it open; steer and "
           "session act on it");
@@ -248,20 +256,88 @@ class StdinReader {
   std::thread thread_;
 };
 
+// The control segments of a stream, built as frames arrive so that the summary needs no frame
+// kept (frames are kept only when they are to be written).
 struct Segment {
   std::string control;
   int64_t first = 0;
   int64_t last = 0;
 };
 
-std::vector<Segment> Segments(const std::vector<tdbn::v1::Frame>& frames) {
-  std::vector<Segment> out;
-  for (const auto& f : frames) {
-    std::string c = tdbn::ControlToString(f.control());
-    if (out.empty() || out.back().control != c) out.push_back({c, f.index(), f.index()});
-    out.back().last = f.index();
+void AddToSegments(const tdbn::v1::Frame& frame, std::vector<Segment>* segments) {
+  std::string c = tdbn::ControlToString(frame.control());
+  if (segments->empty() || segments->back().control != c) {
+    segments->push_back({std::move(c), frame.index(), frame.index()});
   }
-  return out;
+  segments->back().last = frame.index();
+}
+
+// Every frame of a stream written to --csv/--bvh is held in memory until the end (~1 KB with its
+// CSV row and BVH line), so such a stream is limited to an hour of motion (~150 MB at 40 fps):
+// a day's worth, with --pacing fast, ran out of memory before writing anything.
+constexpr double kMaxExportSeconds = 3600;
+
+// A destination that cannot be written is found before the stream, not after it: the file is
+// written through a temporary in its directory, so that directory must exist and be writable.
+absl::Status CheckOutputPath(const std::string& flag, const std::string& path) {
+  if (path.empty()) return absl::OkStatus();
+  struct stat st;
+  if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    return absl::InvalidArgumentError(absl::StrCat(flag, " ", path, ": is a directory"));
+  }
+  const size_t slash = path.find_last_of('/');
+  const std::string dir =
+      slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  if (stat(dir.c_str(), &st) != 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(flag, " ", path, ": directory ", dir, " does not exist"));
+  }
+  if (!S_ISDIR(st.st_mode)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(flag, " ", path, ": ", dir, " is not a directory"));
+  }
+  if (access(dir.c_str(), W_OK | X_OK) != 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(flag, " ", path, ": directory ", dir, " is not writable"));
+  }
+  return absl::OkStatus();
+}
+
+// SIGINT/SIGTERM while a stream runs: the loop sees it, ends the stream and closes the session it
+// made instead of dying with the session left open on the server.
+std::atomic<int> stop_signal{0};
+static_assert(std::atomic<int>::is_always_lock_free, "read and written in a signal handler");
+
+extern "C" void OnStopSignal(int sig) { stop_signal.store(sig); }
+
+void HandleStopSignals() {
+  struct sigaction action = {};
+  action.sa_handler = OnStopSignal;
+  sigemptyset(&action.sa_mask);
+  // A second Ctrl-C kills the process at once, for a server that does not answer.
+  action.sa_flags = SA_RESTART | SA_RESETHAND;
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+}
+
+// Frames in the seed clip a perturbation replays from: the server refuses (and ends the stream
+// on) a delay or duration longer than that. For a session made elsewhere the clip is unknown, so
+// the shortest clip's length is the bound that never ends its stream.
+int PerturbFrameLimit(const tdbn::v1::ModelInfo& model, bool created, const std::string& start) {
+  if (model.seed_clips().empty()) return 0;
+  int shortest = model.seed_clips(0).num_frames();
+  for (const auto& clip : model.seed_clips()) shortest = std::min(shortest, clip.num_frames());
+  if (!created) return shortest;
+  // As the server picks it: by name, then by label; empty = the first control's label.
+  const std::string wanted =
+      start.empty() ? (model.controls().empty() ? "" : model.controls(0).name()) : start;
+  for (const auto& clip : model.seed_clips()) {
+    if (clip.name() == wanted) return clip.num_frames();
+  }
+  for (const auto& clip : model.seed_clips()) {
+    if (clip.label() == wanted) return clip.num_frames();
+  }
+  return model.seed_clips(0).num_frames();
 }
 
 int RunStream() {
@@ -270,6 +346,16 @@ int RunStream() {
   if (!(seconds >= 0) || seconds > 24 * 3600 || (seconds == 0 && !interactive)) {
     return UsageError("--seconds must be in (0, 86400] (0 only with --interactive)");
   }
+  const std::string csv_path = absl::GetFlag(FLAGS_csv);
+  const std::string bvh_path = absl::GetFlag(FLAGS_bvh);
+  const bool keep_frames = !csv_path.empty() || !bvh_path.empty();
+  if (keep_frames && seconds > kMaxExportSeconds) {
+    return UsageError(absl::StrCat("--seconds ", seconds, " with --csv/--bvh: at most ",
+                                   kMaxExportSeconds,
+                                   " (every frame is kept in memory until it is written)"));
+  }
+  if (absl::Status s = CheckOutputPath("--csv", csv_path); !s.ok()) return UsageError(s.message());
+  if (absl::Status s = CheckOutputPath("--bvh", bvh_path); !s.ok()) return UsageError(s.message());
   if (const double h = absl::GetFlag(FLAGS_transition_halflife); !std::isfinite(h)) {
     return UsageError(absl::StrCat("--transition_halflife must be a number of seconds, not ", h));
   }
@@ -307,14 +393,33 @@ int RunStream() {
       return UsageError(absl::StrCat("--model ", model_flag, ": session ", existing,
                                      " streams model ", existing_info->model()));
     }
+    // The attach would fail, and the schedule, sent before it, would already have steered the
+    // other client's stream.
+    if (existing_info->attached()) {
+      return Fail(absl::FailedPreconditionError(
+          absl::StrCat("session ", existing,
+                       " is streamed by another client; nothing was sent (steer it with "
+                       "`tdbn-client steer`)")));
+    }
   }
   auto model =
       (*client)->GetModel(existing_info ? existing_info->model() : absl::GetFlag(FLAGS_model));
   if (!model.ok()) return Fail(model.status());
   // Check exportability before streaming, not after.
   auto mapper = tdbn::client::ChannelMapper::Create(*model);
-  if (!mapper.ok() && !absl::GetFlag(FLAGS_bvh).empty()) return Fail(mapper.status());
+  if (!mapper.ok() && !bvh_path.empty()) return Fail(mapper.status());
   const double fps = model->fps() > 0 ? model->fps() : 40.0;
+  // 0 frames would mean "no limit" to the stream.
+  const int64_t max_frames = static_cast<int64_t>(std::llround(seconds * fps));
+  if (seconds > 0 && max_frames < 1) {
+    return UsageError(absl::StrCat("--seconds ", seconds, " is less than one frame at ", fps,
+                                   " fps (at least ", 1 / fps, ")"));
+  }
+  // An interactive stream "until quit" that keeps its frames stops at the same bound.
+  const int64_t frame_limit =
+      max_frames > 0
+          ? max_frames
+          : (keep_frames ? static_cast<int64_t>(std::llround(kMaxExportSeconds * fps)) : 0);
   // A control this model does not have would end the stream when its time came: refuse it now.
   const std::vector<std::string> control_names = ControlNames(*model);
   for (const tdbn::client::ScheduledControl& entry : *schedule) {
@@ -322,7 +427,16 @@ int RunStream() {
       return UsageError(absl::StrCat("--control: at ", entry.at_seconds, "s: ", s.message()));
     }
   }
+  const int64_t first_frame = existing_info ? existing_info->next_frame() : 0;
+  absl::StatusOr<std::vector<int64_t>> schedule_frames =
+      tdbn::client::ScheduleFrames(*schedule, fps, first_frame);
+  if (!schedule_frames.ok()) {
+    return UsageError(absl::StrCat("--control: ", schedule_frames.status().message()));
+  }
+  const int perturb_limit =
+      PerturbFrameLimit(*model, !existing_info, absl::GetFlag(FLAGS_start_clip));
 
+  HandleStopSignals();
   tdbn::v1::SessionInfo session_info;
   size_t next_entry = 0;
   if (existing_info) {
@@ -344,31 +458,56 @@ int RunStream() {
     session_info = session->session();
   }
   const std::string session_id = session_info.session_id();
+  // The session this command made is closed however it ends (an error, a signal); one given by
+  // --session is its owner's to close.
+  bool session_open = !existing_info;
+  auto close_session = [&] {
+    if (!session_open) return;
+    session_open = false;
+    if (auto closed = (*client)->CloseSession(session_id); !closed.ok()) {
+      std::fprintf(stderr, "tdbn-client: warning: %s\n", closed.status().ToString().c_str());
+    }
+  };
+  auto fail = [&](const absl::Status& status) {
+    close_session();
+    return Fail(status);
+  };
+  auto interrupted = [&] {
+    const int sig = stop_signal.load();
+    close_session();
+    std::fprintf(stderr, "tdbn-client: %s: stopped before streaming; nothing written\n",
+                 sig == SIGINT ? "SIGINT" : "SIGTERM");
+    return 128 + sig;
+  };
   // Another terminal can steer it while this one streams: tdbn-client steer --session ID run.
   std::fprintf(stderr, "session %s\n", session_id.c_str());
   // The rest of the schedule is sent before attaching, each change for its exact frame: switches
   // then land where the schedule says whatever the pacing (with AS_FAST_AS_READ the server
   // generates far ahead of what this loop has read).
   for (; next_entry < schedule->size(); ++next_entry) {
+    if (stop_signal.load() != 0) return interrupted();
     const tdbn::client::ScheduledControl& entry = (*schedule)[next_entry];
     const int64_t at_frame =
-        session_info.next_frame() + static_cast<int64_t>(std::llround(entry.at_seconds * fps));
+        session_info.next_frame() + ((*schedule_frames)[next_entry] - first_frame);
     if (auto applies = (*client)->UpdateControl(session_id, tdbn::ToProto(entry.control), at_frame);
         !applies.ok()) {
-      return Fail(applies.status());
+      return fail(applies.status());
     }
   }
+  if (stop_signal.load() != 0) return interrupted();
 
   tdbn::StreamOptions stream_options;
   stream_options.pacing = pacing;
-  stream_options.max_frames = static_cast<int64_t>(std::llround(seconds * fps));
+  stream_options.max_frames = frame_limit;
   auto stream = (*client)->Stream(session_id, stream_options);
-  if (!stream.ok()) return Fail(stream.status());
+  if (!stream.ok()) return fail(stream.status());
 
   std::unique_ptr<StdinReader> stdin_reader;
   if (interactive) stdin_reader = std::make_unique<StdinReader>();
   const bool tty = isatty(STDERR_FILENO);
   std::vector<tdbn::v1::Frame> frames;
+  std::vector<Segment> segments;
+  int64_t received_frames = 0;
   tdbn::client::Samples lateness;
   const auto start = std::chrono::steady_clock::now();
   auto last_status = start;
@@ -376,17 +515,21 @@ int RunStream() {
   double last_lateness = 0;
   std::string current_control = tdbn::ControlToString(session_info.control());
   bool quit = false;
+  int signal_received = 0;
   auto say = [&](const std::string& line) {
     std::fprintf(stderr, "%s%s\n", tty ? "\r\033[K" : "", line.c_str());
   };
 
   while (!quit) {
+    if ((signal_received = stop_signal.load()) != 0) break;
     std::optional<ReceivedFrame> received = (*stream)->Next(absl::Milliseconds(50));
     if (received) {
       if (pacing == tdbn::v1::PACING_REALTIME) lateness.Add(received->lateness_ms);
       last_lateness = received->lateness_ms;
       current_control = tdbn::ControlToString(received->frame.control());
-      frames.push_back(std::move(received->frame));
+      AddToSegments(received->frame, &segments);
+      ++received_frames;
+      if (keep_frames) frames.push_back(std::move(received->frame));
     } else if ((*stream)->Done()) {
       break;
     }
@@ -419,6 +562,12 @@ int RunStream() {
           case Command::Kind::kPerturb: {
             const int delay = command->delay_frames.value_or(22);
             const int duration = command->duration_frames.value_or(static_cast<int>(fps));
+            if (delay > perturb_limit || duration > perturb_limit) {
+              say(absl::StrCat("? perturb: delay ", delay, " and duration ", duration,
+                               " must each be at most ", perturb_limit,
+                               " frames (the seed clip's length)"));
+              break;
+            }
             sent = (*stream)->Perturb(tdbn::BodyPartFromName(command->part), delay, duration);
             say(absl::StrCat("> perturb ", command->part, " delay ", delay, " for ", duration));
             break;
@@ -438,16 +587,17 @@ int RunStream() {
     const auto now = std::chrono::steady_clock::now();
     const double since = std::chrono::duration<double>(now - last_status).count();
     if (interactive && since >= (tty ? 0.25 : 1.0)) {
-      const double rate = (frames.size() - frames_at_last_status) / since;
-      const std::string line = absl::StrFormat("frames %d  fps %.1f  lag %.1f ms  control %s",
-                                               frames.size(), rate, last_lateness, current_control);
+      const double rate = (received_frames - frames_at_last_status) / since;
+      const std::string line =
+          absl::StrFormat("frames %d  fps %.1f  lag %.1f ms  control %s", received_frames, rate,
+                          last_lateness, current_control);
       if (tty) {
         std::fprintf(stderr, "\r\033[K%s", line.c_str());
       } else {
         std::fprintf(stderr, "%s\n", line.c_str());
       }
       last_status = now;
-      frames_at_last_status = frames.size();
+      frames_at_last_status = received_frames;
     }
   }
   if (tty && interactive) std::fprintf(stderr, "\n");
@@ -456,35 +606,62 @@ int RunStream() {
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   stream->reset();
-  if (!existing_info) {  // a session given by --session is its owner's to close
-    if (auto closed = (*client)->CloseSession(session_id); !closed.ok()) {
-      std::fprintf(stderr, "tdbn-client: warning: %s\n", closed.status().ToString().c_str());
+  stdin_reader.reset();
+  close_session();
+
+  // Outputs only for a stream that ended as asked (its frames, `quit` or end of input) with no
+  // gap or repeat: a failed or interrupted one leaves existing files as they were rather than
+  // replacing them with a part of a motion.
+  int exit_code = kExitOk;
+  if (!stream_status.ok()) exit_code = Fail(stream_status);
+  if (counters.gaps != 0 || counters.repeats != 0) exit_code = kExitFailure;
+  if (signal_received != 0) {
+    std::fprintf(stderr, "tdbn-client: %s: stream ended early\n",
+                 signal_received == SIGINT ? "SIGINT" : "SIGTERM");
+    exit_code = 128 + signal_received;
+  }
+  if (interactive && max_frames == 0 && frame_limit > 0 && received_frames >= frame_limit) {
+    std::fprintf(stderr, "tdbn-client: stopped at %g s of motion, the most --csv/--bvh keep\n",
+                 kMaxExportSeconds);
+  }
+  if (keep_frames && exit_code != kExitOk) {
+    std::vector<std::string> outputs;
+    for (const std::string* p : {&csv_path, &bvh_path}) {
+      if (!p->empty()) outputs.push_back(*p);
+    }
+    std::fprintf(stderr,
+                 "tdbn-client: the stream did not complete: not written: %s (an existing file is "
+                 "left as it was)\n",
+                 absl::StrJoin(outputs, ", ").c_str());
+  } else if (keep_frames) {
+    std::string csv_text, bvh_text;
+    if (!csv_path.empty()) csv_text = tdbn::client::FormatFramesCsv(*model, frames);
+    if (!bvh_path.empty()) {
+      auto motion = tdbn::client::FramesToMotion(*model, frames);
+      if (!motion.ok()) {
+        exit_code = Fail(motion.status());
+      } else {
+        tdbn::mocap::BvhWriteOptions bvh_options;
+        bvh_options.scale = tdbn::client::BvhScaleCentimetres(mapper->skeleton());
+        bvh_text = tdbn::mocap::FormatBvh(mapper->skeleton(), *motion, bvh_options);
+      }
+    }
+    if (exit_code == kExitOk && !csv_path.empty()) {
+      if (absl::Status s = tdbn::util::WriteFileAtomically(csv_path, csv_text); !s.ok()) {
+        exit_code = Fail(s);
+      }
+    }
+    if (exit_code == kExitOk && !bvh_path.empty()) {
+      if (absl::Status s = tdbn::util::WriteFileAtomically(bvh_path, bvh_text); !s.ok()) {
+        exit_code = Fail(s);
+      }
     }
   }
 
-  int exit_code = stream_status.ok() ? kExitOk : Fail(stream_status);
-  if (!absl::GetFlag(FLAGS_csv).empty()) {
-    absl::Status s = tdbn::util::WriteFileAtomically(absl::GetFlag(FLAGS_csv),
-                                                     tdbn::client::FormatFramesCsv(*model, frames));
-    if (!s.ok()) exit_code = Fail(s);
-  }
-  if (!absl::GetFlag(FLAGS_bvh).empty()) {
-    auto motion = tdbn::client::FramesToMotion(*model, frames);
-    if (!motion.ok()) {
-      exit_code = Fail(motion.status());
-    } else {
-      tdbn::mocap::BvhWriteOptions bvh_options;
-      bvh_options.scale = tdbn::client::BvhScaleCentimetres(mapper->skeleton());
-      absl::Status s = tdbn::util::WriteFileAtomically(
-          absl::GetFlag(FLAGS_bvh),
-          tdbn::mocap::FormatBvh(mapper->skeleton(), *motion, bvh_options));
-      if (!s.ok()) exit_code = Fail(s);
-    }
-  }
-
-  std::printf("session %s: %zu frames (%.2f s of motion at %.0f fps) in %.2f s wall\n",
-              session_id.c_str(), frames.size(), frames.size() / fps, fps, wall);
-  for (const Segment& s : Segments(frames)) {
+  std::printf("session %s: %lld frames (%.2f s of motion at %.0f fps) in %.2f s wall\n",
+              session_id.c_str(), static_cast<long long>(received_frames), received_frames / fps,
+              fps, wall);
+  for (const Segment& s : segments) {
     std::printf("  frames %6lld..%-6lld %6.2f s  %s\n", static_cast<long long>(s.first),
                 static_cast<long long>(s.last), (s.last - s.first + 1) / fps, s.control.c_str());
   }
@@ -495,7 +672,6 @@ int RunStream() {
   std::printf("  gaps %lld  repeats %lld  reconnects %lld\n", static_cast<long long>(counters.gaps),
               static_cast<long long>(counters.repeats),
               static_cast<long long>(counters.reconnects));
-  if (counters.gaps != 0 || counters.repeats != 0) exit_code = kExitFailure;
   return exit_code;
 }
 

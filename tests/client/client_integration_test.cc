@@ -1319,6 +1319,12 @@ TEST(TdbnClientCliTest, BadArgumentsAreUsageErrorsAndWriteNothing) {
                env.dir);
   EXPECT_EQ(typo.Wait(), 2);
   EXPECT_THAT(typo.Stderr(), HasSubstr("at 1s: unknown control 'rnu'; the model has: walk, run"));
+  // Two entries on one frame: the first was dropped without a word.
+  Process same_frame({ClientBinary(), "stream", "--server", env.address(), "--control",
+                      "0s:walk,10ms:run", "--csv", csv.string()},
+                     env.dir);
+  EXPECT_EQ(same_frame.Wait(), 2);
+  EXPECT_THAT(same_frame.Stderr(), HasSubstr("entries 1 (0s) and 2 (0.01s) both land on frame 0"));
   Process pacing({ClientBinary(), "stream", "--server", env.address(), "--pacing", "warp"},
                  env.dir);
   EXPECT_EQ(pacing.Wait(), 2);
@@ -1362,6 +1368,219 @@ TEST(TdbnClientCliTest, InteractiveEofQuits) {
   stream.CloseStdin();
   EXPECT_EQ(stream.Wait(std::chrono::seconds(20)), 0) << stream.Stderr();
   EXPECT_THAT(stream.Stdout(), HasSubstr("frames"));
+}
+
+// Waits until `session` is attached and has made more than `frames` frames.
+void WaitUntilStreamed(MotionClient& client, const std::string& session, int64_t frames = 10) {
+  for (int i = 0; i < 500; ++i) {
+    auto info = client.GetSession(session);
+    ASSERT_TRUE(info.ok()) << info.status();
+    if (info->attached() && info->next_frame() > frames) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  FAIL() << "session " << session << " was not streamed";
+}
+
+// The id a `tdbn-client stream` prints first ("session ID" on stderr), once it has.
+std::string StreamedSessionId(Process& stream) {
+  for (int i = 0; i < 500; ++i) {
+    const std::string err = stream.Stderr();
+    if (const size_t at = err.find("session "); at != std::string::npos) {
+      const size_t end = err.find('\n', at);
+      if (end != std::string::npos) return err.substr(at + 8, end - at - 8);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return "";
+}
+
+int OpenSessions(MotionClient& client) {
+  auto stats = client.GetStats();
+  EXPECT_TRUE(stats.ok()) << stats.status();
+  return stats.ok() ? stats->sessions() : -1;
+}
+
+// A stream that fails midway (here its session is closed under it) wrote what it had: the good
+// files from an earlier run were replaced by a part of a motion, with exit 1.
+TEST(TdbnClientCliTest, AFailedStreamLeavesExistingOutputsAlone) {
+  Environment& env = Environment::Get();
+  const fs::path csv = env.dir / "kept.csv", bvh = env.dir / "kept.bvh";
+  ASSERT_TRUE(util::WriteFileAtomically(csv.string(), "good csv\n").ok());
+  ASSERT_TRUE(util::WriteFileAtomically(bvh.string(), "good bvh\n").ok());
+  auto client = ConnectTo(env.address());
+  const std::string session = CreateSession(*client);
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--session", session,
+                  "--seconds", "20", "--csv", csv.string(), "--bvh", bvh.string()},
+                 env.dir);
+  WaitUntilStreamed(*client, session);
+  ASSERT_TRUE(client->CloseSession(session).ok());
+  EXPECT_EQ(stream.Wait(std::chrono::seconds(20)), 1) << stream.Stderr();
+  EXPECT_THAT(stream.Stderr(), HasSubstr("not written: " + csv.string() + ", " + bvh.string()));
+  EXPECT_THAT(stream.Stdout(), HasSubstr("frames"));  // the summary still says what came
+  EXPECT_EQ(util::ReadFile(csv.string()).value_or(""), "good csv\n");
+  EXPECT_EQ(util::ReadFile(bvh.string()).value_or(""), "good bvh\n");
+}
+
+// --session of a session someone else streams: the schedule went out with UpdateControl before
+// the attach failed, steering the other client's stream, and the outputs were emptied.
+TEST(TdbnClientCliTest, ASessionStreamedElsewhereIsRefusedBeforeAnythingIsSent) {
+  Environment& env = Environment::Get();
+  const fs::path csv = env.dir / "other.csv";
+  ASSERT_TRUE(util::WriteFileAtomically(csv.string(), "good csv\n").ok());
+  auto client = ConnectTo(env.address());
+  const std::string session = CreateSession(*client);
+  auto other = RealtimeStream(*client, session, 400);
+  ASSERT_TRUE(other.ok()) << other.status();
+  WaitUntilStreamed(*client, session, 2);
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--session", session,
+                  "--control", "2s:run", "--seconds", "2", "--csv", csv.string()},
+                 env.dir);
+  EXPECT_EQ(stream.Wait(), 1) << stream.Stderr();
+  EXPECT_THAT(stream.Stderr(), HasSubstr("FAILED_PRECONDITION"));
+  EXPECT_THAT(stream.Stderr(), HasSubstr("streamed by another client; nothing was sent"));
+  auto info = client->GetSession(session);
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(info->scheduled_changes(), 0);
+  EXPECT_EQ(ControlToString(info->control()), "walk");
+  EXPECT_EQ(util::ReadFile(csv.string()).value_or(""), "good csv\n");
+  (*other)->Finish().IgnoreError();
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
+// `--seconds 0.01` rounded to 0 frames, which the stream takes for "no limit": it streamed
+// forever (with --pacing fast until the memory ran out).
+TEST(TdbnClientCliTest, SecondsThatRoundToNoFrameAreRefused) {
+  Environment& env = Environment::Get();
+  auto client = ConnectTo(env.address());
+  const int before = OpenSessions(*client);
+  Process tiny({ClientBinary(), "stream", "--server", env.address(), "--seconds", "0.01",
+                "--pacing", "fast"},
+               env.dir);
+  EXPECT_EQ(tiny.Wait(std::chrono::seconds(20)), 2) << tiny.Stderr();
+  EXPECT_THAT(tiny.Stderr(), HasSubstr("--seconds 0.01 is less than one frame at 40 fps"));
+  // One frame is enough.
+  Process one({ClientBinary(), "stream", "--server", env.address(), "--seconds", "0.025",
+               "--pacing", "fast"},
+              env.dir);
+  EXPECT_EQ(one.Wait(std::chrono::seconds(20)), 0) << one.Stderr();
+  EXPECT_THAT(one.Stdout(), HasSubstr(": 1 frames"));
+  // Frames kept for --csv are bounded: an hour of motion at most.
+  Process long_export({ClientBinary(), "stream", "--server", env.address(), "--seconds", "3601",
+                       "--csv", (env.dir / "long.csv").string()},
+                      env.dir);
+  EXPECT_EQ(long_export.Wait(), 2);
+  EXPECT_THAT(long_export.Stderr(), HasSubstr("at most 3600"));
+  EXPECT_EQ(OpenSessions(*client), before);
+}
+
+// A destination that cannot be written is found before streaming, not after it.
+TEST(TdbnClientCliTest, UnwritableOutputsAreRefusedBeforeStreaming) {
+  Environment& env = Environment::Get();
+  auto client = ConnectTo(env.address());
+  const int before = OpenSessions(*client);
+  const auto start = std::chrono::steady_clock::now();
+  Process missing({ClientBinary(), "stream", "--server", env.address(), "--seconds", "2", "--csv",
+                   "/nonexistent/out.csv"},
+                  env.dir);
+  EXPECT_EQ(missing.Wait(), 2) << missing.Stderr();
+  EXPECT_THAT(missing.Stderr(),
+              HasSubstr("--csv /nonexistent/out.csv: directory /nonexistent does not exist"));
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(1500));
+  Process directory({ClientBinary(), "stream", "--server", env.address(), "--seconds", "2", "--bvh",
+                     env.dir.string()},
+                    env.dir);
+  EXPECT_EQ(directory.Wait(), 2);
+  EXPECT_THAT(directory.Stderr(), HasSubstr("is a directory"));
+  const fs::path file = env.dir / "a_file";
+  ASSERT_TRUE(util::WriteFileAtomically(file.string(), "x").ok());
+  Process under_file({ClientBinary(), "stream", "--server", env.address(), "--seconds", "2",
+                      "--csv", (file / "out.csv").string()},
+                     env.dir);
+  EXPECT_EQ(under_file.Wait(), 2);
+  EXPECT_THAT(under_file.Stderr(), HasSubstr("is not a directory"));
+  EXPECT_EQ(OpenSessions(*client), before);
+}
+
+// A schedule the client could not know to be wrong left the session it created open on the
+// server (here the 1,025th pending change, RESOURCE_EXHAUSTED).
+TEST(TdbnClientCliTest, ASessionItMadeIsClosedWhenTheScheduleIsRefused) {
+  Environment& env = Environment::Get();
+  auto client = ConnectTo(env.address());
+  const int before = OpenSessions(*client);
+  std::string schedule = "0s:walk";
+  for (int i = 1; i <= 1030; ++i) absl::StrAppend(&schedule, ",", i, "s:", i % 2 ? "run" : "walk");
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--seconds", "2",
+                  "--control", schedule},
+                 env.dir);
+  EXPECT_EQ(stream.Wait(), 1) << stream.Stderr();
+  EXPECT_THAT(stream.Stderr(), HasSubstr("RESOURCE_EXHAUSTED"));
+  EXPECT_EQ(OpenSessions(*client), before);
+  // A time whose frame does not fit is refused before a session is made.
+  Process huge(
+      {ClientBinary(), "stream", "--server", env.address(), "--control", "0s:walk,1e300s:run"},
+      env.dir);
+  EXPECT_EQ(huge.Wait(), 2);
+  EXPECT_THAT(huge.Stderr(), HasSubstr("entry 2 (1e+300s): its frame does not fit"));
+  EXPECT_EQ(OpenSessions(*client), before);
+}
+
+// Ctrl-C killed the client with its session open and no summary; now it ends the stream, closes
+// the session, prints the summary and writes nothing (as a failed stream), exit 128 + signal.
+TEST(TdbnClientCliTest, SigintAndSigtermEndTheStreamAndCloseTheSession) {
+  Environment& env = Environment::Get();
+  auto client = ConnectTo(env.address());
+  for (const int sig : {SIGINT, SIGTERM}) {
+    const fs::path csv = env.dir / absl::StrCat("signalled_", sig, ".csv");
+    Process stream({ClientBinary(), "stream", "--server", env.address(), "--seconds", "30",
+                    "--interactive", "--csv", csv.string()},
+                   env.dir, testing::SubprocessOptions::StdinPipe());
+    const std::string session = StreamedSessionId(stream);
+    ASSERT_FALSE(session.empty()) << stream.Stderr();
+    WaitUntilStreamed(*client, session);
+    stream.Signal(sig);
+    EXPECT_EQ(stream.Wait(std::chrono::seconds(20)), 128 + sig) << stream.Stderr();
+    EXPECT_THAT(stream.Stdout(), HasSubstr("session " + session + ": "));
+    EXPECT_THAT(stream.Stdout(), HasSubstr("gaps 0  repeats 0"));
+    EXPECT_THAT(stream.Stderr(), HasSubstr("stream ended early"));
+    EXPECT_EQ(client->GetSession(session).status().code(), absl::StatusCode::kNotFound);
+    EXPECT_FALSE(fs::exists(csv));
+  }
+}
+
+// What the client let through but the server refused ended the whole stream with
+// INVALID_ARGUMENT: weights above 1, perturbation delays beyond 10,000 frames; and
+// `perturb left_leg 0 0` was sent as the default delay and duration.
+TEST(TdbnClientCliTest, InteractiveInputTheServerWouldRefuseKeepsTheStream) {
+  Environment& env = Environment::Get();
+  const fs::path csv = env.dir / "refused.csv";
+  Process stream({ClientBinary(), "stream", "--server", env.address(), "--interactive", "--seconds",
+                  "0", "--control", "0s:walk", "--csv", csv.string()},
+                 env.dir, testing::SubprocessOptions::StdinPipe());
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  stream.Write("mix walk=1e30\n");
+  stream.Write("walk=2\n");
+  stream.Write("perturb left_leg 20000\n");
+  stream.Write("perturb left_leg 22 200000\n");
+  stream.Write("perturb left_leg 0 0\n");
+  stream.Write("perturb left_leg 9999\n");  // in range, longer than the seed clip
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  stream.Write("run\n");
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  stream.Write("quit\n");
+  ASSERT_EQ(stream.Wait(std::chrono::seconds(20)), 0) << stream.Stderr();
+  const std::string err = stream.Stderr();
+  EXPECT_THAT(err, HasSubstr("? bad weight of 'walk': 1e+30 is outside [0, 1]"));
+  EXPECT_THAT(err, HasSubstr("? bad weight of 'walk': 2 is outside [0, 1]"));
+  EXPECT_THAT(err, HasSubstr("? bad delay '20000': expected frames in [1, 10000]"));
+  EXPECT_THAT(err, HasSubstr("? bad duration '200000'"));
+  EXPECT_THAT(err, HasSubstr("? bad delay '0'"));
+  EXPECT_THAT(err, HasSubstr("the seed clip's length"));
+  EXPECT_THAT(err, Not(HasSubstr("delay 22 for 40")));
+  EXPECT_THAT(err, Not(HasSubstr("INVALID_ARGUMENT")));
+  EXPECT_THAT(err, HasSubstr("> control run"));
+  auto rows = ReadCsv(csv);
+  ASSERT_GT(rows.size(), 40u);
+  EXPECT_EQ(rows.back()[2], "run");
 }
 
 TEST(TdbnLoadTest, ShortRunHasNoGapsOrErrors) {
