@@ -459,6 +459,9 @@ class StreamReactor final : public StreamReactorBase {
     }
     if (!applies.ok()) {
       session.UnclaimSteering(request.sequence());
+      // Closed since the check above (CloseSession, shutdown): its session_ended follows, so, as
+      // there, not an error that would end the other slots' stream.
+      if (session.closed()) return grpc::Status::OK;
       return ToGrpcStatus(WithSteeringField(request_, index, applies.status()));
     }
     QueueAck(request, slot, *applies, /*duplicate=*/false);

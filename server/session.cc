@@ -104,6 +104,9 @@ absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::st
   if (!resolved.ok()) return resolved.status();
   auto shared = std::make_shared<const ResolvedControl>(*std::move(resolved));
   tdbn::MutexLock lock(&mu_);
+  // A caller holding the session from a registry lookup races its eviction or CloseSession; a
+  // change acknowledged for a session that is gone would be a lie.
+  if (closed_) return absl::NotFoundError(absl::StrCat("session ", id_, " is closed"));
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   if (at_frame.has_value()) {
     if (absl::Status s = ScheduleLocked({*at_frame, std::move(shared), {}}); !s.ok()) {
@@ -127,6 +130,7 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
   }
   const PendingPerturb pending{*part, perturb.delay_frames(), perturb.duration_frames()};
   tdbn::MutexLock lock(&mu_);
+  if (closed_) return absl::NotFoundError(absl::StrCat("session ", id_, " is closed"));
   // Refused now rather than acknowledged and dropped when applied: whether the seed clip can
   // replay it does not depend on the session's state.
   if (absl::Status s = generator_.CheckPerturb(pending.delay, pending.duration); !s.ok()) {

@@ -82,7 +82,7 @@ class Session : public std::enable_shared_from_this<Session> {
   // With `at_frame` the change is scheduled: it applies from that frame (a control replaces
   // whatever is then in force). INVALID_ARGUMENT if negative, OUT_OF_RANGE if that frame is made
   // or being made, RESOURCE_EXHAUSTED beyond kMaxScheduledChanges pending; those errors name
-  // "at_frame".
+  // "at_frame". NOT_FOUND once the session is closed (evicted, CloseSession, shutdown).
   absl::StatusOr<int64_t> SetControl(const v1::Control& control, absl::string_view field,
                                      int64_t now_ns,
                                      std::optional<int64_t> at_frame = std::nullopt);

@@ -725,6 +725,29 @@ TEST_F(SessionTest, AnEvictedSessionCannotBeAttached) {
   EXPECT_TRUE((*got)->closed());
 }
 
+// UpdateControl looks the session up, then steers it: an eviction in between must not be
+// acknowledged as a change to a session that is gone (it was OK with applies_from_frame).
+TEST_F(SessionTest, AnEvictedSessionCannotBeSteered) {
+  auto s = NewSession();
+  ASSERT_NE(s, nullptr);
+  absl::StatusOr<std::shared_ptr<Session>> got = registry_->Get(s->id());
+  ASSERT_TRUE(got.ok());
+  EXPECT_EQ(registry_->EvictIdle(now_ + 11 * kSec), 1);
+  v1::Control run;
+  run.set_named("run");
+  for (const std::optional<int64_t> at : {std::optional<int64_t>(), std::optional<int64_t>(30)}) {
+    EXPECT_EQ((*got)->SetControl(run, "control", now_ + 11 * kSec, at).status().code(),
+              absl::StatusCode::kNotFound);
+  }
+  v1::Perturb perturb;
+  perturb.set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.set_delay_frames(4);
+  perturb.set_duration_frames(10);
+  EXPECT_EQ((*got)->Perturb(perturb, "perturb", now_ + 11 * kSec).status().code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ((*got)->Info(now_).scheduled_changes(), 0);
+}
+
 // A perturbation the session's seed clip cannot replay is refused when it arrives, naming the
 // field, not acknowledged and then dropped.
 TEST_F(SessionTest, APerturbationTheSeedClipCannotReplayIsRefused) {
