@@ -11,6 +11,8 @@ namespace tdbn::server {
 namespace {
 
 constexpr int64_t kNever = std::numeric_limits<int64_t>::max();
+// Largest init_noise / feedback_noise σ the generator accepts (model::Generator::Create).
+constexpr float kMaxNoise = 10;
 
 absl::Status Invalid(absl::string_view field, absl::string_view what) {
   return absl::InvalidArgumentError(absl::StrCat(field, ": ", what));
@@ -29,12 +31,14 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
           ? ResolveControl(request.initial_control(), *model, "initial_control")
           : DefaultControl(*model);
   if (!control.ok()) return control.status();
-  if (!std::isfinite(request.init_noise()) || request.init_noise() < 0) {
-    return Invalid("init_noise", "must be finite and >= 0");
+  // The generator's own limit on both noises; checked here so that the error names the field
+  // (the generator's names neither).
+  if (!(request.init_noise() >= 0 && request.init_noise() <= kMaxNoise)) {
+    return Invalid("init_noise", "must be in [0, 10]");
   }
   if (request.has_feedback_noise() &&
-      (!std::isfinite(request.feedback_noise()) || request.feedback_noise() < 0)) {
-    return Invalid("feedback_noise", "must be finite and >= 0");
+      !(request.feedback_noise() >= 0 && request.feedback_noise() <= kMaxNoise)) {
+    return Invalid("feedback_noise", "must be in [0, 10]");
   }
   if (request.start_frame() < 0) return Invalid("start_frame", "must be >= 0");
   if (!request.start_clip().empty()) {

@@ -2,7 +2,9 @@
 // time driven by the test.
 #include "server/session.h"
 
+#include <cmath>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -851,6 +853,28 @@ TEST_F(SessionTest, CreateValidatesFields) {
   req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
   EXPECT_THAT(registry_->Create(req, now_).status().message(),
               ::testing::HasSubstr("initial_control.mix.weights"));
+}
+
+// Noise above the generator's limit is refused naming the field; the generator's own message
+// named neither, as "start_clip/start_frame".
+TEST_F(SessionTest, NoiseAboveTheGeneratorsLimitIsRefusedNamingTheField) {
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  req.set_init_noise(10.5f);
+  absl::StatusOr<std::shared_ptr<Session>> r = registry_->Create(req, now_);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(r.status().message()), ::testing::StartsWith("init_noise: "));
+  EXPECT_THAT(r.status().message(), ::testing::HasSubstr("[0, 10]"));
+  req.set_init_noise(10);
+  EXPECT_TRUE(registry_->Create(req, now_).ok()) << "10 is the limit, included";
+  req.set_init_noise(0);
+  req.set_feedback_noise(11);
+  r = registry_->Create(req, now_);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(r.status().message()), ::testing::StartsWith("feedback_noise: "));
+  req.set_feedback_noise(std::numeric_limits<float>::infinity());
+  EXPECT_THAT(std::string(registry_->Create(req, now_).status().message()),
+              ::testing::StartsWith("feedback_noise: "));
 }
 
 TEST(ModelNameTest, RejectsAnythingThatCouldLeaveTheDirectory) {
