@@ -40,7 +40,14 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
       !(request.feedback_noise() >= 0 && request.feedback_noise() <= kMaxNoise)) {
     return Invalid("feedback_noise", "must be in [0, 10]");
   }
-  if (request.start_frame() < 0) return Invalid("start_frame", "must be >= 0");
+  // A start needs `order` frames of the clip before it as its past; an earlier one is refused
+  // rather than moved, so that a client never gets motion from somewhere it did not ask for.
+  const int order = model->crbm.order;
+  if (request.start_frame() != 0 && request.start_frame() < order) {
+    return Invalid("start_frame",
+                   absl::StrCat(request.start_frame(), " is below the model's order ", order,
+                                " (must be >= ", order, "; 0 = the order)"));
+  }
   if (!request.start_clip().empty()) {
     bool found = false;
     for (const auto& clip : model->seed_clips) {
@@ -63,7 +70,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
   options.seed = seed;
   options.fill_channels = false;  // frames go out as joint angles + root (convert.h)
   options.start_clip = request.start_clip();
-  options.start_frame = std::max(request.start_frame(), model->crbm.order);
+  options.start_frame = request.start_frame() == 0 ? order : request.start_frame();
   options.init_noise = request.init_noise();
   if (request.has_feedback_noise()) options.feedback_noise = request.feedback_noise();
   if (request.has_feedback_sampling()) options.feedback_sampling = request.feedback_sampling();

@@ -877,6 +877,40 @@ TEST_F(SessionTest, NoiseAboveTheGeneratorsLimitIsRefusedNamingTheField) {
               ::testing::StartsWith("feedback_noise: "));
 }
 
+// start_frame 0 means the model's order; 1 to order - 1 has no past to start from and is refused,
+// not silently moved to the order.
+TEST_F(SessionTest, AStartFrameBeforeTheModelsOrderIsRefused) {
+  const int order = testing::WalkRunModel()->crbm.order;
+  ASSERT_GE(order, 2);
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  for (int bad : {1, order - 1, -1}) {
+    req.set_start_frame(bad);
+    absl::StatusOr<std::shared_ptr<Session>> r = registry_->Create(req, now_);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_THAT(std::string(r.status().message()), ::testing::StartsWith("start_frame: ")) << bad;
+  }
+  // 0 and the order itself start from the same frame: the same seed gives the same first frames.
+  std::vector<std::vector<float>> first_frames;  // their joint angles
+  for (int start : {0, order}) {
+    req.set_start_frame(start);
+    req.set_seed(3);
+    absl::StatusOr<std::shared_ptr<Session>> s = registry_->Create(req, now_);
+    ASSERT_TRUE(s.ok()) << start << ": " << s.status();
+    auto sink = std::make_shared<FakeSink>();
+    Session::AttachOptions fast;
+    fast.pacing = v1::PACING_AS_FAST_AS_READ;
+    ASSERT_TRUE((*s)->Attach(sink, fast, now_).ok());
+    loop_->RunOnce(now_);
+    std::vector<SharedFrame> frames = (*s)->TakeFrames(sink.get(), 1);
+    ASSERT_EQ(frames.size(), 1u);
+    const v1::Frame f = DecodeFrame(*frames[0]);
+    first_frames.emplace_back(f.joint_angles_deg().begin(), f.joint_angles_deg().end());
+    ASSERT_TRUE(registry_->Close((*s)->id()).ok());
+  }
+  EXPECT_EQ(first_frames[0], first_frames[1]);
+}
+
 TEST(ModelNameTest, RejectsAnythingThatCouldLeaveTheDirectory) {
   for (const char* bad :
        {"", "..", "../x", "a/b", "/abs", ".hidden", "a..b", "a\\b", "a b", "a\nb"}) {
