@@ -6,7 +6,9 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/escaping.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_replace.h"
 
 namespace tdbn::server {
 
@@ -63,8 +65,14 @@ ModelRepository::FileStamp ModelRepository::StampOf(const fs::path& path) {
 absl::StatusOr<std::shared_ptr<const model::Model>> ModelRepository::LoadFile(
     const fs::path& path, const Loader& loader) const {
   const std::string name = path.stem().string();
+  // "path: reason", naming the file once: io::ReadModelFile's errors already start with it, and
+  // util::ReadFile's have it inside ("cannot open <path>: <errno text>").
   auto failed = [&](const absl::Status& s) {
-    return absl::Status(s.code(), absl::StrCat(path.string(), ": ", s.message()));
+    const std::string file = path.string();
+    if (absl::StartsWith(s.message(), absl::StrCat(file, ": "))) return s;
+    return absl::Status(
+        s.code(),
+        absl::StrCat(file, ": ", absl::StrReplaceAll(s.message(), {{" " + file + ":", ":"}})));
   };
   if (absl::Status s = ValidateModelName(name); !s.ok()) return failed(s);
   absl::StatusOr<model::Model> m = loader(path.string());

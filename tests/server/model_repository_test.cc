@@ -110,6 +110,46 @@ TEST_F(ModelRepositoryTest, AFileThatFailsToLoadKeepsItsModelAndIsReported) {
   EXPECT_EQ(r->errors.size(), 1u);  // junk still
 }
 
+// A skipped file's line names it once: ReadModelFile's message already starts with the path, and
+// the repository prefixed it again ("m/c.tdbn: m/c.tdbn: not a tdbn model file").
+TEST_F(ModelRepositoryTest, AnErrorNamesTheFileOnce) {
+  std::ofstream(File("c")) << "not a model";
+  const std::string path = File("c").string();
+  auto count = [&](const std::string& text) {
+    int n = 0;
+    for (size_t at = text.find(path); at != std::string::npos; at = text.find(path, at + 1)) ++n;
+    return n;
+  };
+  ModelRepository repo;
+  std::vector<std::string> errors;
+  ASSERT_TRUE(repo.LoadDirectory(dir_.string(), io::ReadModelFile, &errors).ok());
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_THAT(errors[0], ::testing::StartsWith(path + ": "));
+  EXPECT_EQ(count(errors[0]), 1) << errors[0];
+  absl::StatusOr<ReloadReport> r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->errors.size(), 1u);
+  EXPECT_EQ(r->errors[0], errors[0]);
+
+  // A loader whose message has the path inside (util::ReadFile's "cannot open <path>: ...") or
+  // not at all: "<path>: <reason>" either way.
+  for (const std::string& message : {"cannot open " + path + ": Permission denied",
+                                     std::string("cannot open: Permission denied")}) {
+    ModelRepository other;
+    errors.clear();
+    ASSERT_TRUE(other
+                    .LoadDirectory(
+                        dir_.string(),
+                        [&](const std::string&) -> absl::StatusOr<model::Model> {
+                          return absl::PermissionDeniedError(message);
+                        },
+                        &errors)
+                    .ok());
+    ASSERT_EQ(errors.size(), 1u);
+    EXPECT_EQ(errors[0], path + ": cannot open: Permission denied");
+  }
+}
+
 TEST_F(ModelRepositoryTest, ModelsAddedInCodeAreNotTheDirectorys) {
   ModelRepository repo;
   ASSERT_TRUE(repo.Add("x", testing::WalkRunModel()).ok());
