@@ -36,19 +36,37 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The regular `*.tdbn` files in `dir` (symlinks followed only to regular files), sorted.
-absl::StatusOr<std::vector<fs::path>> ModelFiles(const std::string& dir) {
+// The regular `*.tdbn` files in `dir` (symlinks followed only to regular files), sorted; every
+// other `*.tdbn` entry (a directory, a dangling or looping link, a target that cannot be stat'ed)
+// goes to `errors` as "path: reason", sorted: a model file that silently does not load is hard to
+// tell from one never copied.
+absl::StatusOr<std::vector<fs::path>> ModelFiles(const std::string& dir,
+                                                 std::vector<std::string>* errors) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) {
     return absl::NotFoundError(absl::StrCat("models directory ", dir, " is not a directory"));
   }
   std::vector<fs::path> files;
+  std::vector<std::string> bad;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     // The name we serve is a link's own stem.
-    if (it->path().extension() == ".tdbn" && it->is_regular_file(ec)) files.push_back(it->path());
+    if (it->path().extension() != ".tdbn") continue;
+    // Its own error code: the iterator's is overwritten by the next increment.
+    std::error_code status_error;
+    const fs::file_status status = it->status(status_error);
+    if (status_error) {
+      bad.push_back(absl::StrCat(it->path().string(), ": ", status_error.message()));
+    } else if (fs::is_regular_file(status)) {
+      files.push_back(it->path());
+    } else {
+      bad.push_back(absl::StrCat(it->path().string(), ": not a regular file",
+                                 fs::is_directory(status) ? " (a directory)" : ""));
+    }
   }
   if (ec) return absl::NotFoundError(absl::StrCat("cannot list ", dir, ": ", ec.message()));
   std::sort(files.begin(), files.end());
+  std::sort(bad.begin(), bad.end());
+  errors->insert(errors->end(), bad.begin(), bad.end());
   return files;
 }
 
@@ -100,7 +118,7 @@ absl::Status ModelRepository::Add(const std::string& name,
 absl::Status ModelRepository::LoadDirectory(const std::string& dir, const Loader& loader,
                                             std::vector<std::string>* errors) {
   MutexLock reload(&reload_mu_);
-  absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir);
+  absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir, errors);
   if (!files.ok()) return files.status();
   for (const fs::path& path : *files) {
     const FileStamp stamp = StampOf(path);
@@ -123,14 +141,14 @@ absl::Status ModelRepository::LoadDirectory(const std::string& dir, const Loader
 absl::StatusOr<ReloadReport> ModelRepository::Reload() {
   MutexLock reload(&reload_mu_);
   if (dir_.empty()) return absl::FailedPreconditionError("no models directory was loaded");
-  absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir_);
+  ReloadReport report;
+  absl::StatusOr<std::vector<fs::path>> files = ModelFiles(dir_, &report.errors);
   if (!files.ok()) return files.status();
   std::map<std::string, Entry, std::less<>> before;
   {
     MutexLock lock(&mu_);
     before = models_;
   }
-  ReloadReport report;
   std::map<std::string, Entry, std::less<>> after;
   for (const auto& [name, entry] : before) {
     if (!entry.file) after.emplace(name, entry);  // Add()ed: not the directory's

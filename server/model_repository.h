@@ -38,14 +38,16 @@ class ModelRepository {
   // Adds a model (Validate()d). INVALID_ARGUMENT for a bad name or model, ALREADY_EXISTS. A model
   // added this way is never touched by Reload.
   absl::Status Add(const std::string& name, std::shared_ptr<const model::Model> model);
-  // Loads every regular `*.tdbn` file in `dir` with `loader`; a bad file is reported in `errors`
-  // ("path: message") and skipped. NOT_FOUND if `dir` is not a readable directory. Remembers `dir`
+  // Loads every regular `*.tdbn` file in `dir` with `loader`; a bad file, and any other `*.tdbn`
+  // entry (a directory, a dangling or looping link), is reported in `errors` ("path: message")
+  // and skipped. NOT_FOUND if `dir` is not a readable directory. Remembers `dir`
   // and `loader` for Reload.
   absl::Status LoadDirectory(const std::string& dir, const Loader& loader,
                              std::vector<std::string>* errors);
   // Reads that directory again: a new file's model is added, a file whose size or modification
   // time changed is loaded again and its model replaced (sessions created before keep the old
-  // one), and a model whose file is gone is removed (its sessions stream on). A file that fails to
+  // one), and a model whose file is gone, or is no longer a regular file (reported), is removed
+  // (its sessions stream on). A file that fails to
   // load is reported and its model, if it had one, stays as it was, so that a file caught half
   // copied never takes a model away. FAILED_PRECONDITION if no directory was loaded; NOT_FOUND
   // (nothing changed) if it cannot be listed.

@@ -150,6 +150,36 @@ TEST_F(ModelRepositoryTest, AnErrorNamesTheFileOnce) {
   }
 }
 
+// Entries named *.tdbn that are not regular files were skipped without a word: the error code
+// of the file's status was overwritten by the directory iterator's next increment.
+TEST_F(ModelRepositoryTest, EntriesThatAreNotRegularFilesAreReported) {
+  Write("good");
+  fs::create_symlink(dir_ / "nowhere", File("dangling"));
+  fs::create_symlink(File("loop2"), File("loop1"));
+  fs::create_symlink(File("loop1"), File("loop2"));
+  fs::create_directory(File("d"));
+  ModelRepository repo;
+  std::vector<std::string> errors;
+  ASSERT_TRUE(repo.LoadDirectory(dir_.string(), io::ReadModelFile, &errors).ok());
+  EXPECT_THAT(repo.Names(), ElementsAre("good"));
+  const std::vector<std::string> expected = {
+      File("d").string() + ": not a regular file (a directory)",
+      File("dangling").string() + ": No such file or directory",
+      File("loop1").string() + ": Too many levels of symbolic links",
+      File("loop2").string() + ": Too many levels of symbolic links",
+  };
+  EXPECT_EQ(errors, expected);
+
+  // Also on SIGHUP; and a served model whose file became a dangling link is removed, and said why.
+  fs::rename(File("good"), dir_ / "elsewhere");
+  fs::create_symlink(dir_ / "gone", File("good"));
+  absl::StatusOr<ReloadReport> r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_THAT(r->removed, ElementsAre("good"));
+  ASSERT_EQ(r->errors.size(), 5u);
+  EXPECT_EQ(r->errors[2], File("good").string() + ": No such file or directory");
+}
+
 TEST_F(ModelRepositoryTest, ModelsAddedInCodeAreNotTheDirectorys) {
   ModelRepository repo;
   ASSERT_TRUE(repo.Add("x", testing::WalkRunModel()).ok());
