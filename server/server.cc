@@ -9,9 +9,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <string>
 #include <thread>
 
+#include "absl/strings/ascii.h"
+#include "absl/strings/escaping.h"
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/strip.h"
 #include "core/util/tsan_annotations.h"
 
 namespace tdbn::server {
@@ -32,10 +38,56 @@ int AvailableCpus() {
   return std::max(n, 1);
 }
 
+// A SIGTERM'd server is gone within this, whatever its flag says.
+constexpr absl::Duration kMaxShutdownDeadline = absl::Hours(1);
+
+absl::Status InvalidListen(absl::string_view listen, absl::string_view what) {
+  return absl::InvalidArgumentError(
+      absl::StrCat("listen \"", absl::CHexEscape(listen), "\": ", what,
+                   " (host:port with a port in [0, 65535], [v6 address]:port, or unix:PATH)"));
+}
+
+// gRPC takes the port text modulo 2^16 (":70000" listens on 4464, ":65536" on any free port) and
+// a missing one as 443, so the address is checked here, where the mistake can still be named.
+absl::Status CheckListenAddress(absl::string_view listen) {
+  for (absl::string_view scheme : {"unix:", "unix-abstract:"}) {
+    if (absl::StartsWith(listen, scheme)) {
+      return listen.size() > scheme.size() ? absl::OkStatus()
+                                           : InvalidListen(listen, "no socket path");
+    }
+  }
+  absl::string_view host, port;
+  if (absl::StartsWith(listen, "[")) {
+    const size_t close = listen.find(']');
+    if (close == absl::string_view::npos) return InvalidListen(listen, "no ']' after the address");
+    host = listen.substr(1, close - 1);
+    absl::string_view rest = listen.substr(close + 1);
+    if (!absl::ConsumePrefix(&rest, ":")) return InvalidListen(listen, "no port");
+    port = rest;
+  } else {
+    const size_t colon = listen.rfind(':');
+    if (colon == absl::string_view::npos) return InvalidListen(listen, "no port");
+    host = listen.substr(0, colon);
+    if (absl::StrContains(host, ':')) {
+      return InvalidListen(listen, "an IPv6 address needs brackets, e.g. [::]:50051");
+    }
+    port = listen.substr(colon + 1);
+  }
+  if (host.empty()) return InvalidListen(listen, "no host");
+  if (port.empty()) return InvalidListen(listen, "no port");
+  int value = 0;
+  if (port.size() > 5 || !std::all_of(port.begin(), port.end(), absl::ascii_isdigit) ||
+      !absl::SimpleAtoi(port, &value) || value > 65535) {
+    return InvalidListen(listen, absl::StrCat("port \"", absl::CHexEscape(port),
+                                              "\" is not a number in [0, 65535]"));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
-    std::unique_ptr<ModelRepository> models, const ServerOptions& options) {
+absl::Status ValidateServerOptions(const ServerOptions& options) {
+  if (absl::Status s = CheckListenAddress(options.listen); !s.ok()) return s;
   if (options.max_sessions < 1) return absl::InvalidArgumentError("max_sessions must be >= 1");
   if (options.idle_ttl <= absl::ZeroDuration()) {
     return absl::InvalidArgumentError("idle_ttl must be > 0");
@@ -86,6 +138,18 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   if (options.max_receive_message_bytes < 1024) {
     return absl::InvalidArgumentError("max_receive_message_bytes must be >= 1024");
   }
+  // Finite: the wait is added to the clock, and an infinite deadline given by mistake (a flag
+  // "inf") would hold a SIGTERM'd server up forever.
+  if (!(options.shutdown_deadline >= absl::ZeroDuration() &&
+        options.shutdown_deadline <= kMaxShutdownDeadline)) {
+    return absl::InvalidArgumentError("shutdown_deadline must be in [0, 1h]");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
+    std::unique_ptr<ModelRepository> models, const ServerOptions& options) {
+  if (absl::Status status = ValidateServerOptions(options); !status.ok()) return status;
   std::unique_ptr<TdbnServer> s(new TdbnServer);
   s->models_ = std::move(models);
   RegistryOptions ro;
@@ -172,8 +236,9 @@ void TdbnServer::Shutdown(absl::Duration deadline) {
   }
   service_->BeginShutdown();
   if (server_ != nullptr) {
-    server_->Shutdown(std::chrono::system_clock::now() +
-                      std::chrono::milliseconds(absl::ToInt64Milliseconds(deadline)));
+    // In absl::Time, which saturates: an infinite (or huge) deadline is then time_point::max(),
+    // which gRPC takes as no deadline, where chrono's sum overflowed into an early cancel.
+    server_->Shutdown(absl::ToChronoTime(absl::Now() + std::max(deadline, absl::ZeroDuration())));
     // Every stream reactor's OnDone has returned (StreamReactor::OnDone releases this): the
     // service's stream set may be destroyed.
     TDBN_HAPPENS_AFTER(service_.get());

@@ -21,6 +21,8 @@ class Server;
 namespace tdbn::server {
 
 struct ServerOptions {
+  // host:port ([v6 address]:port for IPv6; port in [0, 65535], 0 = any free port), or
+  // unix:PATH.
   std::string listen = "0.0.0.0:50051";
   int max_sessions = 1000;
   absl::Duration idle_ttl = absl::Minutes(5);
@@ -65,8 +67,14 @@ struct ServerOptions {
   // less often.
   absl::Duration keepalive_time = absl::Seconds(30);
   absl::Duration keepalive_timeout = absl::Seconds(10);
+  // How long the tdbn-server binary's Shutdown waits for open calls, in [0, 1 h].
+  absl::Duration shutdown_deadline = absl::Seconds(5);
   EventLog log;  // session events; null = silent
 };
+
+// OK if Start would accept `options`; otherwise INVALID_ARGUMENT naming the option. Lets a binary
+// refuse its flags before loading models.
+absl::Status ValidateServerOptions(const ServerOptions& options);
 
 class TdbnServer {
  public:
@@ -78,7 +86,8 @@ class TdbnServer {
   // E.g. "REALTIME: 1 loop x 2 threads; AS_FAST_AS_READ: 4 loops x 2 threads" (for the log).
   std::string PacingDescription() const;
   // Stops accepting, ends open streams with UNAVAILABLE "server shutting down", waits for calls
-  // to finish up to `deadline`, then cancels what is left. Idempotent.
+  // to finish up to `deadline` (negative = 0, InfiniteDuration = as long as they take), then
+  // cancels what is left. Idempotent.
   void Shutdown(absl::Duration deadline);
   void Wait();
 

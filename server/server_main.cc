@@ -7,6 +7,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "core/io/model_file.h"
@@ -17,7 +18,9 @@
 
 ABSL_FLAG(std::string, models, "models",
           "Directory of .tdbn model files (name = file stem); SIGHUP reads it again");
-ABSL_FLAG(std::string, listen, "0.0.0.0:50051", "Address to listen on (port 0 = any free port)");
+ABSL_FLAG(std::string, listen, "0.0.0.0:50051",
+          "Address to listen on: host:port, [v6 address]:port or unix:PATH (port 0 = any free "
+          "port)");
 ABSL_FLAG(int, max_sessions, 1000,
           "Open sessions at most; CreateSession beyond is RESOURCE_EXHAUSTED");
 ABSL_FLAG(absl::Duration, idle_ttl, absl::Minutes(5), "Detached sessions are evicted after this");
@@ -55,7 +58,7 @@ ABSL_FLAG(absl::Duration, keepalive_time, absl::Seconds(30),
 ABSL_FLAG(absl::Duration, keepalive_timeout, absl::Seconds(10),
           "Close a pinged connection that has not answered within this");
 ABSL_FLAG(absl::Duration, shutdown_deadline, absl::Seconds(5),
-          "On SIGINT/SIGTERM, open calls are cancelled after this");
+          "On SIGINT/SIGTERM, open calls are cancelled after this; in [0, 1h]");
 
 namespace {
 
@@ -98,6 +101,7 @@ int main(int argc, char** argv) {
   if (options.auth_token.empty()) {
     if (const char* env = std::getenv("TDBN_AUTH_TOKEN")) options.auth_token = env;
   }
+  options.shutdown_deadline = absl::GetFlag(FLAGS_shutdown_deadline);
   options.log = Log;
   const std::string cert = absl::GetFlag(FLAGS_tls_cert), key = absl::GetFlag(FLAGS_tls_key);
   if (!cert.empty() || !key.empty()) {
@@ -113,6 +117,11 @@ int main(int argc, char** argv) {
     options.tls_key_file = key;
   }
   options.tls_reload_interval = absl::GetFlag(FLAGS_tls_reload_interval);
+  // Flags are refused before the models load, which can take a while.
+  if (absl::Status s = tdbn::server::ValidateServerOptions(options); !s.ok()) {
+    Log(absl::StrCat("error: ", s.ToString()));
+    return 2;
+  }
 
   auto models = std::make_unique<tdbn::server::ModelRepository>();
   std::vector<std::string> errors;
@@ -130,7 +139,10 @@ int main(int argc, char** argv) {
     Log(absl::StrCat("error: ", server.status().ToString()));
     return 2;
   }
-  Log(absl::StrCat("listening on port ", (*server)->port(),
+  // A unix socket has no port (gRPC reports 1).
+  const bool unix_socket = absl::StartsWith(options.listen, "unix");
+  Log(absl::StrCat("listening on ",
+                   unix_socket ? options.listen : absl::StrCat("port ", (*server)->port()),
                    options.tls_cert_pem.empty() ? "" : " (TLS)",
                    options.auth_token.empty() ? "" : " (token auth)"));
   Log(absl::StrCat("pacing ", (*server)->PacingDescription()));
@@ -157,7 +169,7 @@ int main(int argc, char** argv) {
                      " skipped"));
   }
   Log(absl::StrCat("signal ", sig, ": shutting down"));
-  (*server)->Shutdown(absl::GetFlag(FLAGS_shutdown_deadline));
+  (*server)->Shutdown(options.shutdown_deadline);
   Log("stopped");
   return 0;
 }

@@ -1430,6 +1430,26 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
       {"keepalive_time", [](ServerOptions* o) { o->keepalive_time = absl::Milliseconds(500); }},
       {"keepalive_time", [](ServerOptions* o) { o->keepalive_time = absl::Hours(25); }},
       {"keepalive_timeout", [](ServerOptions* o) { o->keepalive_timeout = absl::ZeroDuration(); }},
+      // gRPC took the port modulo 2^16 (70000 listened on 4464, 65536 on any free port) and a
+      // missing one as 443.
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:70000"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:65536"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:-1"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:50051x"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:0000050051"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "[::1]:"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "[::1]:70000"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "[::1"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "::1:50051"; }},
+      {"listen", [](ServerOptions* o) { o->listen = ":50051"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "unix:"; }},
+      {"shutdown_deadline",
+       [](ServerOptions* o) { o->shutdown_deadline = absl::Milliseconds(-1); }},
+      {"shutdown_deadline", [](ServerOptions* o) { o->shutdown_deadline = absl::Hours(2); }},
+      {"shutdown_deadline",
+       [](ServerOptions* o) { o->shutdown_deadline = absl::InfiniteDuration(); }},
   };
   for (const Case& c : cases) {
     ServerOptions options;
@@ -1441,6 +1461,63 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
     EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument) << c.name;
     EXPECT_THAT(server.status().message(), HasSubstr(c.name));
   }
+}
+
+// What the address check lets through still listens: a port at either end of the range, a host
+// name, IPv6 in brackets and a unix socket.
+TEST(ServerOptionsTest, ListenTakesHostPortIpv6AndUnixAddresses) {
+  const std::string socket =
+      ::testing::TempDir() + "/tdbn_listen_" + std::to_string(getpid()) + ".sock";
+  for (const std::string& listen :
+       {std::string("127.0.0.1:0"), std::string("localhost:0"), std::string("[::1]:0"),
+        std::string("[::]:0"), "unix:" + socket}) {
+    if (listen.find("::") != std::string::npos && !std::filesystem::exists("/proc/net/if_inet6")) {
+      continue;  // no IPv6 on this host
+    }
+    ServerOptions options;
+    options.listen = listen;
+    EXPECT_TRUE(ValidateServerOptions(options).ok()) << listen;
+    auto server = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+    EXPECT_TRUE(server.ok()) << listen << ": " << server.status();
+  }
+  ServerOptions options;
+  options.listen = "127.0.0.1:65535";
+  EXPECT_TRUE(ValidateServerOptions(options).ok());
+  std::filesystem::remove(socket);
+}
+
+// Shutdown's deadline is added to the clock without overflowing: an infinite one waits for open
+// calls (chrono's sum overflowed, and the server gave up on them within about a second).
+TEST(ServerShutdownTest, AnInfiniteDeadlineWaitsForOpenCalls) {
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  // A reader that never reads holds its call open past the shutdown: its final status waits
+  // behind frames flow control does not let through (without BDP probing the window stays at
+  // what the client reads).
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  auto stub = Connect(server->port(), args);
+  const std::string id = CreateSession(stub.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, 60);
+  auto stream = stub->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the window fills
+  std::atomic<bool> done{false};
+  std::thread shutdown([&] {
+    server->Shutdown(absl::InfiniteDuration());
+    done = true;
+  });
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  EXPECT_FALSE(done.load()) << "Shutdown(InfiniteDuration) gave up on an open call";
+  ctx.TryCancel();  // the call ends: Shutdown returns
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!done.load() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(done.load()) << "Shutdown did not return once the call ended";
+  shutdown.join();
+  stream->Finish();
 }
 
 // A server with explicit thread and loop counts streams like the default one, and a session moves

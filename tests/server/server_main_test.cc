@@ -1,0 +1,80 @@
+// The tdbn-server binary's flags, run as a child process: a flag the server cannot honour exits 2
+// with one line saying what is wrong, before anything listens.
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/common/subprocess.h"
+
+namespace tdbn::testing {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using ::testing::Not;
+
+class ServerFlagsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    binary_ = BinaryDir() + "/server/tdbn-server";
+    if (!fs::exists(binary_)) GTEST_SKIP() << binary_ << " not built";
+    dir_ = fs::path(::testing::TempDir()) /
+           ("server_flags_" + std::to_string(getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_ / "models");  // no models: the server still starts
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // Runs tdbn-server with `flags` (after --models and a default --listen of 127.0.0.1:0); its
+  // exit code, stderr in `log`.
+  int Run(const std::vector<std::string>& flags, std::string* log) {
+    std::vector<std::string> argv = {binary_, "--models", (dir_ / "models").string(),
+                                     "--listen=127.0.0.1:0"};
+    argv.insert(argv.end(), flags.begin(), flags.end());
+    Subprocess server(argv, dir_);
+    const int code = server.Wait(std::chrono::seconds(20));
+    *log = server.Stderr();
+    return code;
+  }
+
+  // Expects exit 2 with `expected` in the log and nothing listening.
+  void ExpectRefused(const std::vector<std::string>& flags, const std::string& expected) {
+    std::string log;
+    std::string args;
+    for (const std::string& f : flags) args += f + " ";
+    EXPECT_EQ(Run(flags, &log), 2) << args << "\n" << log;
+    EXPECT_THAT(log, HasSubstr(expected)) << args;
+    EXPECT_THAT(log, Not(HasSubstr("listening on"))) << args;
+  }
+
+  std::string binary_;
+  fs::path dir_;
+};
+
+// gRPC took the port modulo 2^16 (":70000" listened on 4464, ":65536" on any free port) and a
+// missing one as 443.
+TEST_F(ServerFlagsTest, AListenAddressWithABadOrMissingPortExits2) {
+  ExpectRefused({"--listen=127.0.0.1:70000"},
+                "listen \"127.0.0.1:70000\": port \"70000\" is not a number in [0, 65535]");
+  ExpectRefused({"--listen=127.0.0.1:65536"}, "port \"65536\" is not a number in [0, 65535]");
+  ExpectRefused({"--listen=127.0.0.1:"}, "listen \"127.0.0.1:\": no port");
+  ExpectRefused({"--listen=[::]:"}, "listen \"[::]:\": no port");
+  ExpectRefused({"--listen=::1:50051"}, "an IPv6 address needs brackets");
+}
+
+// --shutdown_deadline was never checked: negative acted as 0, and "inf" overflowed the deadline
+// arithmetic (the server gave up on open calls ~1 s after SIGTERM).
+TEST_F(ServerFlagsTest, AShutdownDeadlineThatIsNegativeInfiniteOrOverAnHourExits2) {
+  for (const char* bad : {"-1s", "inf", "2h"}) {
+    ExpectRefused({std::string("--shutdown_deadline=") + bad},
+                  "shutdown_deadline must be in [0, 1h]");
+  }
+}
+
+}  // namespace
+}  // namespace tdbn::testing
