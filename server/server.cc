@@ -5,12 +5,18 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/security/tls_certificate_provider.h>
 #include <grpcpp/security/tls_credentials_options.h>
+#include <openssl/bio.h>
+#include <openssl/err.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
 #include <sched.h>
 
 #include <algorithm>
 #include <chrono>
+#include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/escaping.h"
@@ -18,6 +24,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
+#include "core/util/file.h"
 #include "core/util/tsan_annotations.h"
 
 namespace tdbn::server {
@@ -84,6 +91,90 @@ absl::Status CheckListenAddress(absl::string_view listen) {
   return absl::OkStatus();
 }
 
+// No passphrase prompt on the terminal for an encrypted key: gRPC could not use one either.
+int NoPassphrase(char*, int, int, void*) { return -1; }
+
+// The reason of OpenSSL's latest error, for a message (its queue is cleared by the caller).
+std::string OpenSslReason() {
+  const char* reason = ERR_reason_error_string(ERR_peek_last_error());
+  return reason != nullptr ? reason : "unknown error";
+}
+
+// Parses `cert_pem` as a certificate chain and `key_pem` as a private key, and checks that the
+// key is the first (leaf) certificate's: what gRPC needs of the pair, said before it is used,
+// since gRPC reports a bad pair only as "cannot listen", or, reading files, not at all.
+absl::Status CheckPemPair(const std::string& cert_pem, const std::string& key_pem,
+                          absl::string_view cert_name, absl::string_view key_name) {
+  if (cert_pem.size() > (1 << 30) || key_pem.size() > (1 << 30)) {
+    return absl::InvalidArgumentError("TLS: the certificate or key is over 1 GiB");
+  }
+  using Bio = std::unique_ptr<BIO, decltype(&BIO_free)>;
+  using X509Ptr = std::unique_ptr<X509, decltype(&X509_free)>;
+  using KeyPtr = std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)>;
+  absl::Status status;
+  ERR_clear_error();
+  Bio cert_bio(BIO_new_mem_buf(cert_pem.data(), static_cast<int>(cert_pem.size())), BIO_free);
+  std::vector<X509Ptr> chain;
+  while (X509* x = PEM_read_bio_X509(cert_bio.get(), nullptr, NoPassphrase, nullptr)) {
+    chain.emplace_back(x, X509_free);
+  }
+  // The chain ends where no further PEM block starts; any other error is a broken certificate.
+  const unsigned long end = ERR_peek_last_error();
+  const bool clean_end =
+      ERR_GET_LIB(end) == ERR_LIB_PEM && ERR_GET_REASON(end) == PEM_R_NO_START_LINE;
+  if (chain.empty() && clean_end) {
+    status = absl::InvalidArgumentError(
+        absl::StrCat("TLS: ", cert_name, ": no PEM certificate (-----BEGIN CERTIFICATE-----)"));
+  } else if (!clean_end) {
+    status = absl::InvalidArgumentError(
+        absl::StrCat("TLS: ", cert_name, ": not a valid PEM certificate chain (", "certificate ",
+                     chain.size() + 1, ": ", OpenSslReason(), ")"));
+  }
+  if (status.ok()) {
+    ERR_clear_error();
+    Bio key_bio(BIO_new_mem_buf(key_pem.data(), static_cast<int>(key_pem.size())), BIO_free);
+    KeyPtr key(PEM_read_bio_PrivateKey(key_bio.get(), nullptr, NoPassphrase, nullptr),
+               EVP_PKEY_free);
+    if (key == nullptr) {
+      status = absl::InvalidArgumentError(
+          absl::StrCat("TLS: ", key_name,
+                       ": no unencrypted PEM private key in it (OpenSSL: ", OpenSslReason(), ")"));
+    } else if (X509_check_private_key(chain.front().get(), key.get()) != 1) {
+      status = absl::InvalidArgumentError(absl::StrCat("TLS: ", cert_name, " and ", key_name,
+                                                       " do not match (the key is not the "
+                                                       "certificate's)"));
+    }
+  }
+  // gRPC's own OpenSSL calls on this thread must not find our errors.
+  ERR_clear_error();
+  return status;
+}
+
+absl::Status CheckTls(const ServerOptions& options) {
+  const bool reload = options.tls_reload_interval > absl::ZeroDuration();
+  if (!reload && options.tls_cert_pem.empty()) return absl::OkStatus();
+  auto name = [](absl::string_view what, const std::string& file) {
+    return file.empty() ? std::string(what) : absl::StrCat(what, " ", file);
+  };
+  const std::string cert_name = name("tls_cert", options.tls_cert_file),
+                    key_name = name("tls_key", options.tls_key_file);
+  if (!reload) {
+    return CheckPemPair(options.tls_cert_pem, options.tls_key_pem, cert_name, key_name);
+  }
+  // What gRPC's file watcher will read first.
+  absl::StatusOr<std::string> cert = util::ReadFile(options.tls_cert_file, 1 << 20);
+  if (!cert.ok()) {
+    return absl::Status(cert.status().code(),
+                        absl::StrCat("TLS: tls_cert: ", cert.status().message()));
+  }
+  absl::StatusOr<std::string> key = util::ReadFile(options.tls_key_file, 1 << 20);
+  if (!key.ok()) {
+    return absl::Status(key.status().code(),
+                        absl::StrCat("TLS: tls_key: ", key.status().message()));
+  }
+  return CheckPemPair(*cert, *key, cert_name, key_name);
+}
+
 }  // namespace
 
 absl::Status ValidateServerOptions(const ServerOptions& options) {
@@ -144,6 +235,7 @@ absl::Status ValidateServerOptions(const ServerOptions& options) {
         options.shutdown_deadline <= kMaxShutdownDeadline)) {
     return absl::InvalidArgumentError("shutdown_deadline must be in [0, 1h]");
   }
+  if (absl::Status s = CheckTls(options); !s.ok()) return s;
   return absl::OkStatus();
 }
 

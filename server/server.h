@@ -51,7 +51,9 @@ struct ServerOptions {
   // With an interval above zero the server reads the certificate chain and key from these files,
   // again that often, and uses a changed pair for new connections (open ones keep theirs), so a
   // renewed certificate needs no restart; the PEMs above are then not used. Whole seconds in
-  // [1 s, 1 day]; zero = the PEMs above, read once.
+  // [1 s, 1 day]; zero = the PEMs above, read once. Either way the pair is checked at Start (PEM
+  // that parses, a key that is the certificate's), since gRPC takes a bad pair without a word in
+  // reload mode and fails every handshake after.
   std::string tls_cert_file, tls_key_file;
   absl::Duration tls_reload_interval = absl::ZeroDuration();
   std::string auth_token;  // empty = no authentication
@@ -72,8 +74,9 @@ struct ServerOptions {
   EventLog log;  // session events; null = silent
 };
 
-// OK if Start would accept `options`; otherwise INVALID_ARGUMENT naming the option. Lets a binary
-// refuse its flags before loading models.
+// OK if Start would accept `options`; otherwise INVALID_ARGUMENT naming the option (or the TLS
+// file that cannot be read, with its own code). Lets a binary refuse its flags before loading
+// models.
 absl::Status ValidateServerOptions(const ServerOptions& options);
 
 class TdbnServer {

@@ -104,7 +104,13 @@ int main(int argc, char** argv) {
   options.shutdown_deadline = absl::GetFlag(FLAGS_shutdown_deadline);
   options.log = Log;
   const std::string cert = absl::GetFlag(FLAGS_tls_cert), key = absl::GetFlag(FLAGS_tls_key);
-  if (!cert.empty() || !key.empty()) {
+  // Before reading them: reading the one not given failed as "cannot open : No such file".
+  if (cert.empty() != key.empty()) {
+    Log(absl::StrCat("error: TLS: --tls_cert and --tls_key must be given together (only --",
+                     cert.empty() ? "tls_key" : "tls_cert", " was)"));
+    return 2;
+  }
+  if (!cert.empty()) {
     auto c = tdbn::util::ReadFile(cert, 1 << 20);
     auto k = tdbn::util::ReadFile(key, 1 << 20);
     if (!c.ok() || !k.ok()) {

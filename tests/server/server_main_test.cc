@@ -3,7 +3,9 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -74,6 +76,54 @@ TEST_F(ServerFlagsTest, AShutdownDeadlineThatIsNegativeInfiniteOrOverAnHourExits
     ExpectRefused({std::string("--shutdown_deadline=") + bad},
                   "shutdown_deadline must be in [0, 1h]");
   }
+}
+
+// With one of --tls_cert / --tls_key the server tried to read the other's empty path: "TLS:
+// NOT_FOUND: cannot open : No such file or directory".
+TEST_F(ServerFlagsTest, OnlyOneOfTlsCertAndTlsKeyExits2SayingBothAreNeeded) {
+  std::ofstream(dir_ / "some.pem") << "x";
+  const std::string pem = (dir_ / "some.pem").string();
+  ExpectRefused({"--tls_cert=" + pem}, "--tls_cert and --tls_key must be given together");
+  ExpectRefused({"--tls_key=" + pem}, "--tls_cert and --tls_key must be given together");
+}
+
+// A pair that cannot serve: with --tls_reload_interval the server started and logged "listening
+// (TLS)" and every handshake failed; without it the error blamed the address ("cannot listen on
+// 127.0.0.1:..."). Both now exit 2 naming the TLS files.
+TEST_F(ServerFlagsTest, ABadTlsPairExits2NamingTheFilesWithOrWithoutReload) {
+  if (std::system("openssl version > /dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "openssl not found: cannot generate a test certificate";
+  }
+  for (const char* name : {"a", "b"}) {
+    const std::string cmd =
+        std::string("openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost ") +
+        "-keyout " + (dir_ / name).string() + "-key.pem -out " + (dir_ / name).string() +
+        "-cert.pem > /dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+  }
+  std::ofstream(dir_ / "garbage.pem") << "not PEM at all\n";
+  const std::string cert = (dir_ / "a-cert.pem").string(), key = (dir_ / "a-key.pem").string(),
+                    other_key = (dir_ / "b-key.pem").string(),
+                    garbage = (dir_ / "garbage.pem").string();
+  for (const std::vector<std::string>& reload :
+       {std::vector<std::string>{}, std::vector<std::string>{"--tls_reload_interval=1s"}}) {
+    auto with = [&](std::vector<std::string> flags) {
+      flags.insert(flags.end(), reload.begin(), reload.end());
+      return flags;
+    };
+    ExpectRefused(with({"--tls_cert=" + cert, "--tls_key=" + other_key}),
+                  "TLS: tls_cert " + cert + " and tls_key " + other_key + " do not match");
+    ExpectRefused(with({"--tls_cert=" + garbage, "--tls_key=" + key}),
+                  "TLS: tls_cert " + garbage + ": no PEM certificate");
+    ExpectRefused(with({"--tls_cert=" + cert, "--tls_key=" + garbage}),
+                  "TLS: tls_key " + garbage + ": no unencrypted PEM private key");
+  }
+  // The good pair, with reload, serves.
+  Subprocess server({binary_, "--models", (dir_ / "models").string(), "--listen=127.0.0.1:0",
+                     "--tls_cert=" + cert, "--tls_key=" + key, "--tls_reload_interval=1s"},
+                    dir_);
+  EXPECT_NE(WaitForListeningPort(server), 0) << server.Stderr();
+  EXPECT_THAT(server.Stderr(), HasSubstr("(TLS)"));
 }
 
 }  // namespace

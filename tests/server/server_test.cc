@@ -1486,6 +1486,89 @@ TEST(ServerOptionsTest, ListenTakesHostPortIpv6AndUnixAddresses) {
   std::filesystem::remove(socket);
 }
 
+// A certificate and key that do not make a pair gRPC can serve are refused at Start, saying what
+// is wrong with which file: without a reload interval gRPC's own failure read "cannot listen on
+// <address>", and with one gRPC took the pair and every handshake failed afterwards.
+TEST(ServerSecurityTest, ABadCertificateOrKeyIsRefusedAtStartNamingIt) {
+  if (std::system("openssl version > /dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "openssl not found: cannot generate a test certificate";
+  }
+  const std::string dir = ::testing::TempDir() + "/tdbn_tls_bad_" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"a", "b"}) {
+    const std::string cmd =
+        std::string("openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost ") +
+        "-keyout " + dir + "/" + name + "-key.pem -out " + dir + "/" + name +
+        "-cert.pem > /dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+  }
+  const std::string cert = ReadAll(dir + "/a-cert.pem"), key = ReadAll(dir + "/a-key.pem");
+  const std::string other_key = ReadAll(dir + "/b-key.pem");
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + "/" + name) << text;
+    return dir + "/" + name;
+  };
+  struct Case {
+    std::string what, cert_pem, key_pem;
+    std::string expected;  // in the message
+  };
+  const std::vector<Case> cases = {
+      {"mismatched pair", cert, other_key, "do not match"},
+      {"garbage certificate", "not a certificate\n", key, "no PEM certificate"},
+      {"truncated certificate", cert.substr(0, cert.size() / 2), key,
+       "not a valid PEM certificate chain"},
+      {"key as certificate", key, key, "no PEM certificate"},
+      {"garbage key", cert, "not a key\n", "no unencrypted PEM private key"},
+      {"certificate as key", cert, cert, "no unencrypted PEM private key"},
+  };
+  for (const Case& c : cases) {
+    for (const bool reload : {false, true}) {
+      ServerOptions options;
+      options.listen = "127.0.0.1:0";
+      if (reload) {
+        options.tls_cert_file = write("cert.pem", c.cert_pem);
+        options.tls_key_file = write("key.pem", c.key_pem);
+        options.tls_reload_interval = absl::Seconds(1);
+      } else {
+        options.tls_cert_pem = c.cert_pem;
+        options.tls_key_pem = c.key_pem;
+      }
+      auto server = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+      ASSERT_FALSE(server.ok()) << c.what << (reload ? " (reload)" : "");
+      EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument) << c.what;
+      EXPECT_THAT(server.status().message(), HasSubstr("TLS: ")) << c.what;
+      EXPECT_THAT(server.status().message(), HasSubstr(c.expected))
+          << c.what << (reload ? " (reload)" : "");
+      if (reload) {  // names the file
+        EXPECT_THAT(server.status().message(), HasSubstr(dir + "/")) << c.what;
+      }
+    }
+  }
+  {  // Reload mode reads the files at Start: one that is missing is said so.
+    ServerOptions options;
+    options.listen = "127.0.0.1:0";
+    options.tls_cert_file = dir + "/missing.pem";
+    options.tls_key_file = write("key.pem", key);
+    options.tls_reload_interval = absl::Seconds(1);
+    auto server = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+    ASSERT_FALSE(server.ok());
+    EXPECT_EQ(server.status().code(), absl::StatusCode::kNotFound);
+    EXPECT_THAT(server.status().message(), HasSubstr("TLS: tls_cert: cannot open " + dir));
+  }
+  {  // The good pair, both ways, still serves.
+    ServerOptions options;
+    options.listen = "127.0.0.1:0";
+    options.tls_cert_pem = cert;
+    options.tls_key_pem = key;
+    EXPECT_TRUE(TdbnServer::Start(std::make_unique<ModelRepository>(), options).ok());
+    options.tls_cert_file = write("cert.pem", cert);
+    options.tls_key_file = write("key.pem", key);
+    options.tls_reload_interval = absl::Seconds(1);
+    EXPECT_TRUE(TdbnServer::Start(std::make_unique<ModelRepository>(), options).ok());
+  }
+  std::filesystem::remove_all(dir);
+}
+
 // Shutdown's deadline is added to the clock without overflowing: an infinite one waits for open
 // calls (chrono's sum overflowed, and the server gave up on them within about a second).
 TEST(ServerShutdownTest, AnInfiniteDeadlineWaitsForOpenCalls) {
