@@ -11,6 +11,8 @@ namespace tdbn::server {
 namespace {
 
 constexpr int64_t kNever = std::numeric_limits<int64_t>::max();
+// Largest init_noise / feedback_noise σ the generator accepts (model::Generator::Create).
+constexpr float kMaxNoise = 10;
 
 absl::Status Invalid(absl::string_view field, absl::string_view what) {
   return absl::InvalidArgumentError(absl::StrCat(field, ": ", what));
@@ -29,14 +31,23 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
           ? ResolveControl(request.initial_control(), *model, "initial_control")
           : DefaultControl(*model);
   if (!control.ok()) return control.status();
-  if (!std::isfinite(request.init_noise()) || request.init_noise() < 0) {
-    return Invalid("init_noise", "must be finite and >= 0");
+  // The generator's own limit on both noises; checked here so that the error names the field
+  // (the generator's names neither).
+  if (!(request.init_noise() >= 0 && request.init_noise() <= kMaxNoise)) {
+    return Invalid("init_noise", "must be in [0, 10]");
   }
   if (request.has_feedback_noise() &&
-      (!std::isfinite(request.feedback_noise()) || request.feedback_noise() < 0)) {
-    return Invalid("feedback_noise", "must be finite and >= 0");
+      !(request.feedback_noise() >= 0 && request.feedback_noise() <= kMaxNoise)) {
+    return Invalid("feedback_noise", "must be in [0, 10]");
   }
-  if (request.start_frame() < 0) return Invalid("start_frame", "must be >= 0");
+  // A start needs `order` frames of the clip before it as its past; an earlier one is refused
+  // rather than moved, so that a client never gets motion from somewhere it did not ask for.
+  const int order = model->crbm.order;
+  if (request.start_frame() != 0 && request.start_frame() < order) {
+    return Invalid("start_frame",
+                   absl::StrCat(request.start_frame(), " is below the model's order ", order,
+                                " (must be >= ", order, "; 0 = the order)"));
+  }
   if (!request.start_clip().empty()) {
     bool found = false;
     for (const auto& clip : model->seed_clips) {
@@ -59,7 +70,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(std::string id, std::st
   options.seed = seed;
   options.fill_channels = false;  // frames go out as joint angles + root (convert.h)
   options.start_clip = request.start_clip();
-  options.start_frame = std::max(request.start_frame(), model->crbm.order);
+  options.start_frame = request.start_frame() == 0 ? order : request.start_frame();
   options.init_noise = request.init_noise();
   if (request.has_feedback_noise()) options.feedback_noise = request.feedback_noise();
   if (request.has_feedback_sampling()) options.feedback_sampling = request.feedback_sampling();
@@ -104,6 +115,9 @@ absl::StatusOr<int64_t> Session::SetControl(const v1::Control& control, absl::st
   if (!resolved.ok()) return resolved.status();
   auto shared = std::make_shared<const ResolvedControl>(*std::move(resolved));
   tdbn::MutexLock lock(&mu_);
+  // A caller holding the session from a registry lookup races its eviction or CloseSession; a
+  // change acknowledged for a session that is gone would be a lie.
+  if (closed_) return absl::NotFoundError(absl::StrCat("session ", id_, " is closed"));
   last_touched_ns_ = std::max(last_touched_ns_, now_ns);
   if (at_frame.has_value()) {
     if (absl::Status s = ScheduleLocked({*at_frame, std::move(shared), {}}); !s.ok()) {
@@ -127,6 +141,7 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
   }
   const PendingPerturb pending{*part, perturb.delay_frames(), perturb.duration_frames()};
   tdbn::MutexLock lock(&mu_);
+  if (closed_) return absl::NotFoundError(absl::StrCat("session ", id_, " is closed"));
   // Refused now rather than acknowledged and dropped when applied: whether the seed clip can
   // replay it does not depend on the session's state.
   if (absl::Status s = generator_.CheckPerturb(pending.delay, pending.duration); !s.ok()) {

@@ -110,6 +110,76 @@ TEST_F(ModelRepositoryTest, AFileThatFailsToLoadKeepsItsModelAndIsReported) {
   EXPECT_EQ(r->errors.size(), 1u);  // junk still
 }
 
+// A skipped file's line names it once: ReadModelFile's message already starts with the path, and
+// the repository prefixed it again ("m/c.tdbn: m/c.tdbn: not a tdbn model file").
+TEST_F(ModelRepositoryTest, AnErrorNamesTheFileOnce) {
+  std::ofstream(File("c")) << "not a model";
+  const std::string path = File("c").string();
+  auto count = [&](const std::string& text) {
+    int n = 0;
+    for (size_t at = text.find(path); at != std::string::npos; at = text.find(path, at + 1)) ++n;
+    return n;
+  };
+  ModelRepository repo;
+  std::vector<std::string> errors;
+  ASSERT_TRUE(repo.LoadDirectory(dir_.string(), io::ReadModelFile, &errors).ok());
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_THAT(errors[0], ::testing::StartsWith(path + ": "));
+  EXPECT_EQ(count(errors[0]), 1) << errors[0];
+  absl::StatusOr<ReloadReport> r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->errors.size(), 1u);
+  EXPECT_EQ(r->errors[0], errors[0]);
+
+  // A loader whose message has the path inside (util::ReadFile's "cannot open <path>: ...") or
+  // not at all: "<path>: <reason>" either way.
+  for (const std::string& message : {"cannot open " + path + ": Permission denied",
+                                     std::string("cannot open: Permission denied")}) {
+    ModelRepository other;
+    errors.clear();
+    ASSERT_TRUE(other
+                    .LoadDirectory(
+                        dir_.string(),
+                        [&](const std::string&) -> absl::StatusOr<model::Model> {
+                          return absl::PermissionDeniedError(message);
+                        },
+                        &errors)
+                    .ok());
+    ASSERT_EQ(errors.size(), 1u);
+    EXPECT_EQ(errors[0], path + ": cannot open: Permission denied");
+  }
+}
+
+// Entries named *.tdbn that are not regular files were skipped without a word: the error code
+// of the file's status was overwritten by the directory iterator's next increment.
+TEST_F(ModelRepositoryTest, EntriesThatAreNotRegularFilesAreReported) {
+  Write("good");
+  fs::create_symlink(dir_ / "nowhere", File("dangling"));
+  fs::create_symlink(File("loop2"), File("loop1"));
+  fs::create_symlink(File("loop1"), File("loop2"));
+  fs::create_directory(File("d"));
+  ModelRepository repo;
+  std::vector<std::string> errors;
+  ASSERT_TRUE(repo.LoadDirectory(dir_.string(), io::ReadModelFile, &errors).ok());
+  EXPECT_THAT(repo.Names(), ElementsAre("good"));
+  const std::vector<std::string> expected = {
+      File("d").string() + ": not a regular file (a directory)",
+      File("dangling").string() + ": No such file or directory",
+      File("loop1").string() + ": Too many levels of symbolic links",
+      File("loop2").string() + ": Too many levels of symbolic links",
+  };
+  EXPECT_EQ(errors, expected);
+
+  // Also on SIGHUP; and a served model whose file became a dangling link is removed, and said why.
+  fs::rename(File("good"), dir_ / "elsewhere");
+  fs::create_symlink(dir_ / "gone", File("good"));
+  absl::StatusOr<ReloadReport> r = repo.Reload();
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_THAT(r->removed, ElementsAre("good"));
+  ASSERT_EQ(r->errors.size(), 5u);
+  EXPECT_EQ(r->errors[2], File("good").string() + ": No such file or directory");
+}
+
 TEST_F(ModelRepositoryTest, ModelsAddedInCodeAreNotTheDirectorys) {
   ModelRepository repo;
   ASSERT_TRUE(repo.Add("x", testing::WalkRunModel()).ok());

@@ -1430,6 +1430,26 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
       {"keepalive_time", [](ServerOptions* o) { o->keepalive_time = absl::Milliseconds(500); }},
       {"keepalive_time", [](ServerOptions* o) { o->keepalive_time = absl::Hours(25); }},
       {"keepalive_timeout", [](ServerOptions* o) { o->keepalive_timeout = absl::ZeroDuration(); }},
+      // gRPC took the port modulo 2^16 (70000 listened on 4464, 65536 on any free port) and a
+      // missing one as 443.
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:70000"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:65536"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:-1"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:50051x"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "127.0.0.1:0000050051"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "[::1]:"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "[::1]:70000"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "[::1"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "::1:50051"; }},
+      {"listen", [](ServerOptions* o) { o->listen = ":50051"; }},
+      {"listen", [](ServerOptions* o) { o->listen = "unix:"; }},
+      {"shutdown_deadline",
+       [](ServerOptions* o) { o->shutdown_deadline = absl::Milliseconds(-1); }},
+      {"shutdown_deadline", [](ServerOptions* o) { o->shutdown_deadline = absl::Hours(2); }},
+      {"shutdown_deadline",
+       [](ServerOptions* o) { o->shutdown_deadline = absl::InfiniteDuration(); }},
   };
   for (const Case& c : cases) {
     ServerOptions options;
@@ -1441,6 +1461,146 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
     EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument) << c.name;
     EXPECT_THAT(server.status().message(), HasSubstr(c.name));
   }
+}
+
+// What the address check lets through still listens: a port at either end of the range, a host
+// name, IPv6 in brackets and a unix socket.
+TEST(ServerOptionsTest, ListenTakesHostPortIpv6AndUnixAddresses) {
+  const std::string socket =
+      ::testing::TempDir() + "/tdbn_listen_" + std::to_string(getpid()) + ".sock";
+  for (const std::string& listen :
+       {std::string("127.0.0.1:0"), std::string("localhost:0"), std::string("[::1]:0"),
+        std::string("[::]:0"), "unix:" + socket}) {
+    if (listen.find("::") != std::string::npos && !std::filesystem::exists("/proc/net/if_inet6")) {
+      continue;  // no IPv6 on this host
+    }
+    ServerOptions options;
+    options.listen = listen;
+    EXPECT_TRUE(ValidateServerOptions(options).ok()) << listen;
+    auto server = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+    EXPECT_TRUE(server.ok()) << listen << ": " << server.status();
+  }
+  ServerOptions options;
+  options.listen = "127.0.0.1:65535";
+  EXPECT_TRUE(ValidateServerOptions(options).ok());
+  std::filesystem::remove(socket);
+}
+
+// A certificate and key that do not make a pair gRPC can serve are refused at Start, saying what
+// is wrong with which file: without a reload interval gRPC's own failure read "cannot listen on
+// <address>", and with one gRPC took the pair and every handshake failed afterwards.
+TEST(ServerSecurityTest, ABadCertificateOrKeyIsRefusedAtStartNamingIt) {
+  if (std::system("openssl version > /dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "openssl not found: cannot generate a test certificate";
+  }
+  const std::string dir = ::testing::TempDir() + "/tdbn_tls_bad_" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"a", "b"}) {
+    const std::string cmd =
+        std::string("openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost ") +
+        "-keyout " + dir + "/" + name + "-key.pem -out " + dir + "/" + name +
+        "-cert.pem > /dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+  }
+  const std::string cert = ReadAll(dir + "/a-cert.pem"), key = ReadAll(dir + "/a-key.pem");
+  const std::string other_key = ReadAll(dir + "/b-key.pem");
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + "/" + name) << text;
+    return dir + "/" + name;
+  };
+  struct Case {
+    std::string what, cert_pem, key_pem;
+    std::string expected;  // in the message
+  };
+  const std::vector<Case> cases = {
+      {"mismatched pair", cert, other_key, "do not match"},
+      {"garbage certificate", "not a certificate\n", key, "no PEM certificate"},
+      {"truncated certificate", cert.substr(0, cert.size() / 2), key,
+       "not a valid PEM certificate chain"},
+      {"key as certificate", key, key, "no PEM certificate"},
+      {"garbage key", cert, "not a key\n", "no unencrypted PEM private key"},
+      {"certificate as key", cert, cert, "no unencrypted PEM private key"},
+  };
+  for (const Case& c : cases) {
+    for (const bool reload : {false, true}) {
+      ServerOptions options;
+      options.listen = "127.0.0.1:0";
+      if (reload) {
+        options.tls_cert_file = write("cert.pem", c.cert_pem);
+        options.tls_key_file = write("key.pem", c.key_pem);
+        options.tls_reload_interval = absl::Seconds(1);
+      } else {
+        options.tls_cert_pem = c.cert_pem;
+        options.tls_key_pem = c.key_pem;
+      }
+      auto server = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+      ASSERT_FALSE(server.ok()) << c.what << (reload ? " (reload)" : "");
+      EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument) << c.what;
+      EXPECT_THAT(server.status().message(), HasSubstr("TLS: ")) << c.what;
+      EXPECT_THAT(server.status().message(), HasSubstr(c.expected))
+          << c.what << (reload ? " (reload)" : "");
+      if (reload) {  // names the file
+        EXPECT_THAT(server.status().message(), HasSubstr(dir + "/")) << c.what;
+      }
+    }
+  }
+  {  // Reload mode reads the files at Start: one that is missing is said so.
+    ServerOptions options;
+    options.listen = "127.0.0.1:0";
+    options.tls_cert_file = dir + "/missing.pem";
+    options.tls_key_file = write("key.pem", key);
+    options.tls_reload_interval = absl::Seconds(1);
+    auto server = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+    ASSERT_FALSE(server.ok());
+    EXPECT_EQ(server.status().code(), absl::StatusCode::kNotFound);
+    EXPECT_THAT(server.status().message(), HasSubstr("TLS: tls_cert: cannot open " + dir));
+  }
+  {  // The good pair, both ways, still serves.
+    ServerOptions options;
+    options.listen = "127.0.0.1:0";
+    options.tls_cert_pem = cert;
+    options.tls_key_pem = key;
+    EXPECT_TRUE(TdbnServer::Start(std::make_unique<ModelRepository>(), options).ok());
+    options.tls_cert_file = write("cert.pem", cert);
+    options.tls_key_file = write("key.pem", key);
+    options.tls_reload_interval = absl::Seconds(1);
+    EXPECT_TRUE(TdbnServer::Start(std::make_unique<ModelRepository>(), options).ok());
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// Shutdown's deadline is added to the clock without overflowing: an infinite one waits for open
+// calls (chrono's sum overflowed, and the server gave up on them within about a second).
+TEST(ServerShutdownTest, AnInfiniteDeadlineWaitsForOpenCalls) {
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  // A reader that never reads holds its call open past the shutdown: its final status waits
+  // behind frames flow control does not let through (without BDP probing the window stays at
+  // what the client reads).
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  auto stub = Connect(server->port(), args);
+  const std::string id = CreateSession(stub.get());
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, 60);
+  auto stream = stub->StreamMotion(&ctx);
+  ASSERT_TRUE(Attach(stream.get(), id, v1::PACING_AS_FAST_AS_READ));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the window fills
+  std::atomic<bool> done{false};
+  std::thread shutdown([&] {
+    server->Shutdown(absl::InfiniteDuration());
+    done = true;
+  });
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  EXPECT_FALSE(done.load()) << "Shutdown(InfiniteDuration) gave up on an open call";
+  ctx.TryCancel();  // the call ends: Shutdown returns
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!done.load() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(done.load()) << "Shutdown did not return once the call ended";
+  shutdown.join();
+  stream->Finish();
 }
 
 // A server with explicit thread and loop counts streams like the default one, and a session moves

@@ -2,7 +2,9 @@
 // time driven by the test.
 #include "server/session.h"
 
+#include <cmath>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -725,6 +727,29 @@ TEST_F(SessionTest, AnEvictedSessionCannotBeAttached) {
   EXPECT_TRUE((*got)->closed());
 }
 
+// UpdateControl looks the session up, then steers it: an eviction in between must not be
+// acknowledged as a change to a session that is gone (it was OK with applies_from_frame).
+TEST_F(SessionTest, AnEvictedSessionCannotBeSteered) {
+  auto s = NewSession();
+  ASSERT_NE(s, nullptr);
+  absl::StatusOr<std::shared_ptr<Session>> got = registry_->Get(s->id());
+  ASSERT_TRUE(got.ok());
+  EXPECT_EQ(registry_->EvictIdle(now_ + 11 * kSec), 1);
+  v1::Control run;
+  run.set_named("run");
+  for (const std::optional<int64_t> at : {std::optional<int64_t>(), std::optional<int64_t>(30)}) {
+    EXPECT_EQ((*got)->SetControl(run, "control", now_ + 11 * kSec, at).status().code(),
+              absl::StatusCode::kNotFound);
+  }
+  v1::Perturb perturb;
+  perturb.set_part(v1::BODY_PART_LEFT_LEG);
+  perturb.set_delay_frames(4);
+  perturb.set_duration_frames(10);
+  EXPECT_EQ((*got)->Perturb(perturb, "perturb", now_ + 11 * kSec).status().code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ((*got)->Info(now_).scheduled_changes(), 0);
+}
+
 // A perturbation the session's seed clip cannot replay is refused when it arrives, naming the
 // field, not acknowledged and then dropped.
 TEST_F(SessionTest, APerturbationTheSeedClipCannotReplayIsRefused) {
@@ -828,6 +853,62 @@ TEST_F(SessionTest, CreateValidatesFields) {
   req.mutable_initial_control()->mutable_mix()->add_weights()->set_name("walk");
   EXPECT_THAT(registry_->Create(req, now_).status().message(),
               ::testing::HasSubstr("initial_control.mix.weights"));
+}
+
+// Noise above the generator's limit is refused naming the field; the generator's own message
+// named neither, as "start_clip/start_frame".
+TEST_F(SessionTest, NoiseAboveTheGeneratorsLimitIsRefusedNamingTheField) {
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  req.set_init_noise(10.5f);
+  absl::StatusOr<std::shared_ptr<Session>> r = registry_->Create(req, now_);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(r.status().message()), ::testing::StartsWith("init_noise: "));
+  EXPECT_THAT(r.status().message(), ::testing::HasSubstr("[0, 10]"));
+  req.set_init_noise(10);
+  EXPECT_TRUE(registry_->Create(req, now_).ok()) << "10 is the limit, included";
+  req.set_init_noise(0);
+  req.set_feedback_noise(11);
+  r = registry_->Create(req, now_);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(r.status().message()), ::testing::StartsWith("feedback_noise: "));
+  req.set_feedback_noise(std::numeric_limits<float>::infinity());
+  EXPECT_THAT(std::string(registry_->Create(req, now_).status().message()),
+              ::testing::StartsWith("feedback_noise: "));
+}
+
+// start_frame 0 means the model's order; 1 to order - 1 has no past to start from and is refused,
+// not silently moved to the order.
+TEST_F(SessionTest, AStartFrameBeforeTheModelsOrderIsRefused) {
+  const int order = testing::WalkRunModel()->crbm.order;
+  ASSERT_GE(order, 2);
+  v1::CreateSessionRequest req;
+  req.set_model("walkrun");
+  for (int bad : {1, order - 1, -1}) {
+    req.set_start_frame(bad);
+    absl::StatusOr<std::shared_ptr<Session>> r = registry_->Create(req, now_);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_THAT(std::string(r.status().message()), ::testing::StartsWith("start_frame: ")) << bad;
+  }
+  // 0 and the order itself start from the same frame: the same seed gives the same first frames.
+  std::vector<std::vector<float>> first_frames;  // their joint angles
+  for (int start : {0, order}) {
+    req.set_start_frame(start);
+    req.set_seed(3);
+    absl::StatusOr<std::shared_ptr<Session>> s = registry_->Create(req, now_);
+    ASSERT_TRUE(s.ok()) << start << ": " << s.status();
+    auto sink = std::make_shared<FakeSink>();
+    Session::AttachOptions fast;
+    fast.pacing = v1::PACING_AS_FAST_AS_READ;
+    ASSERT_TRUE((*s)->Attach(sink, fast, now_).ok());
+    loop_->RunOnce(now_);
+    std::vector<SharedFrame> frames = (*s)->TakeFrames(sink.get(), 1);
+    ASSERT_EQ(frames.size(), 1u);
+    const v1::Frame f = DecodeFrame(*frames[0]);
+    first_frames.emplace_back(f.joint_angles_deg().begin(), f.joint_angles_deg().end());
+    ASSERT_TRUE(registry_->Close((*s)->id()).ok());
+  }
+  EXPECT_EQ(first_frames[0], first_frames[1]);
 }
 
 TEST(ModelNameTest, RejectsAnythingThatCouldLeaveTheDirectory) {
