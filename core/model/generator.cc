@@ -123,25 +123,42 @@ absl::StatusOr<VectorF> ControlPattern(const Model& model, const ControlMix& mix
 }
 
 void internal::StepScratch::Resize(const Model& model, int n, int num_sampled_hidden) {
-  if (columns == n && sampled_hidden == num_sampled_hidden) return;
   const CrbmParams& crbm = model.crbm;
   const int nv = model.code_size();
   int max_part = 0;
   for (const auto& index : model.layout.part_features) {
     max_part = std::max(max_part, static_cast<int>(index.size()));
   }
-  past.resize(crbm.order * nv, n);
-  dynamic.resize(nv + num_sampled_hidden, n);
-  hidden.resize(crbm.num_control + crbm.num_free_hidden, n);
-  visible.resize(nv, n);
-  part_out.resize(max_part, n);
-  features.resize(model.layout.num_features(), n);
+  // Sized by the model's shape, not its address: a stepper may outlive one model and step the
+  // next (a reload can put a differently shaped model at the same address).
+  const std::array<int, 6> shape = {nv,
+                                    crbm.order,
+                                    crbm.num_control + crbm.num_free_hidden,
+                                    max_part,
+                                    model.layout.num_features(),
+                                    num_sampled_hidden};
+  // Buffers only grow: the batch size changes from step to step (the pacing loop's chunks), and
+  // the step uses the first n columns, so a batch no larger than an earlier one allocates nothing.
+  if (shape == shape_ && n <= capacity) {
+    columns = n;
+    return;
+  }
+  if (shape != shape_) capacity = 0;
+  capacity = std::max(capacity, n);
+  shape_ = shape;
+  const int c = capacity;
+  past.resize(crbm.order * nv, c);
+  dynamic.resize(nv + num_sampled_hidden, c);
+  hidden.resize(crbm.num_control + crbm.num_free_hidden, c);
+  visible.resize(nv, c);
+  part_out.resize(max_part, c);
+  features.resize(model.layout.num_features(), c);
   active_hidden.reserve(hidden.rows());
-  old_hidden.resize(hidden.rows(), n);
-  old_visible.resize(nv, n);
-  old_features.resize(features.rows(), n);
-  changed.reserve(n);
-  changed_column.assign(n, -1);
+  old_hidden.resize(hidden.rows(), c);
+  old_visible.resize(nv, c);
+  old_features.resize(features.rows(), c);
+  changed.reserve(c);
+  changed_column.assign(c, -1);
   columns = n;
   sampled_hidden = num_sampled_hidden;
 }
@@ -215,10 +232,15 @@ absl::StatusOr<Generator> Generator::Create(std::shared_ptr<const Model> model,
   }
   g.head_ = 0;
   g.code_ = codes.col(start - 1);
-  if (options.transition_halflife_s > 0 && options.control_prior == 0) {
-    // A critically damped spring released at rest from x0 is at x0 (1 + y t) e^(-y t), which is
-    // x0 / 2 at y t = 1.67835: so this y makes the offset halve in the half-life.
-    g.blend_damping_ = static_cast<float>(1.6783469900166608 / options.transition_halflife_s);
+  // A critically damped spring released at rest from x0 is at x0 (1 + y t) e^(-y t), which is
+  // x0 / 2 at y t = 1.67835: so this y makes the offset halve in the half-life. A spring that
+  // has all but stopped within one frame (y dt > kMaxDampingPerFrame) is a snap: with a shorter
+  // half-life still, y overflows a float and the offset becomes 0 x inf, NaN, for good.
+  constexpr double kMaxDampingPerFrame = 50;  // e^-50: nothing of the offset is left
+  const double damping = 1.6783469900166608 / options.transition_halflife_s;
+  if (options.transition_halflife_s > 0 && options.control_prior == 0 &&
+      damping / m.fps <= kMaxDampingPerFrame) {
+    g.blend_damping_ = static_cast<float>(damping);
     g.blend_dt_ = static_cast<float>(1 / m.fps);
     g.blend_decay_ = std::exp(-g.blend_damping_ * g.blend_dt_);
     g.blend_offset_.assign(m.layout.num_features(), 0.0f);
@@ -415,7 +437,7 @@ absl::Status BatchStepper::StepWith(absl::Span<Generator* const> generators,
   auto visible_from_hidden = [&] {
     for (int j = 0; j < n; ++j) s->visible.col(j) = s->dynamic.col(j).head(nv);
     AddWeightedHidden(crbm.w, s->hidden, n, &s->active_hidden, s->visible.data());
-    SigmoidsInPlace(s->visible.data(), static_cast<int>(s->visible.size()));
+    SigmoidsInPlace(s->visible.data(), nv * n);
   };
   if (num_sampled == 0) {
     visible_from_hidden();  // a single mean-field step: nothing to alternate with

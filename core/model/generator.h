@@ -4,6 +4,7 @@
 #ifndef TDBN_CORE_MODEL_GENERATOR_H_
 #define TDBN_CORE_MODEL_GENERATOR_H_
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -53,7 +54,8 @@ struct GeneratorOptions {
   // pose continues where it was; the offset then decays like a critically damped spring released
   // at rest, halving in the half-life. Only the output is blended: the model's codes, and so its
   // dynamics, see the new control at once. No effect with an inferred control layer
-  // (control_prior > 0), where a change does not act at a known frame. In [0, 10].
+  // (control_prior > 0), where a change does not act at a known frame. In [0, 10]; a half-life
+  // shorter than 1/30 of a frame would be over within the frame, and is the same as 0.
   float transition_halflife_s = 0;
   // Fill Frame::channels (the skeleton's full channel vector, for BVH). Off, frames carry the
   // joint angles and the root's position and heading only (the same values), and a step skips
@@ -86,8 +88,10 @@ struct StepScratch {
   // stream's column in old_* or -1, and the frame their previous control would have given.
   std::vector<int> changed, changed_column;
   MatrixF old_hidden, old_visible, old_features;
-  int columns = -1;
+  int columns = -1;         // the batch being stepped: the first `columns` columns of each buffer
+  int capacity = 0;         // columns allocated
   int sampled_hidden = -1;  // hidden units sampled in the Gibbs steps (rows of `dynamic` past nv)
+  std::array<int, 6> shape_ = {};  // the model shape the buffers were sized for
   void Resize(const Model& model, int n, int num_sampled_hidden);
 };
 }  // namespace internal
@@ -103,7 +107,8 @@ class Generator {
   absl::Status Step(const VectorF& control, Frame* out);
 
   // The paper's perturbation: for `duration` frames, the part's codes are replayed from the seed
-  // clip `delay` frames behind the current phase instead of being generated.
+  // clip `delay` frames behind the current phase instead of being generated. One part is replayed
+  // at a time: a new perturbation ends one still running.
   absl::Status Perturb(data::BodyPart part, int delay_frames, int duration_frames);
   // Whether Perturb can take `delay_frames` and `duration_frames` in any state: the ranges, and
   // a seed clip long enough for them (INVALID_ARGUMENT saying which otherwise). Reads only what

@@ -5,9 +5,12 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
+#include <new>
 #include <vector>
 
 #include "core/model/tdbn.h"
@@ -16,9 +19,10 @@
 namespace tdbn::model {
 namespace {
 
-std::shared_ptr<const Model> TrainedModel(int num_free_hidden) {
+std::shared_ptr<const Model> TrainedModel(int num_free_hidden, int part_hidden = 10) {
   TrainingConfig config = testing::SmallConfig(30);
   config.num_free_hidden = num_free_hidden;
+  config.part_hidden = part_hidden;
   absl::StatusOr<Model> model = TrainTdbn(testing::PeriodicDataset({20, 12}), config);
   EXPECT_TRUE(model.ok()) << model.status();
   return std::make_shared<const Model>(*std::move(model));
@@ -201,6 +205,102 @@ TEST(GeneratorTest, BatchIsBitIdenticalToSteppingAlone) {
       }
     }
   }
+}
+
+// One stepper for everything, as the server's step threads keep one: batches of every size and
+// of models of other shapes in turn, each step bit-identical to stepping alone. (A stepper sized
+// for a smaller model used to write past its buffers: ASan reports it.)
+TEST(GeneratorTest, OneStepperStepsBatchesOfAnySizeAndModelsOfAnyShape) {
+  static const auto* wide = new std::shared_ptr<const Model>(TrainedModel(0, 20));
+  ASSERT_GT((*wide)->code_size(), ControlOnly()->code_size());
+  BatchStepper stepper;
+  Frame frame;
+  for (const auto* model : {&ControlOnly(), wide, &WithFreeHidden(), &ControlOnly(), wide}) {
+    std::vector<Generator> alone, batched;
+    std::vector<VectorF> controls;
+    for (int i = 0; i < 16; ++i) {
+      GeneratorOptions options;
+      options.seed = 7 + i;
+      options.transition_halflife_s = 0.1f;
+      alone.push_back(*Generator::Create(*model, options));
+      controls.push_back(*ControlPattern(**model, Gait(i % 2)));
+    }
+    batched = alone;
+    std::vector<Generator*> pointers;
+    for (Generator& g : batched) pointers.push_back(&g);
+    std::vector<Frame> frames(16);
+    for (int t = 0; t < 12; ++t) {
+      const int n = 1 + (t * 5) % 16;  // 1, 6, 11, 16, 5, ...: grows and shrinks
+      ASSERT_TRUE(stepper
+                      .Step(absl::MakeConstSpan(pointers).first(n),
+                            absl::MakeConstSpan(controls).first(n), absl::MakeSpan(frames).first(n))
+                      .ok());
+      for (int i = 0; i < n; ++i) {
+        ASSERT_TRUE(alone[i].Step(controls[i], &frame).ok());
+        ASSERT_TRUE(BitEqual(frame.joint_angles_deg, frames[i].joint_angles_deg))
+            << "model " << (*model)->code_size() << " n " << n << " stream " << i;
+      }
+    }
+  }
+}
+
+// The step's buffers: sized for the model's shape (not its address), and grown only, so that
+// batches no larger than an earlier one reuse them (the pacing loop's chunks change size every
+// tick; Eigen allocates through malloc, so this is checked on the buffers themselves).
+TEST(GeneratorTest, StepBuffersGrowOnlyAndFollowTheModelsShape) {
+  const Model& small = *ControlOnly();
+  static const auto* wide = new std::shared_ptr<const Model>(TrainedModel(0, 20));
+  const Model& large = **wide;
+  internal::StepScratch scratch;
+  scratch.Resize(small, 16, 0);
+  const float* past = scratch.past.data();
+  const float* features = scratch.features.data();
+  for (int n : {15, 1, 16, 7}) {
+    scratch.Resize(small, n, 0);
+    EXPECT_EQ(scratch.columns, n);
+    EXPECT_EQ(scratch.past.data(), past) << n;
+    EXPECT_EQ(scratch.features.data(), features) << n;
+  }
+  scratch.Resize(large, 7, 0);
+  EXPECT_EQ(scratch.past.rows(), large.crbm.order * large.code_size());
+  EXPECT_EQ(scratch.visible.rows(), large.code_size());
+  EXPECT_GE(scratch.past.cols(), 7);
+  scratch.Resize(small, 7, 0);
+  EXPECT_EQ(scratch.past.rows(), small.crbm.order * small.code_size());
+  scratch.Resize(small, 7, 3);  // sampled hidden units: the dynamic biases grow
+  EXPECT_EQ(scratch.dynamic.rows(), small.code_size() + 3);
+}
+
+// A half-life far under a frame is a snap, not a spring so stiff that its offset overflows to
+// NaN for good (1e-38 s did so on the frame after a switch).
+TEST(GeneratorTest, AHalfLifeFarUnderAFrameIsTheSameAsNone) {
+  const auto& model = ControlOnly();
+  const VectorF walk = *ControlPattern(*model, Named("walk"));
+  const VectorF run = *ControlPattern(*model, Named("run"));
+  auto frames = [&](float halflife) {
+    GeneratorOptions options;
+    options.seed = 4;
+    options.transition_halflife_s = halflife;
+    options.fill_channels = true;
+    Generator g = *Generator::Create(model, options);
+    std::vector<std::vector<float>> out;
+    Frame frame;
+    for (int t = 0; t < 60; ++t) {
+      EXPECT_TRUE(g.Step(t < 20 ? walk : run, &frame).ok());
+      out.push_back(frame.joint_angles_deg);
+      out.emplace_back(frame.channels.begin(), frame.channels.end());
+    }
+    return out;
+  };
+  const auto none = frames(0);
+  for (float halflife : {1e-39f, 1e-38f, 1e-20f, 1e-4f}) {
+    const auto got = frames(halflife);
+    for (size_t i = 0; i < got.size(); ++i) {
+      ASSERT_TRUE(BitEqual(got[i], none[i])) << halflife << " at " << i / 2;
+    }
+  }
+  // A real half-life still blends: the frame after the switch differs from the raw one.
+  EXPECT_FALSE(BitEqual(frames(0.2f)[2 * 20], none[2 * 20]));
 }
 
 // A snapshot taken mid-stream (past a switch, during a perturbation and a blend) carries on
@@ -414,6 +514,33 @@ TEST(GeneratorTest, PerturbReplaysThePartsRecordedCodes) {
   ASSERT_GE(first, 0) << "the first replayed code is a recorded one";
   for (int t = 1; t < 6; ++t) EXPECT_EQ(replayed[t], codes.col(first + t).segment(offset, size));
   EXPECT_NE(replayed[6], codes.col(first + 6).segment(offset, size));
+}
+
+// As documented: one part at a time, and a new perturbation ends the running one.
+TEST(GeneratorTest, ANewPerturbationEndsTheRunningOne) {
+  auto model = ControlOnly();
+  GeneratorOptions options;
+  options.start_clip = "walk_0";
+  options.start_frame = 40;
+  Generator g = *Generator::Create(model, options);
+  const VectorF walk = *ControlPattern(*model, Named("walk"));
+  const MatrixF& codes = model->seed_clips[0].codes;
+  auto recorded = [&](int offset) {  // whether the latest code of that part is a recorded one
+    for (int f = 0; f < codes.cols(); ++f) {
+      if (codes.col(f).segment(offset, 10) == g.code().segment(offset, 10)) return true;
+    }
+    return false;
+  };
+  Frame frame;
+  ASSERT_TRUE(g.Perturb(data::BodyPart::kLeftLeg, 10, 20).ok());
+  for (int t = 0; t < 3; ++t) ASSERT_TRUE(g.Step(walk, &frame).ok());
+  EXPECT_TRUE(recorded(30));
+  ASSERT_TRUE(g.Perturb(data::BodyPart::kRightArm, 10, 20).ok());
+  for (int t = 0; t < 3; ++t) {
+    ASSERT_TRUE(g.Step(walk, &frame).ok());
+    EXPECT_TRUE(recorded(20)) << t;
+    EXPECT_FALSE(recorded(30)) << t;
+  }
 }
 
 TEST(GeneratorTest, RejectsBadArguments) {
