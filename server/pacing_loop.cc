@@ -36,9 +36,11 @@ PacingLoop::PacingLoop(SessionRegistry* registry, PacingOptions options)
 
 PacingLoop::~PacingLoop() { Stop(); }
 
-PacingLoop::ModelBatch& PacingLoop::ThreadState::BatchFor(const model::Model* model) {
+PacingLoop::ModelBatch& PacingLoop::ThreadState::BatchFor(
+    const std::shared_ptr<const model::Model>& model) {
   for (auto& b : batches) {
-    if (b->model == model) return *b;
+    // Owner comparison: an address a freed model once had never matches its successor.
+    if (!b->model.owner_before(model) && !model.owner_before(b->model)) return *b;
   }
   batches.push_back(std::make_unique<ModelBatch>());
   batches.back()->model = model;
@@ -64,9 +66,10 @@ void PacingLoop::StepChunk(ThreadState& state, int64_t horizon, int64_t now_ns,
                            int64_t wall_unix_ns) {
   for (int round = 0; round < options_.max_rounds_per_tick && !state.active.empty(); ++round) {
     // Group the sessions wanting a frame by model: one batch per model.
+    std::erase_if(state.batches, [](const auto& b) { return b->model.expired(); });
     for (auto& b : state.batches) b->sessions.clear();
     state.next_active.clear();
-    for (Session* s : state.active) state.BatchFor(&s->model()).sessions.push_back(s);
+    for (Session* s : state.active) state.BatchFor(s->shared_model()).sessions.push_back(s);
     for (auto& batch : state.batches) {
       if (batch->sessions.empty()) continue;
       state.generators.clear();
@@ -90,7 +93,8 @@ void PacingLoop::StepChunk(ThreadState& state, int64_t horizon, int64_t now_ns,
           absl::MakeSpan(frames.data(), state.stepping.size()));
       for (size_t i = 0; i < state.stepping.size(); ++i) {
         if (!status.ok()) {
-          frames[i].joint_angles_deg.assign(batch->model->layout.num_joint_channels(), 0);
+          frames[i].joint_angles_deg.assign(state.stepping[i]->model().layout.num_joint_channels(),
+                                            0);
         }
         std::shared_ptr<StreamSink> sink =
             state.stepping[i]->EndStep(frames[i], now_ns, wall_unix_ns);

@@ -86,7 +86,8 @@ class PacingLoop {
     bool operator>(const Due& other) const { return due_ns > other.due_ns; }
   };
   struct ModelBatch {
-    const model::Model* model;
+    // Weak: a model replaced by a reload goes when its last session does, and its batch with it.
+    std::weak_ptr<const model::Model> model;
     std::vector<Session*> sessions;
     model::BatchStepper stepper;
     std::vector<model::Frame> frames;
@@ -97,12 +98,12 @@ class PacingLoop {
   struct ThreadState {
     std::vector<Session*> active;
     std::vector<Session*> next_active;
-    std::vector<std::unique_ptr<ModelBatch>> batches;  // one per model seen; few
+    std::vector<std::unique_ptr<ModelBatch>> batches;  // one per model alive; few
     std::vector<model::Generator*> generators;
     std::vector<model::VectorF> controls;  // [0, stepping.size()) in use; kept across steps
     std::vector<Session*> stepping;
     std::vector<std::shared_ptr<StreamSink>> to_notify;
-    ModelBatch& BatchFor(const model::Model* model);
+    ModelBatch& BatchFor(const std::shared_ptr<const model::Model>& model);
   };
 
   void Run();

@@ -77,6 +77,7 @@ class Session : public std::enable_shared_from_this<Session> {
   const std::string& id() const { return id_; }
   const std::string& model_name() const { return model_name_; }
   const model::Model& model() const { return *model_; }
+  const std::shared_ptr<const model::Model>& shared_model() const { return model_; }
 
   // Control: each returns the index of the first frame generated with the change in effect.
   // With `at_frame` the change is scheduled: it applies from that frame (a control replaces
