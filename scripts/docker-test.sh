@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The container test: builds docker/Dockerfile, runs the image, checks health, streams a few
+# The container test: builds docker/Dockerfile, runs the image, checks health (the host's client,
+# then the image's own HEALTHCHECK), streams a few
 # seconds from it with the host's tdbn-client while changing the control mid-stream, copies a model
 # in and has it served after SIGHUP, then stops it with SIGTERM and checks that it exits cleanly
 # and in time. Uses docker or podman, whichever works;
@@ -28,8 +29,13 @@ fi
 [ -x "$CLIENT" ] || { echo "docker-test: FAILED: $CLIENT not built" >&2; exit 1; }
 
 build_flags=(--network host)
-[ "$engine" = podman ] && build_flags+=(--pull=never)
-cleanup() { "$engine" rm -f "$NAME" >/dev/null 2>&1 || true; }
+# podman builds OCI images by default, which drop HEALTHCHECK: build Docker's format.
+[ "$engine" = podman ] && build_flags+=(--pull=never --format docker)
+out=$(mktemp -d)
+cleanup() {
+  "$engine" rm -f "$NAME" >/dev/null 2>&1 || true
+  rm -rf "$out"
+}
 trap cleanup EXIT
 
 echo "docker-test: building $IMAGE with $engine"
@@ -38,8 +44,8 @@ t0=$(date +%s)
   || { tail -40 build/docker-build.log; echo "docker-test: FAILED: image build" >&2; exit 1; }
 echo "docker-test: image built in $(( $(date +%s) - t0 )) s"
 
-"$engine" run -d --init --network host --name "$NAME" "$IMAGE" \
-  --models=/opt/tdbn/models --listen="127.0.0.1:$PORT" >/dev/null
+"$engine" run -d --init --network host --name "$NAME" -e TDBN_HEALTH_PORT="$PORT" "$IMAGE" \
+  --listen="127.0.0.1:$PORT" >/dev/null
 for _ in $(seq 1 60); do
   "$CLIENT" health --server="127.0.0.1:$PORT" >/dev/null 2>&1 && break
   sleep 1
@@ -47,7 +53,22 @@ done
 "$CLIENT" health --server="127.0.0.1:$PORT" \
   || { "$engine" logs "$NAME" | tail -20; echo "docker-test: FAILED: not healthy" >&2; exit 1; }
 
-out=$(mktemp -d)
+# The image's own HEALTHCHECK, as the engine runs it (podman runs it on demand here: it has no
+# systemd timers in CI).
+healthy=""
+for _ in $(seq 1 30); do
+  if [ "$engine" = podman ]; then
+    "$engine" healthcheck run "$NAME" >/dev/null 2>&1 && healthy=yes
+  else
+    [ "$("$engine" inspect -f '{{.State.Health.Status}}' "$NAME")" = healthy ] && healthy=yes
+  fi
+  [ -n "$healthy" ] && break
+  sleep 1
+done
+[ -n "$healthy" ] \
+  || { "$engine" inspect -f '{{json .State.Health}}' "$NAME"; echo "docker-test: FAILED: the image's HEALTHCHECK never passed" >&2; exit 1; }
+echo "docker-test: the image's HEALTHCHECK passes"
+
 "$CLIENT" stream --server="127.0.0.1:$PORT" --model=default --seconds=4 \
   --control="0s:walk,2s:run" --csv="$out/stream.csv" --bvh="$out/stream.bvh"
 frames=$(( $(wc -l < "$out/stream.csv") - 1 ))
@@ -78,5 +99,4 @@ code=$("$engine" inspect -f '{{.State.ExitCode}}' "$NAME")
 echo "docker-test: stopped with SIGTERM in ${took} s, exit code $code"
 [ "$code" = 0 ] || { "$engine" logs "$NAME" | tail -20; echo "docker-test: FAILED: exit code $code" >&2; exit 1; }
 [ "$took" -lt 10 ] || { echo "docker-test: FAILED: did not exit before the stop timeout" >&2; exit 1; }
-rm -rf "$out"
 echo "docker-test: PASSED"

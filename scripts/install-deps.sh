@@ -6,7 +6,8 @@ set -euo pipefail
 PACKAGES=(
   g++ cmake ninja-build pkg-config
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libeigen3-dev libabsl-dev
+  libeigen3-dev libabsl-dev libssl-dev
+  openssl  # the TLS tests make their certificates with it (they skip without it)
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox  # the experiments' pictures
   clang-format  # tests/style: format_check
