@@ -53,7 +53,9 @@ std::vector<std::vector<float>> Generate(const std::shared_ptr<const Model>& mod
 }
 
 bool BitEqual(const std::vector<float>& a, const std::vector<float>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+  // memcmp must not see the null data() of an empty vector, even for no bytes.
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0);
 }
 
 TEST(GeneratorTest, SameSeedSameFramesDifferentSeedDifferentFrames) {
