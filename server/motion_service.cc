@@ -725,8 +725,16 @@ grpc::Status MotionServiceImpl::CheckCall(grpc::CallbackServerContext* ctx) cons
   if (it == md.end()) {
     return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "missing authorization metadata");
   }
-  const std::string expected = absl::StrCat("Bearer ", auth_token_);
-  const absl::string_view got(it->second.data(), it->second.size());
+  const absl::string_view value(it->second.data(), it->second.size());
+  // The scheme is case-insensitive (RFC 7235: "bearer" is "Bearer"); the token is not.
+  constexpr absl::string_view kScheme = "Bearer ";
+  if (value.size() < kScheme.size() ||
+      !absl::EqualsIgnoreCase(value.substr(0, kScheme.size()), kScheme)) {
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                        "authorization metadata is not 'Bearer <token>'");
+  }
+  const absl::string_view got = value.substr(kScheme.size());
+  const std::string& expected = auth_token_;
   // Constant-time comparison: the token must not leak through timing.
   unsigned diff = got.size() != expected.size();
   for (size_t i = 0; i < expected.size(); ++i) {

@@ -916,6 +916,20 @@ TEST(ServerSecurityTest, TlsAndBearerToken) {
     ASSERT_TRUE(stub->ListModels(&ctx, {}, &resp).ok());
     EXPECT_EQ(resp.models_size(), 1);
   }
+  // The scheme is case-insensitive (RFC 7235), the token is not, and another scheme is refused.
+  for (const char* value : {"bearer s3cret", "BEARER s3cret"}) {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", value);
+    v1::ListModelsResponse resp;
+    EXPECT_TRUE(stub->ListModels(&ctx, {}, &resp).ok()) << value;
+  }
+  for (const char* value : {"Bearer S3CRET", "Basic s3cret", "Bearer", "s3cret"}) {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", value);
+    v1::ListModelsResponse resp;
+    EXPECT_EQ(stub->ListModels(&ctx, {}, &resp).error_code(), grpc::StatusCode::UNAUTHENTICATED)
+        << value;
+  }
   {  // Health checks need no token.
     auto health = grpc::health::v1::Health::NewStub(channel);
     grpc::ClientContext ctx;
