@@ -15,7 +15,8 @@ services:
       TDBN_AUTH_TOKEN: ${TDBN_AUTH_TOKEN:-}
     volumes:
       - tdbn-models:/opt/tdbn/models
-    command: ["--models=/opt/tdbn/models", "--listen=0.0.0.0:50051"]
+    # The image's entry point serves /opt/tdbn/models on 0.0.0.0:50051; more tdbn-server flags go
+    # here, e.g. command: ["--max_sessions=500"].
     stop_signal: SIGTERM
     stop_grace_period: 10s
     init: true

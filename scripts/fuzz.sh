@@ -6,10 +6,23 @@
 # Usage: scripts/fuzz.sh [seconds per target, default 30] [target ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
+all_targets=(asf amc bvh model_file recipe server_request client_text)
 seconds=${1:-30}
 shift || true
+# libFuzzer reads -max_total_time=asf as 0, which means no limit at all.
+[[ "$seconds" =~ ^[1-9][0-9]*$ ]] || {
+  echo "fuzz: seconds per target must be a positive whole number, got '$seconds'" >&2
+  echo "usage: scripts/fuzz.sh [seconds per target, default 30] [target ...]" >&2
+  exit 2
+}
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(asf amc bvh model_file recipe server_request client_text)
+[ ${#targets[@]} -gt 0 ] || targets=("${all_targets[@]}")
+for t in "${targets[@]}"; do
+  [[ " ${all_targets[*]} " == *" $t "* ]] || {
+    echo "fuzz: unknown target '$t' (targets: ${all_targets[*]})" >&2
+    exit 2
+  }
+done
 command -v clang++ >/dev/null || {
   echo "fuzz: needs clang++ and libFuzzer: scripts/install-deps.sh (clang libclang-rt-14-dev)" >&2
   exit 1
@@ -41,6 +54,9 @@ run_target() {
   [ "$rc" -eq 0 ] || [ "$crashes" -gt 0 ] || crashes=1
   echo "$t ${execs:-?} $crashes $(ls "$work" | wc -l) $rc" >"build/fuzz/$t.result"
 }
+# A stopped run stops its harnesses too, instead of leaving them to their time limit.
+trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
+trap 'exit 130' INT TERM
 # As many harnesses at a time as there are cores (FUZZ_JOBS): each is single-threaded.
 parallel=${FUZZ_JOBS:-$(nproc)}
 for t in "${targets[@]}"; do
