@@ -1,16 +1,15 @@
 #include "client/connection_flags.h"
 
-#include <algorithm>
 #include <cstdlib>
+#include <optional>
 #include <string>
 
 #include "absl/flags/flag.h"
-#include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
-#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
+#include "core/util/host_port.h"
 
 ABSL_FLAG(std::string, server, "localhost:50051", "Server address host:port");
 ABSL_FLAG(std::string, token, "", "Bearer token (default: env TDBN_AUTH_TOKEN)");
@@ -21,35 +20,19 @@ namespace {
 
 // `address` is one "host:port", "[v6]:port" or "host" (gRPC's default port).
 absl::Status CheckHostPort(absl::string_view target, absl::string_view address) {
-  absl::string_view port;
-  if (absl::StartsWith(address, "[")) {
-    const size_t close = address.find(']');
-    if (close == absl::string_view::npos) {
-      return absl::InvalidArgumentError(absl::StrCat("--server ", target, ": no ']' after '['"));
-    }
-    absl::string_view rest = address.substr(close + 1);
-    if (rest.empty()) return absl::OkStatus();
-    if (!absl::ConsumePrefix(&rest, ":")) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("--server ", target, ": expected ':PORT' after ']'"));
-    }
-    port = rest;
-  } else {
-    const size_t colon = address.find(':');
-    // No port, or a bare IPv6 address (several colons): gRPC's to read.
-    if (colon == absl::string_view::npos ||
-        address.find(':', colon + 1) != absl::string_view::npos) {
-      return absl::OkStatus();
-    }
-    port = address.substr(colon + 1);
-  }
-  int value = 0;
-  const bool digits =
-      !port.empty() && port.size() <= 5 &&
-      std::all_of(port.begin(), port.end(), [](char c) { return absl::ascii_isdigit(c); });
-  if (!digits || !absl::SimpleAtoi(port, &value) || value < 1 || value > 65535) {
+  absl::StatusOr<util::HostPort> split = util::SplitHostPort(address);
+  if (!split.ok()) {
     return absl::InvalidArgumentError(
-        absl::StrCat("--server ", target, ": port '", port, "' is not a number in [1, 65535]"));
+        absl::StrCat("--server ", target, ": ", split.status().message()));
+  }
+  // No port, or a bare IPv6 address (several colons): gRPC's to read.
+  if (!split->has_port || (!split->bracketed && absl::StrContains(split->host, ':'))) {
+    return absl::OkStatus();
+  }
+  const std::optional<int> port = util::ParsePortNumber(split->port);
+  if (!port.has_value() || *port < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("--server ", target, ": port '", split->port,
+                                                   "' is not a number in [1, 65535]"));
   }
   return absl::OkStatus();
 }

@@ -18,13 +18,11 @@
 #include <thread>
 #include <vector>
 
-#include "absl/strings/ascii.h"
 #include "absl/strings/escaping.h"
 #include "absl/strings/match.h"
-#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/strip.h"
 #include "core/util/file.h"
+#include "core/util/host_port.h"
 #include "core/util/tsan_annotations.h"
 
 namespace tdbn::server {
@@ -63,29 +61,15 @@ absl::Status CheckListenAddress(absl::string_view listen) {
                                            : InvalidListen(listen, "no socket path");
     }
   }
-  absl::string_view host, port;
-  if (absl::StartsWith(listen, "[")) {
-    const size_t close = listen.find(']');
-    if (close == absl::string_view::npos) return InvalidListen(listen, "no ']' after the address");
-    host = listen.substr(1, close - 1);
-    absl::string_view rest = listen.substr(close + 1);
-    if (!absl::ConsumePrefix(&rest, ":")) return InvalidListen(listen, "no port");
-    port = rest;
-  } else {
-    const size_t colon = listen.rfind(':');
-    if (colon == absl::string_view::npos) return InvalidListen(listen, "no port");
-    host = listen.substr(0, colon);
-    if (absl::StrContains(host, ':')) {
-      return InvalidListen(listen, "an IPv6 address needs brackets, e.g. [::]:50051");
-    }
-    port = listen.substr(colon + 1);
+  absl::StatusOr<util::HostPort> split = util::SplitHostPort(listen);
+  if (!split.ok()) return InvalidListen(listen, split.status().message());
+  if (!split->bracketed && absl::StrContains(split->host, ':')) {
+    return InvalidListen(listen, "an IPv6 address needs brackets, e.g. [::]:50051");
   }
-  if (host.empty()) return InvalidListen(listen, "no host");
-  if (port.empty()) return InvalidListen(listen, "no port");
-  int value = 0;
-  if (port.size() > 5 || !std::all_of(port.begin(), port.end(), absl::ascii_isdigit) ||
-      !absl::SimpleAtoi(port, &value) || value > 65535) {
-    return InvalidListen(listen, absl::StrCat("port \"", absl::CHexEscape(port),
+  if (split->host.empty()) return InvalidListen(listen, "no host");
+  if (split->port.empty()) return InvalidListen(listen, "no port");
+  if (!util::ParsePortNumber(split->port).has_value()) {
+    return InvalidListen(listen, absl::StrCat("port \"", absl::CHexEscape(split->port),
                                               "\" is not a number in [0, 65535]"));
   }
   return absl::OkStatus();

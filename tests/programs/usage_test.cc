@@ -96,6 +96,7 @@ TEST(UsageTest, NonsenseFlagsAreUsageErrors) {
       {{"client/tdbn-client", "models", "--server", "localhost:0"}, "port '0'"},
       {{"client/tdbn-client", "models", "--server", "localhost:"}, "port ''"},
       {{"client/tdbn-client", "models", "--server", "[::1]:70000"}, "port '70000'"},
+      {{"client/tdbn-client", "models", "--server", "[::1"}, "--server [::1: no ']' after '['"},
       {{"client/tdbn-client", "models", "--server", "dns:///localhost:123456"}, "port '123456'"},
       {{"tools/render/tdbn-render", "--bvh", "x.bvh", "--out", "x.png", "extra"},
        "unexpected argument 'extra'"},

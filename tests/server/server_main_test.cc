@@ -67,6 +67,10 @@ TEST_F(ServerFlagsTest, AListenAddressWithABadOrMissingPortExits2) {
   ExpectRefused({"--listen=127.0.0.1:"}, "listen \"127.0.0.1:\": no port");
   ExpectRefused({"--listen=[::]:"}, "listen \"[::]:\": no port");
   ExpectRefused({"--listen=::1:50051"}, "an IPv6 address needs brackets");
+  ExpectRefused({"--listen=[::1"}, "listen \"[::1\": no ']' after '['");
+  ExpectRefused({"--listen=[::1]50051"}, "listen \"[::1]50051\": expected ':PORT' after ']'");
+  ExpectRefused({"--listen=[::1]"}, "listen \"[::1]\": no port");
+  ExpectRefused({"--listen=:50051"}, "listen \":50051\": no host");
 }
 
 // --shutdown_deadline was never checked: negative acted as 0, and "inf" overflowed the deadline
