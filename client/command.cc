@@ -6,6 +6,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "core/model/perturb_limits.h"
 
 namespace tdbn::client {
 namespace {
@@ -66,14 +67,14 @@ absl::StatusOr<Command> ParseCommand(absl::string_view line) {
     command.kind = Command::Kind::kPerturb;
     command.part = part;
     if (words.size() >= 3) {
-      absl::StatusOr<int> delay =
-          ParseFrames(words[2], "delay", kMinPerturbDelay, kMaxPerturbDelay);
+      absl::StatusOr<int> delay = ParseFrames(words[2], "delay", model::kMinPerturbDelayFrames,
+                                              model::kMaxPerturbDelayFrames);
       if (!delay.ok()) return delay.status();
       command.delay_frames = *delay;
     }
     if (words.size() == 4) {
-      absl::StatusOr<int> duration =
-          ParseFrames(words[3], "duration", kMinPerturbDuration, kMaxPerturbDuration);
+      absl::StatusOr<int> duration = ParseFrames(
+          words[3], "duration", model::kMinPerturbDurationFrames, model::kMaxPerturbDurationFrames);
       if (!duration.ok()) return duration.status();
       command.duration_frames = *duration;
     }

@@ -17,18 +17,11 @@ struct Command {
   Kind kind = Kind::kNone;
   ControlSpec control;  // kControl
   std::string part;     // kPerturb: "trunk", "left_arm", "right_arm", "left_leg", "right_leg"
-  // kPerturb, in the ranges the server takes (kMinPerturbDelay..., below); unset = not given
+  // kPerturb, in the ranges the server takes (core/model/perturb_limits.h); unset = not given
   // (the CLI uses half a walking cycle and one second).
   std::optional<int> delay_frames;
   std::optional<int> duration_frames;
 };
-
-// What the server accepts for Perturb.delay_frames and duration_frames: anything else ends the
-// stream, so a command outside them is refused as it is read.
-inline constexpr int kMinPerturbDelay = 1;
-inline constexpr int kMaxPerturbDelay = 10000;
-inline constexpr int kMinPerturbDuration = 1;
-inline constexpr int kMaxPerturbDuration = 100000;
 
 // One line of input. Blank lines and '#' comments are kNone. Anything that is not a keyword is a
 // control spec ("run", "gait 0.4", "walk=0.7,run=0.3"). INVALID_ARGUMENT with a hint otherwise.

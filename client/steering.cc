@@ -3,6 +3,7 @@
 #include "absl/random/random.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "core/model/perturb_limits.h"
 
 namespace tdbn::client {
 namespace {
@@ -36,6 +37,19 @@ absl::StatusOr<v1::StreamMotionRequest> PerturbRequest(v1::BodyPart part, int de
                                                        std::optional<int64_t> at_frame) {
   if (part == v1::BODY_PART_UNSPECIFIED) {
     return absl::InvalidArgumentError("Perturb: body part unspecified");
+  }
+  // The server would end the stream over either.
+  if (delay_frames < model::kMinPerturbDelayFrames ||
+      delay_frames > model::kMaxPerturbDelayFrames) {
+    return absl::InvalidArgumentError(absl::StrCat("Perturb: delay_frames ", delay_frames,
+                                                   " is not in [", model::kMinPerturbDelayFrames,
+                                                   ", ", model::kMaxPerturbDelayFrames, "]"));
+  }
+  if (duration_frames < model::kMinPerturbDurationFrames ||
+      duration_frames > model::kMaxPerturbDurationFrames) {
+    return absl::InvalidArgumentError(absl::StrCat("Perturb: duration_frames ", duration_frames,
+                                                   " is not in [", model::kMinPerturbDurationFrames,
+                                                   ", ", model::kMaxPerturbDurationFrames, "]"));
   }
   v1::StreamMotionRequest request;
   request.mutable_perturb()->set_part(part);

@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "core/model/perturb_limits.h"
 
 namespace tdbn::server {
 namespace {
@@ -133,11 +134,17 @@ absl::StatusOr<int64_t> Session::Perturb(const v1::Perturb& perturb, absl::strin
                                          int64_t now_ns, std::optional<int64_t> at_frame) {
   absl::StatusOr<data::BodyPart> part = ToBodyPart(perturb.part(), absl::StrCat(field, ".part"));
   if (!part.ok()) return part.status();
-  if (perturb.delay_frames() < 1 || perturb.delay_frames() > 10000) {
-    return Invalid(absl::StrCat(field, ".delay_frames"), "must be in [1, 10000]");
+  if (perturb.delay_frames() < model::kMinPerturbDelayFrames ||
+      perturb.delay_frames() > model::kMaxPerturbDelayFrames) {
+    return Invalid(absl::StrCat(field, ".delay_frames"),
+                   absl::StrCat("must be in [", model::kMinPerturbDelayFrames, ", ",
+                                model::kMaxPerturbDelayFrames, "]"));
   }
-  if (perturb.duration_frames() < 1 || perturb.duration_frames() > 100000) {
-    return Invalid(absl::StrCat(field, ".duration_frames"), "must be in [1, 100000]");
+  if (perturb.duration_frames() < model::kMinPerturbDurationFrames ||
+      perturb.duration_frames() > model::kMaxPerturbDurationFrames) {
+    return Invalid(absl::StrCat(field, ".duration_frames"),
+                   absl::StrCat("must be in [", model::kMinPerturbDurationFrames, ", ",
+                                model::kMaxPerturbDurationFrames, "]"));
   }
   const PendingPerturb pending{*part, perturb.delay_frames(), perturb.duration_frames()};
   tdbn::MutexLock lock(&mu_);

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/model/kernel.h"
 #include "core/model/math.h"
+#include "core/model/perturb_limits.h"
 
 namespace tdbn::model {
 namespace {
@@ -305,8 +306,8 @@ std::pair<int, int> ReplayMatchRange(int frames, int delay_frames, int duration_
 }  // namespace
 
 absl::Status Generator::CheckPerturb(int delay_frames, int duration_frames) const {
-  if (delay_frames < 0 || delay_frames > 100000 || duration_frames < 1 ||
-      duration_frames > 100000) {
+  if (delay_frames < kMinPerturbDelayFrames || delay_frames > kMaxPerturbDelayFrames ||
+      duration_frames < kMinPerturbDurationFrames || duration_frames > kMaxPerturbDurationFrames) {
     return absl::InvalidArgumentError(absl::StrCat("perturb: delay ", delay_frames, " or duration ",
                                                    duration_frames, " out of range"));
   }

@@ -205,6 +205,11 @@ TEST(MotionClientTest, ScheduledSteeringLandsOnItsFramesThroughABreak) {
   EXPECT_EQ((*stream)->SetControl(run, -1).code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ((*stream)->Perturb(v1::BODY_PART_UNSPECIFIED, 22, 10, 30).code(),
             absl::StatusCode::kInvalidArgument);
+  // Sizes the server would end the stream over are refused before they are sent.
+  EXPECT_EQ((*stream)->Perturb(v1::BODY_PART_LEFT_LEG, 0, 10, 30).code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ((*stream)->Perturb(v1::BODY_PART_LEFT_LEG, 22, 100001, 30).code(),
+            absl::StatusCode::kInvalidArgument);
   ASSERT_TRUE((*stream)->SetControl(run, 20).ok());
   ASSERT_TRUE((*stream)->Perturb(v1::BODY_PART_LEFT_LEG, 22, 10, 30).ok());
   (*stream)->BreakConnectionForTesting();

@@ -594,6 +594,8 @@ TEST(GeneratorTest, RejectsBadArguments) {
   EXPECT_EQ(g->Perturb(data::BodyPart::kLeftLeg, 0, 100000).code(),
             absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(g->Perturb(data::BodyPart::kLeftLeg, -1, 5).code(), absl::StatusCode::kInvalidArgument);
+  // Delay 0 would replay the part in phase: no perturbation at all.
+  EXPECT_EQ(g->Perturb(data::BodyPart::kLeftLeg, 0, 5).code(), absl::StatusCode::kInvalidArgument);
 
   // A batch mixing models is refused.
   absl::StatusOr<Generator> other = Generator::Create(WithFreeHidden(), {});
