@@ -47,6 +47,12 @@ PacingLoop::ModelBatch& PacingLoop::ThreadState::BatchFor(
   return *batches.back();
 }
 
+size_t PacingLoop::model_batches_for_testing() const {
+  size_t n = 0;
+  for (const ThreadState& t : threads_) n += t.batches.size();
+  return n;
+}
+
 namespace {
 
 // [begin, end) of chunk `c` when `n` items are cut into chunks of `per_chunk`.

@@ -72,6 +72,9 @@ class PacingLoop {
   int64_t RunOnce(int64_t now_ns);
 
   const PacingOptions& options() const { return options_; }
+  // How many per-model batches (a stepper and its buffers) the step threads keep: one per model
+  // that a session stepped by this loop still holds. Read between RunOnce calls only.
+  size_t model_batches_for_testing() const;
 
   void Start();  // runs RunOnce on a thread, sleeping until the next due time or a wakeup
   void Stop();

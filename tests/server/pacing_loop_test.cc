@@ -3,11 +3,14 @@
 // by a scan.
 #include "server/pacing_loop.h"
 
+#include <chrono>
+#include <filesystem>
 #include <limits>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "core/io/model_file.h"
 #include "gtest/gtest.h"
 #include "server/model_repository.h"
 #include "server/session_registry.h"
@@ -299,6 +302,62 @@ TEST_F(PacingLoopTest, AnIdleLoopThatDoesNotEvictSleepsUntilWoken) {
   EXPECT_EQ(fast.RunOnce(t0_), std::numeric_limits<int64_t>::max());
   PacingLoop realtime(registry_.get(), NoRescan(0, /*shard=*/0));
   EXPECT_LE(realtime.RunOnce(t0_), t0_ + kSec);  // loop 0 comes back to evict
+}
+
+// A reload that replaces a model leaves the old one to the sessions still on it; once the last of
+// them is gone the loop drops the old model's batch (its stepper and buffers) as well: each
+// reload used to add one batch per step thread for good.
+TEST_F(PacingLoopTest, AReplacedModelsBatchGoesWithItsLastSession) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(::testing::TempDir()) / "pacing_replaced_model";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path file = dir / "walkrun.tdbn";
+  auto write = [&](int age_s) {
+    ASSERT_TRUE(io::WriteModelFile(*testing::WalkRunModel(), file.string()).ok());
+    fs::last_write_time(file, fs::file_time_type::clock::now() - std::chrono::seconds(age_s));
+  };
+  write(100);
+  ModelRepository repo;
+  std::vector<std::string> errors;
+  ASSERT_TRUE(repo.LoadDirectory(dir.string(), io::ReadModelFile, &errors).ok());
+  RegistryOptions ro;
+  ro.max_sessions = 8;
+  ro.idle_ttl_ns = 1000 * kSec;
+  SessionRegistry registry(&repo, ro, nullptr);
+  PacingLoop loop(&registry, NoRescan(0));
+  auto attach = [&](int64_t at_ns) -> std::shared_ptr<Session> {
+    v1::CreateSessionRequest req;
+    req.set_model("walkrun");
+    auto s = registry.Create(req, at_ns);
+    EXPECT_TRUE(s.ok()) << s.status();
+    if (!s.ok()) return nullptr;
+    EXPECT_TRUE((*s)->Attach(std::make_shared<CountingSink>(), {}, at_ns).ok());
+    return *s;
+  };
+
+  std::shared_ptr<Session> on_old = attach(t0_);
+  ASSERT_NE(on_old, nullptr);
+  loop.RunOnce(t0_);
+  EXPECT_EQ(loop.model_batches_for_testing(), 1u);
+  std::weak_ptr<const model::Model> old_model = on_old->shared_model();
+
+  write(50);
+  absl::StatusOr<ReloadReport> reload = repo.Reload();
+  ASSERT_TRUE(reload.ok()) << reload.status();
+  ASSERT_EQ(reload->replaced, std::vector<std::string>{"walkrun"});
+  std::shared_ptr<Session> on_new = attach(t0_ + kFrame);
+  ASSERT_NE(on_new, nullptr);
+  ASSERT_NE(on_new->shared_model(), old_model.lock());
+  loop.RunOnce(t0_ + kFrame);
+  EXPECT_EQ(loop.model_batches_for_testing(), 2u) << "one batch per model stepped";
+
+  ASSERT_TRUE(registry.Close(on_old->id()).ok());
+  on_old.reset();
+  EXPECT_TRUE(old_model.expired()) << "nothing but the closed session held the old model";
+  loop.RunOnce(t0_ + 2 * kFrame);
+  EXPECT_EQ(loop.model_batches_for_testing(), 1u);
+  fs::remove_all(dir);
 }
 
 }  // namespace
