@@ -22,9 +22,9 @@ if(TARGET tdbn_client)
   add_executable(tdbn-client tdbn_client_main.cc)
   tdbn_strict(tdbn-client)
   target_link_libraries(tdbn-client PRIVATE tdbn_client_flags tdbn_client tdbn_mocap tdbn_util absl::flags
-                        absl::flags_parse tdbn_cli absl::flags_usage)
+                        absl::flags_parse tdbn_cli tdbn_cli_grpc absl::flags_usage)
   add_executable(tdbn-load tdbn_load_main.cc)
   tdbn_strict(tdbn-load)
   target_link_libraries(tdbn-load PRIVATE tdbn_client_flags tdbn_client absl::flags absl::flags_parse
-                        tdbn_cli absl::flags_usage Threads::Threads)
+                        tdbn_cli tdbn_cli_grpc absl::flags_usage Threads::Threads)
 endif()

@@ -32,6 +32,7 @@
 #include "client/stats.h"
 #include "core/mocap/bvh.h"
 #include "core/util/file.h"
+#include "tools/cli/grpc_exit.h"
 #include "tools/cli/mutex_settings.h"
 #include "tools/cli/usage.h"
 
@@ -683,7 +684,7 @@ int RunStream() {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+static int RunMain(int argc, char** argv) {
   tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage(
       "tdbn-client models | health | stats | stream [--model M --seconds S --control SCHEDULE "
@@ -707,3 +708,5 @@ int main(int argc, char** argv) {
                absl::ProgramUsageMessage().data());
   return kExitUsage;
 }
+
+int main(int argc, char** argv) { return tdbn::cli::ExitAfterGrpcShutdown(RunMain(argc, argv)); }

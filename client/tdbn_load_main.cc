@@ -27,6 +27,7 @@
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
 #include "client/stats.h"
+#include "tools/cli/grpc_exit.h"
 #include "tools/cli/mutex_settings.h"
 #include "tools/cli/usage.h"
 
@@ -78,7 +79,7 @@ std::vector<std::string> NormalizeFlagNames(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+static int RunMain(int argc, char** argv) {
   tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage(
       "tdbn-load --sessions N --seconds S [--pacing realtime|fast] [--switch-every 2s] "
@@ -436,3 +437,5 @@ int main(int argc, char** argv) {
   }
   return errors == 0 && gaps == 0 && repeats == 0 && short_streams == 0 ? 0 : 1;
 }
+
+int main(int argc, char** argv) { return tdbn::cli::ExitAfterGrpcShutdown(RunMain(argc, argv)); }

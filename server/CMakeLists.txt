@@ -15,4 +15,4 @@ target_link_libraries(tdbn_server PUBLIC tdbn_grpc_proto tdbn_model gRPC::grpc++
 add_executable(tdbn-server server_main.cc)
 tdbn_strict(tdbn-server)
 target_link_libraries(tdbn-server PRIVATE tdbn_server tdbn_io tdbn_util absl::flags
-                      absl::flags_parse tdbn_cli absl::flags_usage)
+                      absl::flags_parse tdbn_cli tdbn_cli_grpc absl::flags_usage)

@@ -13,6 +13,7 @@
 #include "core/io/model_file.h"
 #include "core/util/file.h"
 #include "server/server.h"
+#include "tools/cli/grpc_exit.h"
 #include "tools/cli/mutex_settings.h"
 #include "tools/cli/usage.h"
 
@@ -70,7 +71,7 @@ void Log(const std::string& line) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+static int RunMain(int argc, char** argv) {
   tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage("tdbn-server --models DIR [--listen 0.0.0.0:50051] ...");
   absl::ParseCommandLine(argc, argv);
@@ -179,3 +180,5 @@ int main(int argc, char** argv) {
   Log("stopped");
   return 0;
 }
+
+int main(int argc, char** argv) { return tdbn::cli::ExitAfterGrpcShutdown(RunMain(argc, argv)); }

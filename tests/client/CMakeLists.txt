@@ -9,6 +9,6 @@ endif()
 if(TARGET tdbn_client AND TARGET tdbn_server AND TARGET tdbn_data AND TARGET tdbn_io)
   tdbn_test(client_integration_test integration
             SOURCES client_integration_test.cc
-            LIBS tdbn_client tdbn_server tdbn_io tdbn_test_support TIMEOUT 120)
+            LIBS tdbn_client tdbn_server tdbn_io tdbn_test_support tdbn_grpc_test_main TIMEOUT 120)
   add_dependencies(client_integration_test tdbn-server tdbn-client tdbn-load)
 endif()

@@ -48,12 +48,18 @@ using Process = testing::Subprocess;
 using testing::BinaryDir;
 
 // One in-process tdbn server (the server's own library, on a free loopback port) for the whole
-// binary; the CLI binaries connect to it like to any other server.
+// binary; the CLI binaries connect to it like to any other server. Made by the first test that
+// needs it, shut down after the last (before main waits for gRPC to end).
 class Environment {
  public:
   static Environment& Get() {
-    static Environment* env = new Environment();
-    return *env;
+    if (instance() == nullptr) instance() = new Environment();
+    return *instance();
+  }
+  static void ShutDownIfStarted() {
+    if (instance() == nullptr) return;
+    instance()->in_process->Shutdown(absl::Seconds(5));
+    instance()->in_process.reset();
   }
 
   fs::path dir;
@@ -84,7 +90,18 @@ class Environment {
     }
     in_process = std::move(*started);
   }
+  static Environment*& instance() {
+    static Environment* env = nullptr;
+    return env;
+  }
 };
+
+class InProcessServerTeardown : public ::testing::Environment {
+ public:
+  void TearDown() override { tdbn::Environment::ShutDownIfStarted(); }
+};
+[[maybe_unused]] ::testing::Environment* const kInProcessServerTeardown =
+    ::testing::AddGlobalTestEnvironment(new InProcessServerTeardown);
 
 std::unique_ptr<MotionClient> ConnectTo(const std::string& address) {
   ClientOptions options;

@@ -9,9 +9,9 @@ tdbn_strict(tdbn_fault_util)
 target_link_libraries(tdbn_fault_util PUBLIC tdbn_test_support tdbn_grpc_proto tdbn_io
                       gRPC::grpc++ GTest::gtest)
 tdbn_test(faults_input_test integration SOURCES input_faults_test.cc
-          LIBS tdbn_fault_util tdbn_server tdbn_io TIMEOUT 120)
+          LIBS tdbn_fault_util tdbn_server tdbn_io tdbn_grpc_test_main TIMEOUT 120)
 if(TARGET tdbn_client AND TARGET tdbn-server AND TARGET tdbn-client AND TARGET tdbn-train)
   tdbn_test(faults_process_test integration SOURCES process_faults_test.cc
-            LIBS tdbn_fault_util tdbn_client tdbn_io TIMEOUT 120)
+            LIBS tdbn_fault_util tdbn_client tdbn_io tdbn_grpc_test_main TIMEOUT 120)
   add_dependencies(faults_process_test tdbn-server tdbn-client tdbn-train)
 endif()
