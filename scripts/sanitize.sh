@@ -54,8 +54,8 @@ for preset in "${presets[@]}"; do
   rm -rf "$reports"
   mkdir -p "$reports"
   # Spliced into the presets' ASAN/UBSAN/TSAN_OPTIONS: every process writes its reports to
-  # $reports/<tool>.<pid> instead of stderr.
-  export TDBN_SANITIZER_LOG_OPTIONS="log_path=$reports/report"
+  # $reports/report.<program>.<pid> instead of stderr.
+  export TDBN_SANITIZER_LOG_OPTIONS="log_path=$reports/report:log_exe_name=1"
   set +e
   ctest --preset "$preset" -j "$jobs"
   rc=$?

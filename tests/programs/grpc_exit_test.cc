@@ -1,5 +1,6 @@
 // tools/cli/grpc_exit.h: a channel that failed to connect keeps gRPC running on its own threads
-// after the program dropped it, and AwaitGrpcShutdown waits that out.
+// after the program dropped it, and AwaitGrpcShutdown waits that out, gRPC's clean-up thread
+// included.
 #include "tools/cli/grpc_exit.h"
 
 #include <grpc/grpc.h>
@@ -10,6 +11,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <filesystem>
 #include <string>
 
 #include "gtest/gtest.h"
@@ -42,6 +44,14 @@ class ClosedPort {
   int port_ = -1;
 };
 
+int ThreadCount() {
+  int n = 0;
+  for ([[maybe_unused]] const auto& task : std::filesystem::directory_iterator("/proc/self/task")) {
+    ++n;
+  }
+  return n;
+}
+
 TEST(GrpcExit, ReturnsAtOnceWhenGrpcIsNotRunning) {
   ASSERT_FALSE(grpc_is_initialized());
   EXPECT_TRUE(AwaitGrpcShutdown(absl::ZeroDuration()));
@@ -64,6 +74,7 @@ TEST(GrpcExit, WaitsForTheCleanUpAChannelLeftToGrpcsThreads) {
                                         "this test no longer shows the hazard";
   EXPECT_TRUE(AwaitGrpcShutdown(absl::Seconds(10)));
   EXPECT_FALSE(grpc_is_initialized());
+  EXPECT_EQ(ThreadCount(), 1) << "gRPC's clean-up thread had not ended";
   EXPECT_EQ(ExitAfterGrpcShutdown(0, absl::ZeroDuration()), 0);
 }
 
