@@ -146,6 +146,11 @@ struct MotionStream::State : std::enable_shared_from_this<MotionStream::State> {
   bool on_done_pending ABSL_GUARDED_BY(mu) = false;  // handed to the timer, not yet returned
   absl::Status final_status ABSL_GUARDED_BY(mu);
   int attempts ABSL_GUARDED_BY(mu) = 0;
+  // Attempts not yet deleted. Finish() waits for none to be left, so that a reaction never holds
+  // the last reference to the stream: that would destroy the client's channel on a gRPC thread,
+  // which frees gRPC 1.51's shared callback completion queue twice when it was the last channel
+  // (ASan: a double free in grpc_cq_internal_unref, the program's exit racing it).
+  int live_attempts ABSL_GUARDED_BY(mu) = 0;
   client::ReconnectBackoff reconnect ABSL_GUARDED_BY(mu);
 
   // Outgoing steering messages not yet acknowledged, in send order (sequence > 0).
@@ -186,6 +191,18 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
     write_ = std::move(to_write_.front());
     to_write_.pop_front();
     writing_ = true;
+    ++state_->live_attempts;
+  }
+
+  // Deleted on whichever thread used it last, often a gRPC one. The stream's own reference
+  // outlives this one (Finish() waits for live_attempts to reach 0), so dropping it here never
+  // destroys the stream or its client.
+  ~Attempt() override {
+    MotionStream::State* state = state_.get();
+    state_.reset();
+    tdbn::MutexLock lock(&state->mu);
+    --state->live_attempts;
+    state->cv.SignalAll();
   }
 
   // Called with the state's mutex NOT held.
@@ -302,7 +319,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
 
   void OnDone(const grpc::Status& status) override {
     TDBN_HAPPENS_AFTER(this);
-    std::shared_ptr<MotionStream::State> state = state_;
+    MotionStream::State* state = state_.get();
     bool delete_now = false;
     {
       tdbn::MutexLock lock(&state->mu);
@@ -313,7 +330,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       } else if (break_for_testing_ || client::IsTransient(status)) {
         if (const std::optional<absl::Duration> delay = state->reconnect.NextDelay()) {
           state->reconnect_pending = true;
-          state->client->timer.After(*delay, [state] { state->StartAttempt(state); });
+          state->client->timer.After(*delay, [state = state_] { state->StartAttempt(state); });
         } else {
           state->Finalize(
               absl::Status(static_cast<absl::StatusCode>(status.error_code()),
@@ -579,8 +596,12 @@ absl::Status MotionStream::Finish() {
   }
   Attempt::Perform(&s, action);
   tdbn::MutexLock lock(&s.mu);
-  // on_done too, unless this is on_done's own thread (it may finish or destroy the stream).
-  while (!s.done || (s.on_done_pending && !s.client->timer.OnTimerThread())) s.cv.Wait(&s.mu);
+  // on_done too, unless this is on_done's own thread (it may finish or destroy the stream), and
+  // the last attempt's deletion (see State::live_attempts).
+  while (!s.done || s.live_attempts > 0 ||
+         (s.on_done_pending && !s.client->timer.OnTimerThread())) {
+    s.cv.Wait(&s.mu);
+  }
   return s.final_status;
 }
 

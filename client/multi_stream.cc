@@ -76,6 +76,9 @@ struct MultiStream::State {
   bool done ABSL_GUARDED_BY(mu) = false;
   absl::Status final_status ABSL_GUARDED_BY(mu);
   int attempts ABSL_GUARDED_BY(mu) = 0;
+  // Calls not yet deleted. Finish() waits for none to be left, so that a reaction never holds the
+  // last reference to the stream and its host (see MotionStream::State::live_attempts).
+  int live_calls ABSL_GUARDED_BY(mu) = 0;
   client::ReconnectBackoff reconnect ABSL_GUARDED_BY(mu);
 
   // Per slot:
@@ -158,6 +161,18 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     write_ = std::move(to_write_.front());
     to_write_.pop_front();
     writing_ = true;
+    ++state_->live_calls;
+  }
+
+  // Deleted on whichever thread used it last, often a gRPC one. The stream's own reference
+  // outlives this one (Finish() waits for live_calls to reach 0), so dropping it here never
+  // destroys the stream or its host.
+  ~Call() override {
+    State* state = state_.get();
+    state_.reset();
+    tdbn::MutexLock lock(&state->mu);
+    --state->live_calls;
+    state->cv.SignalAll();
   }
 
   // Called with the state's mutex NOT held.
@@ -255,7 +270,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
 
   void OnDone(const grpc::Status& status) override {
     TDBN_HAPPENS_AFTER(this);
-    std::shared_ptr<State> state = state_;
+    State* state = state_.get();
     bool delete_now = false;
     {
       tdbn::MutexLock lock(&state->mu);
@@ -275,10 +290,10 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         // attach_many is all or nothing: find which, and go on with the others.
         const absl::Status why(code, status.error_message());
         state->host.run_after(absl::ZeroDuration(),
-                              [state, why] { state->DropGoneAndStartCall(state, why); });
+                              [state = state_, why] { state->DropGoneAndStartCall(state, why); });
       } else if (const std::optional<absl::Duration> delay =
                      resumable ? state->reconnect.NextDelay() : std::nullopt) {
-        state->host.run_after(*delay, [state] { state->StartCall(state); });
+        state->host.run_after(*delay, [state = state_] { state->StartCall(state); });
       } else if (resumable && state->reconnect.max_attempts() > 0) {
         state->Finalize(absl::Status(
             code,
@@ -430,7 +445,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
     }
   }
 
-  const std::shared_ptr<State> state_;
+  std::shared_ptr<State> state_;       // reset by the destructor only
   const std::vector<uint32_t> slots_;  // this call's slot -> the stream's
   std::vector<int> call_slot_;         // the stream's slot -> this call's, or -1
   const bool resuming_;
@@ -582,7 +597,7 @@ absl::Status MultiStream::State::Finish() {
   }
   Call::Perform(action);
   tdbn::MutexLock lock(&mu);
-  while (!done) cv.Wait(&mu);
+  while (!done || live_calls > 0) cv.Wait(&mu);
   return final_status;
 }
 
