@@ -150,8 +150,9 @@ class MotionStream {
 
   // True once the stream has ended for good and (pull mode) every queued frame was taken.
   bool Done() const;
-  // Ends the stream (if still running) and waits until it has: OK when it ended by Finish(),
-  // max_frames, or the server closing it normally; the error otherwise.
+  // Ends the stream (if still running) and waits until it has and gRPC is done with it (so the
+  // stream and its client may be destroyed at once, on any thread that is not gRPC's): OK when it
+  // ended by Finish(), max_frames, or the server closing it normally; the error otherwise.
   absl::Status Finish();
   // Waits for the stream to end by itself (max_frames, server, error) up to `timeout`.
   bool WaitDone(absl::Duration timeout);

@@ -108,8 +108,8 @@ class MultiStream {
   absl::Status Pause(uint32_t slot);
   absl::Status Resume(uint32_t slot);
 
-  // Ends the stream (if still running) and waits until it has: OK when ended by Finish() or
-  // max_frames_per_session, the error otherwise.
+  // Ends the stream (if still running) and waits until it has and gRPC is done with it: OK when
+  // ended by Finish() or max_frames_per_session, the error otherwise.
   absl::Status Finish();
   // Waits for the stream to end by itself up to `timeout`; true if it has.
   bool WaitDone(absl::Duration timeout);
