@@ -438,4 +438,6 @@ static int RunMain(int argc, char** argv) {
   return errors == 0 && gaps == 0 && repeats == 0 && short_streams == 0 ? 0 : 1;
 }
 
-int main(int argc, char** argv) { return tdbn::cli::ExitAfterGrpcShutdown(RunMain(argc, argv)); }
+int main(int argc, char** argv) {
+  return tdbn::cli::RunThenAwaitGrpcShutdown([&] { return RunMain(argc, argv); });
+}

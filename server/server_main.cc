@@ -181,4 +181,6 @@ static int RunMain(int argc, char** argv) {
   return 0;
 }
 
-int main(int argc, char** argv) { return tdbn::cli::ExitAfterGrpcShutdown(RunMain(argc, argv)); }
+int main(int argc, char** argv) {
+  return tdbn::cli::RunThenAwaitGrpcShutdown([&] { return RunMain(argc, argv); });
+}

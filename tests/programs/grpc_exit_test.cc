@@ -11,7 +11,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <filesystem>
 #include <string>
 
 #include "gtest/gtest.h"
@@ -44,23 +43,17 @@ class ClosedPort {
   int port_ = -1;
 };
 
-int ThreadCount() {
-  int n = 0;
-  for ([[maybe_unused]] const auto& task : std::filesystem::directory_iterator("/proc/self/task")) {
-    ++n;
-  }
-  return n;
-}
-
 TEST(GrpcExit, ReturnsAtOnceWhenGrpcIsNotRunning) {
   ASSERT_FALSE(grpc_is_initialized());
-  EXPECT_TRUE(AwaitGrpcShutdown(absl::ZeroDuration()));
-  EXPECT_EQ(ExitAfterGrpcShutdown(3, absl::ZeroDuration()), 3);
+  EXPECT_TRUE(AwaitGrpcShutdown(absl::ZeroDuration(), BaselineThreadCount()));
+  EXPECT_EQ(RunThenAwaitGrpcShutdown([] { return 3; }, absl::ZeroDuration()), 3);
 }
 
 TEST(GrpcExit, WaitsForTheCleanUpAChannelLeftToGrpcsThreads) {
   ClosedPort closed;
   ASSERT_GT(closed.port(), 0);
+  const int threads = BaselineThreadCount();
+  ASSERT_GE(threads, 1);
   {
     grpc::ChannelArguments args;
     args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 300);
@@ -72,10 +65,10 @@ TEST(GrpcExit, WaitsForTheCleanUpAChannelLeftToGrpcsThreads) {
   }
   EXPECT_TRUE(grpc_is_initialized()) << "the backoff timer no longer outlives the channel: "
                                         "this test no longer shows the hazard";
-  EXPECT_TRUE(AwaitGrpcShutdown(absl::Seconds(10)));
+  EXPECT_GT(ThreadCount(), threads) << "gRPC's threads";
+  EXPECT_TRUE(AwaitGrpcShutdown(absl::Seconds(10), threads));
   EXPECT_FALSE(grpc_is_initialized());
-  EXPECT_EQ(ThreadCount(), 1) << "gRPC's clean-up thread had not ended";
-  EXPECT_EQ(ExitAfterGrpcShutdown(0, absl::ZeroDuration()), 0);
+  EXPECT_EQ(ThreadCount(), threads) << "gRPC's clean-up thread had not ended";
 }
 
 }  // namespace
