@@ -6,7 +6,7 @@ target_link_libraries(tdbn_client_text PUBLIC absl::status absl::statusor absl::
                       absl::str_format)
 
 if(TARGET tdbn_grpc_proto)
-  add_library(tdbn_client STATIC motion_client.cc multi_stream.cc steering.cc transient.cc
+  add_library(tdbn_client STATIC motion_client.cc multi_stream.cc steering.cc task_timer.cc transient.cc
                               frame_export.cc frame_copy.cc)
   tdbn_strict(tdbn_client)
   target_include_directories(tdbn_client PUBLIC ${PROJECT_SOURCE_DIR})

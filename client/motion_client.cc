@@ -20,6 +20,7 @@
 #include "client/read_arena.h"
 #include "client/reconnect_backoff.h"
 #include "client/steering.h"
+#include "client/task_timer.h"
 #include "client/transient.h"
 #include "core/util/file.h"
 #include "core/util/mutex.h"
@@ -39,74 +40,6 @@ absl::Status ToAbsl(const grpc::Status& status, absl::string_view method) {
                       absl::StrCat(method, ": ", status.error_message()));
 }
 
-// One thread that runs delayed tasks (stream reconnection backoff) so that gRPC's callback
-// threads never sleep.
-class Timer {
- public:
-  // The loop's state is shared with the thread: a task may drop the last reference to the client
-  // that owns this Timer, and the loop still reads its state after the task returns.
-  Timer() : loop_(std::make_shared<Loop>()), thread_([loop = loop_] { Run(*loop); }) {}
-  ~Timer() {
-    {
-      std::lock_guard<std::mutex> lock(loop_->mu);
-      loop_->stop = true;
-    }
-    loop_->cv.notify_all();
-    if (OnTimerThread()) {
-      thread_.detach();  // the last reference was dropped by one of our own tasks
-    } else {
-      thread_.join();
-    }
-  }
-
-  bool OnTimerThread() const { return std::this_thread::get_id() == thread_.get_id(); }
-
-  void After(absl::Duration delay, std::function<void()> task) {
-    {
-      std::lock_guard<std::mutex> lock(loop_->mu);
-      loop_->tasks.emplace(std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(delay),
-                           std::move(task));
-    }
-    loop_->cv.notify_all();
-  }
-
- private:
-  struct Loop {
-    std::mutex mu;
-    std::condition_variable cv;
-    std::multimap<std::chrono::steady_clock::time_point, std::function<void()>> tasks;
-    bool stop = false;
-  };
-
-  static void Run(Loop& loop) {
-    std::unique_lock<std::mutex> lock(loop.mu);
-    while (!loop.stop) {
-      if (loop.tasks.empty()) {
-        loop.cv.wait(lock);
-        continue;
-      }
-      auto first = loop.tasks.begin();
-      if (first->first > std::chrono::steady_clock::now()) {
-        loop.cv.wait_until(lock, first->first);
-        continue;
-      }
-      std::function<void()> task = std::move(first->second);
-      loop.tasks.erase(first);
-      lock.unlock();
-      task();
-      task = nullptr;  // drop captured references outside the lock
-      lock.lock();
-    }
-    // Tasks never run (the client went away) are destroyed here, outside the lock: they may hold
-    // the last reference to a stream.
-    auto left = std::move(loop.tasks);
-    lock.unlock();
-  }
-
-  const std::shared_ptr<Loop> loop_;
-  std::thread thread_;
-};
-
 }  // namespace
 
 struct MotionClient::Impl {
@@ -114,7 +47,7 @@ struct MotionClient::Impl {
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::MotionService::Stub> stub;
   std::unique_ptr<grpc::health::v1::Health::Stub> health;
-  Timer timer;
+  client::TaskTimer timer;
 
   void Prepare(grpc::ClientContext* context, bool with_deadline) const {
     if (with_deadline) {
@@ -140,10 +73,12 @@ struct MotionStream::State : std::enable_shared_from_this<MotionStream::State> {
   tdbn::Mutex mu;
   tdbn::CondVar cv;
   Attempt* attempt ABSL_GUARDED_BY(mu) = nullptr;  // null while reconnecting or done
-  bool reconnect_pending ABSL_GUARDED_BY(mu) = false;
+  // The re-attach waiting out its backoff on the client's timer (0: none). It holds no reference
+  // to the stream: Finish() cancels it, or waits for it if it is running.
+  client::TaskTimer::TaskId reconnect_task ABSL_GUARDED_BY(mu) = 0;
   bool finishing ABSL_GUARDED_BY(mu) = false;  // Finish() or max_frames: cancellation is normal
   bool done ABSL_GUARDED_BY(mu) = false;
-  bool on_done_pending ABSL_GUARDED_BY(mu) = false;  // handed to the timer, not yet returned
+  client::TaskTimer::TaskId on_done_task ABSL_GUARDED_BY(mu) = 0;  // Finish() awaits it
   absl::Status final_status ABSL_GUARDED_BY(mu);
   int attempts ABSL_GUARDED_BY(mu) = 0;
   // Attempts not yet deleted. Finish() waits for none to be left, so that a reaction never holds
@@ -329,8 +264,8 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
         state->Finalize(absl::OkStatus());
       } else if (break_for_testing_ || client::IsTransient(status)) {
         if (const std::optional<absl::Duration> delay = state->reconnect.NextDelay()) {
-          state->reconnect_pending = true;
-          state->client->timer.After(*delay, [state = state_] { state->StartAttempt(state); });
+          state->reconnect_task = state->client->timer.After(
+              *delay, [state] { state->StartAttempt(state->shared_from_this()); });
         } else {
           state->Finalize(
               absl::Status(static_cast<absl::StatusCode>(status.error_code()),
@@ -457,7 +392,7 @@ void MotionStream::State::StartAttempt(std::shared_ptr<State> self) {
   Attempt* attempt = nullptr;
   {
     tdbn::MutexLock lock(&mu);
-    reconnect_pending = false;
+    reconnect_task = 0;
     if (done) return;
     if (finishing) {
       Finalize(absl::OkStatus());
@@ -509,15 +444,12 @@ void MotionStream::State::Finalize(absl::Status status) {
   final_status = std::move(status);
   cv.SignalAll();
   if (options.on_done) {
-    // Called outside our lock: handed to the timer thread, with the stream (and so the client and
-    // its timer) kept alive until it has run; Finish() waits for it.
-    on_done_pending = true;
-    client->timer.After(absl::ZeroDuration(), [self = shared_from_this(), status = final_status] {
-      self->options.on_done(status);
-      tdbn::MutexLock lock(&self->mu);
-      self->on_done_pending = false;
-      self->cv.SignalAll();
-    });
+    // Called outside our lock, on the timer's thread. The task holds its own copy of the callback
+    // and nothing of the stream: on_done may destroy the stream, and the stream (Finish()) waits
+    // for the task, so neither outlives the other's use of it.
+    on_done_task = client->timer.After(
+        absl::ZeroDuration(),
+        [on_done = options.on_done, status = final_status] { on_done(status); });
   }
 }
 
@@ -583,26 +515,35 @@ bool MotionStream::Done() const {
 absl::Status MotionStream::Finish() {
   State& s = *state_;
   Attempt::Action action;
+  client::TaskTimer::TaskId reconnect_task = 0;
   {
     tdbn::MutexLock lock(&s.mu);
     if (!s.done) {
       s.finishing = true;
       if (s.attempt != nullptr) {
         action = s.attempt->CancelLocked(/*as_transient=*/false);
-      } else if (s.reconnect_pending) {
+      } else if (s.reconnect_task != 0) {
         s.Finalize(absl::OkStatus());
       }
     }
+    reconnect_task = s.reconnect_task;  // finishing: none is scheduled after this one
   }
   Attempt::Perform(&s, action);
-  tdbn::MutexLock lock(&s.mu);
-  // on_done too, unless this is on_done's own thread (it may finish or destroy the stream), and
-  // the last attempt's deletion (see State::live_attempts).
-  while (!s.done || s.live_attempts > 0 ||
-         (s.on_done_pending && !s.client->timer.OnTimerThread())) {
-    s.cv.Wait(&s.mu);
+  // A re-attach still waiting is dropped; one already running finds the stream finishing.
+  s.client->timer.Cancel(reconnect_task);
+  client::TaskTimer::TaskId on_done_task = 0;
+  absl::Status status;
+  {
+    tdbn::MutexLock lock(&s.mu);
+    // The last attempt's deletion too (see State::live_attempts).
+    while (!s.done || s.live_attempts > 0) s.cv.Wait(&s.mu);
+    on_done_task = s.on_done_task;
+    status = s.final_status;
   }
-  return s.final_status;
+  // On the timer's thread (on_done finishing or destroying a stream) this does not wait for
+  // itself.
+  s.client->timer.Await(on_done_task);
+  return status;
 }
 
 bool MotionStream::WaitDone(absl::Duration timeout) {
@@ -828,8 +769,9 @@ absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
   host.stub = impl->stub.get();
   host.prepare = [impl](grpc::ClientContext* context) { impl->Prepare(context, false); };
   host.run_after = [impl](absl::Duration delay, std::function<void()> task) {
-    impl->timer.After(delay, std::move(task));
+    return impl->timer.After(delay, std::move(task));
   };
+  host.cancel = [impl](uint64_t id) { impl->timer.Cancel(id); };
   host.max_reconnect_attempts = impl->options.max_reconnect_attempts;
   host.initial_backoff = impl->options.reconnect_initial_backoff;
   host.max_backoff = impl->options.reconnect_max_backoff;

@@ -48,7 +48,7 @@ std::vector<uint64_t> FirstSequences(std::vector<uint64_t> given, int n) {
 
 }  // namespace
 
-struct MultiStream::State {
+struct MultiStream::State : std::enable_shared_from_this<MultiStream::State> {
   State(internal::MultiStreamHost h, std::vector<std::string> ids, MultiStreamOptions o)
       : host(std::move(h)),
         session_ids(std::move(ids)),
@@ -79,6 +79,9 @@ struct MultiStream::State {
   // Calls not yet deleted. Finish() waits for none to be left, so that a reaction never holds the
   // last reference to the stream and its host (see MotionStream::State::live_attempts).
   int live_calls ABSL_GUARDED_BY(mu) = 0;
+  // The re-attach waiting on the host's thread (0: none). It holds no reference to the stream:
+  // Finish() cancels it, or waits for it if it is running.
+  uint64_t pending_task ABSL_GUARDED_BY(mu) = 0;
   client::ReconnectBackoff reconnect ABSL_GUARDED_BY(mu);
 
   // Per slot:
@@ -289,11 +292,13 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         // A session ended while the connection was down (its session_ended went with it), and
         // attach_many is all or nothing: find which, and go on with the others.
         const absl::Status why(code, status.error_message());
-        state->host.run_after(absl::ZeroDuration(),
-                              [state = state_, why] { state->DropGoneAndStartCall(state, why); });
+        state->pending_task = state->host.run_after(absl::ZeroDuration(), [state, why] {
+          state->DropGoneAndStartCall(state->shared_from_this(), why);
+        });
       } else if (const std::optional<absl::Duration> delay =
                      resumable ? state->reconnect.NextDelay() : std::nullopt) {
-        state->host.run_after(*delay, [state = state_] { state->StartCall(state); });
+        state->pending_task =
+            state->host.run_after(*delay, [state] { state->StartCall(state->shared_from_this()); });
       } else if (resumable && state->reconnect.max_attempts() > 0) {
         state->Finalize(absl::Status(
             code,
@@ -477,6 +482,7 @@ void MultiStream::State::StartCall(const std::shared_ptr<State>& self) {
   Call* started = nullptr;
   {
     tdbn::MutexLock lock(&mu);
+    pending_task = 0;
     if (done) return;
     // Finishing, or nothing left to attach: every session ended or has all its frames.
     if (finishing || settled == n) {
@@ -517,6 +523,7 @@ void MultiStream::State::DropGoneAndStartCall(const std::shared_ptr<State>& self
   std::vector<uint32_t> open;
   {
     tdbn::MutexLock lock(&mu);
+    pending_task = 0;
     if (done) return;
     for (int s = 0; s < n; ++s) {
       if (!ended[s]) open.push_back(static_cast<uint32_t>(s));
@@ -586,6 +593,7 @@ absl::Status MultiStream::State::Send(uint32_t slot, StreamRequest request) {
 
 absl::Status MultiStream::State::Finish() {
   Call::Action action;
+  uint64_t reattach = 0;
   {
     tdbn::MutexLock lock(&mu);
     finishing = true;
@@ -594,8 +602,11 @@ absl::Status MultiStream::State::Finish() {
     } else {
       Finalize(absl::OkStatus());  // between calls: the pending re-attach finds it done
     }
+    reattach = pending_task;  // finishing: none is scheduled after this one
   }
   Call::Perform(action);
+  // A re-attach still waiting is dropped; one already running finds the stream finishing.
+  if (reattach != 0) host.cancel(reattach);
   tdbn::MutexLock lock(&mu);
   while (!done || live_calls > 0) cv.Wait(&mu);
   return final_status;

@@ -78,8 +78,11 @@ struct MultiStreamHost {
   std::shared_ptr<void> keep_alive;  // owns the stub and run_after's thread
   v1::MotionService::Stub* stub = nullptr;
   std::function<void(grpc::ClientContext*)> prepare;  // adds the call's metadata
-  // Runs `task` after `delay` on a thread that may block briefly (never a gRPC thread).
-  std::function<void(absl::Duration delay, std::function<void()> task)> run_after;
+  // Runs `task` after `delay` on a thread that may block briefly (never a gRPC thread), and
+  // returns an id for `cancel`.
+  std::function<uint64_t(absl::Duration delay, std::function<void()> task)> run_after;
+  // Drops the task if it has not started, waits for it if it is running (client/task_timer.h).
+  std::function<void(uint64_t id)> cancel;
   int max_reconnect_attempts = 0;
   absl::Duration initial_backoff, max_backoff;
 };

@@ -26,6 +26,7 @@
 #include "client/motion_client.h"
 #include "client/multi_stream.h"
 #include "client/steering.h"
+#include "client/task_timer.h"
 #include "client/transient.h"
 #include "core/io/model_file.h"
 #include "core/mocap/bvh.h"
@@ -852,6 +853,69 @@ TEST(MotionClientTest, DestroyingTheClientWhileAReattachWaitsIsSafe) {
   std::this_thread::sleep_for(std::chrono::milliseconds(600));  // the re-attach's time comes
   auto direct = ConnectTo(Environment::Get().in_process_address());
   EXPECT_TRUE(direct->CloseSession(session).ok());
+}
+
+// How many of this process's threads are client timers (TaskTimer names them on Linux).
+int TimerThreads() {
+  int n = 0;
+  for (const auto& task : fs::directory_iterator("/proc/self/task")) {
+    std::ifstream comm(task.path() / "comm");
+    std::string name;
+    if (std::getline(comm, name) && name == client::TaskTimer::kThreadName) ++n;
+  }
+  return n;
+}
+
+// Waits up to `limit` for the process to have `want` timer threads.
+bool TimerThreadsBecome(int want, absl::Duration limit) {
+  const absl::Time deadline = absl::Now() + limit;
+  while (TimerThreads() != want) {
+    if (absl::Now() > deadline) return false;
+    absl::SleepFor(absl::Milliseconds(10));
+  }
+  return true;
+}
+
+// A re-attach waiting out its backoff holds nothing of the stream: once the program has dropped
+// the stream and the client, the client (its channel and timer thread) is gone there and then,
+// not when the backoff is over on the timer's thread, which would destroy it there.
+TEST(MotionClientTest, AStreamDroppedWhileAReattachWaitsTakesItsClientWithIt) {
+  testing::TcpProxy proxy(Environment::Get().in_process->port());
+  ClientOptions options;
+  options.target = absl::StrCat("127.0.0.1:", proxy.port());
+  options.max_reconnect_attempts = 3;
+  options.reconnect_initial_backoff = absl::Seconds(30);
+  options.reconnect_max_backoff = absl::Seconds(30);
+  const int before = TimerThreads();
+  auto client = MotionClient::Connect(options);
+  ASSERT_TRUE(client.ok()) << client.status();
+  EXPECT_EQ(TimerThreads(), before + 1);
+  const std::string one = CreateSession(**client), many = CreateSession(**client);
+  StreamOptions stream_options;
+  stream_options.pacing = v1::PACING_REALTIME;
+  std::atomic<int> delivered{0};
+  stream_options.on_frame = [&](const ReceivedFrame&) { ++delivered; };
+  absl::Notification on_done_ran;
+  stream_options.on_done = [&](const absl::Status&) { on_done_ran.Notify(); };
+  auto stream = (*client)->Stream(one, stream_options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  SlotIndices got(1);
+  auto multi = (*client)->StreamMany({many}, CollectIndices(v1::PACING_REALTIME, 0, &got));
+  ASSERT_TRUE(multi.ok()) << multi.status();
+  ASSERT_TRUE(got.WaitFor(0, 5));
+  while (delivered < 5) absl::SleepFor(absl::Milliseconds(5));
+  proxy.ResetAll();
+  absl::SleepFor(absl::Milliseconds(300));  // both calls are over: 30 s of backoff begin
+  EXPECT_FALSE((*stream)->WaitDone(absl::ZeroDuration()));
+  stream->reset();
+  EXPECT_TRUE(on_done_ran.HasBeenNotified());  // the destructor's Finish() awaited it
+  multi->reset();
+  client->reset();
+  EXPECT_TRUE(TimerThreadsBecome(before, absl::Seconds(2)))
+      << TimerThreads() << " timer threads, " << before << " before the client";
+  auto direct = ConnectTo(Environment::Get().in_process_address());
+  EXPECT_TRUE(direct->CloseSession(one).ok());
+  EXPECT_TRUE(direct->CloseSession(many).ok());
 }
 
 TEST(TdbnLoadTest, SessionsPerStreamShareCallsWithoutGaps) {
