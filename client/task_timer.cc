@@ -20,9 +20,9 @@ TaskTimer::~TaskTimer() {
   {
     std::lock_guard<std::mutex> lock(loop_->mu);
     loop_->stop = true;
+    loop_->wake.notify_all();
+    loop_->finished.notify_all();
   }
-  loop_->wake.notify_all();
-  loop_->finished.notify_all();
   if (OnTimerThread()) {
     thread_.detach();
   } else {
@@ -31,14 +31,12 @@ TaskTimer::~TaskTimer() {
 }
 
 TaskTimer::TaskId TaskTimer::After(absl::Duration delay, std::function<void()> task) {
-  TaskId id = 0;
-  {
-    std::lock_guard<std::mutex> lock(loop_->mu);
-    id = loop_->next_id++;
-    loop_->tasks.emplace(
-        std::make_pair(std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(delay), id),
-        std::move(task));
-  }
+  // Notified with the lock held: once it is released the task may run and destroy the timer.
+  std::lock_guard<std::mutex> lock(loop_->mu);
+  const TaskId id = loop_->next_id++;
+  loop_->tasks.emplace(
+      std::make_pair(std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(delay), id),
+      std::move(task));
   loop_->wake.notify_all();
   return id;
 }
@@ -67,7 +65,6 @@ void TaskTimer::Await(TaskId id) {
     task = nullptr;
     lock.lock();
     loop_->running.erase(std::find(loop_->running.begin(), loop_->running.end(), id));
-    lock.unlock();
     loop_->finished.notify_all();
     return;
   }

@@ -3,7 +3,7 @@ tdbn_test(client_text_test unit SOURCES control_spec_test.cc command_test.cc sta
 if(TARGET tdbn_client)
   tdbn_test(client_export_test unit SOURCES frame_export_test.cc frame_copy_test.cc LIBS tdbn_client tdbn_mocap
             TIMEOUT 30)
-  tdbn_test(client_timer_test unit SOURCES task_timer_test.cc LIBS tdbn_client absl::synchronization
+  tdbn_test(client_timer_test unit SOURCES task_timer_test.cc LIBS tdbn_client absl::time
             TIMEOUT 60)
 endif()
 # Against a real server (in-process, and the tdbn-server binary for health) with the small model

@@ -3,22 +3,46 @@
 #include "client/task_timer.h"
 
 #include <atomic>
+#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <vector>
 
-#include "absl/synchronization/notification.h"
 #include "absl/time/clock.h"
 #include "gtest/gtest.h"
 
 namespace tdbn::client {
 namespace {
 
+// Notification over std::mutex: Debian's abseil has no ThreadSanitizer hooks, so TSan would
+// not see the order it makes (core/util/mutex.h).
+class Notification {
+ public:
+  void Notify() {
+    std::lock_guard<std::mutex> lock(mu_);  // held: the waiter may destroy this once woken
+    notified_ = true;
+    cv_.notify_all();
+  }
+  void WaitForNotification() {
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [&] { return notified_; });
+  }
+  bool WaitForNotificationWithTimeout(absl::Duration timeout) {
+    std::unique_lock<std::mutex> lock(mu_);
+    return cv_.wait_for(lock, absl::ToChronoNanoseconds(timeout), [&] { return notified_; });
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool notified_ = false;
+};
+
 TEST(TaskTimerTest, RunsTasksInDueOrderAndSameTimesInOrderAdded) {
   TaskTimer timer;
   std::mutex mu;
   std::vector<int> order;
-  absl::Notification last;
+  Notification last;
   auto record = [&](int n) {
     return [&, n] {
       std::lock_guard<std::mutex> lock(mu);
@@ -54,7 +78,7 @@ TEST(TaskTimerTest, CancelDropsATaskNotStartedAndReleasesWhatItHolds) {
 
 TEST(TaskTimerTest, CancelWaitsForATaskRunningOnTheTimerThread) {
   TaskTimer timer;
-  absl::Notification started;
+  Notification started;
   std::atomic<bool> returned{false};
   const TaskTimer::TaskId id = timer.After(absl::ZeroDuration(), [&] {
     started.Notify();
@@ -83,10 +107,10 @@ TEST(TaskTimerTest, OnItsOwnThreadAwaitRunsAPendingTaskAndNeverWaitsForItself) {
   TaskTimer timer;
   std::atomic<bool> later_ran{false};
   std::atomic<bool> later_ran_inside{false};
-  absl::Notification done;
+  Notification done;
   const TaskTimer::TaskId later = timer.After(absl::Seconds(30), [&] { later_ran = true; });
   TaskTimer::TaskId self = 0;
-  absl::Notification self_known;
+  Notification self_known;
   self = timer.After(absl::ZeroDuration(), [&] {
     EXPECT_TRUE(timer.OnTimerThread());
     self_known.WaitForNotification();
@@ -116,7 +140,7 @@ TEST(TaskTimerTest, DestroyingDropsTasksNotRunAndReleasesWhatTheyHold) {
 
 TEST(TaskTimerTest, ATaskMayDestroyTheTimerItRunsOn) {
   auto timer = std::make_shared<TaskTimer>();
-  absl::Notification destroyed;
+  Notification destroyed;
   std::weak_ptr<TaskTimer> watch = timer;
   // The task owns the last reference: the timer's destructor runs on the timer's own thread.
   std::shared_ptr<TaskTimer>* owner = new std::shared_ptr<TaskTimer>(timer);
