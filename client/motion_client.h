@@ -116,7 +116,7 @@ struct StreamOptions {
   std::function<void(const ReceivedFrame&)> on_frame;
   // Called once when the stream has ended for good (after the last on_frame), on the client's
   // timer thread; Finish() (and so the destructor) returns after it has. It may Finish() or
-  // destroy the stream.
+  // destroy this stream or another of the client's (whose pending on_done then runs first).
   std::function<void(const absl::Status&)> on_done;
 };
 

@@ -101,8 +101,11 @@ void TaskTimer::Run(Loop& loop) {
       continue;
     }
     auto first = loop.tasks.begin();
-    if (first->first.first > std::chrono::steady_clock::now()) {
-      loop.wake.wait_until(lock, first->first.first);
+    // A copy: wait_until reads its deadline again after waking, and Cancel may erase the task
+    // meanwhile.
+    const std::chrono::steady_clock::time_point due = first->first.first;
+    if (due > std::chrono::steady_clock::now()) {
+      loop.wake.wait_until(lock, due);
       continue;
     }
     const TaskId id = first->first.second;

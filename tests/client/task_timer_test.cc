@@ -76,6 +76,20 @@ TEST(TaskTimerTest, CancelDropsATaskNotStartedAndReleasesWhatItHolds) {
   EXPECT_FALSE(ran);
 }
 
+// The timer waits for the first task's time; cancelling that task and adding another wakes it
+// with the first one gone (ASan saw it read the cancelled task's time after waking).
+TEST(TaskTimerTest, CancellingTheTaskTheTimerWaitsForLeavesItWaitingForTheNext) {
+  TaskTimer timer;
+  std::atomic<bool> first_ran{false};
+  Notification second_ran;
+  const TaskTimer::TaskId first = timer.After(absl::Seconds(30), [&] { first_ran = true; });
+  absl::SleepFor(absl::Milliseconds(50));  // the timer thread is waiting for it by now
+  EXPECT_TRUE(timer.Cancel(first));
+  timer.After(absl::Milliseconds(10), [&] { second_ran.Notify(); });
+  EXPECT_TRUE(second_ran.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_FALSE(first_ran);
+}
+
 TEST(TaskTimerTest, CancelWaitsForATaskRunningOnTheTimerThread) {
   TaskTimer timer;
   Notification started;
