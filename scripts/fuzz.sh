@@ -34,7 +34,7 @@ echo "fuzz: harnesses built in $((SECONDS - start)) s; ${seconds} s per target"
 export TDBN_SOURCE_DIR=$PWD
 # Leaks are reported at exit by LeakSanitizer; protobuf's and gRPC's one-time globals are not ours.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1}
-export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/sanitizers/lsan.supp}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=\'$PWD/tests/sanitizers/lsan.supp\'}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 # Reports with file:line (llvm-14 from scripts/install-deps.sh).
 for s in /usr/lib/llvm-14/bin/llvm-symbolizer "$(command -v llvm-symbolizer || true)"; do

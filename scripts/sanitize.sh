@@ -54,8 +54,9 @@ for preset in "${presets[@]}"; do
   rm -rf "$reports"
   mkdir -p "$reports"
   # Spliced into the presets' ASAN/UBSAN/TSAN_OPTIONS: every process writes its reports to
-  # $reports/report.<program>.<pid> instead of stderr.
-  export TDBN_SANITIZER_LOG_OPTIONS="log_path=$reports/report:log_exe_name=1"
+  # $reports/report.<program>.<pid> instead of stderr. Paths are quoted for the sanitizers' option
+  # parser, which otherwise splits at a space.
+  export TDBN_SANITIZER_LOG_OPTIONS="log_path='$reports/report':log_exe_name=1"
   set +e
   ctest --preset "$preset" -j "$jobs"
   rc=$?
@@ -76,9 +77,9 @@ for preset in "${presets[@]}"; do
     canary_dir=$PWD/build/tsan/canary-reports
     rm -rf "$canary_dir"
     mkdir -p "$canary_dir"
-    canary_options="ignore_noninstrumented_modules=1:suppressions=$PWD/tests/sanitizers/tsan.supp"
+    canary_options="ignore_noninstrumented_modules=1:suppressions='$PWD/tests/sanitizers/tsan.supp'"
     set +e
-    TSAN_OPTIONS="$canary_options:log_path=$canary_dir/report" \
+    TSAN_OPTIONS="$canary_options:log_path='$canary_dir/report'" \
       build/tsan/tests/sanitizers/tsan_canary >/dev/null
     canary_rc=$?
     set -e
