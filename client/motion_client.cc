@@ -262,7 +262,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       delete_now = lifetime_.Done();
       if (state->finishing) {
         state->Finalize(absl::OkStatus());
-      } else if (break_for_testing_ || client::IsTransient(status)) {
+      } else if (break_for_testing_ || client::IsResumable(status)) {
         if (const std::optional<absl::Duration> delay = state->reconnect.NextDelay()) {
           state->reconnect_task = state->client->timer.After(
               *delay, [state] { state->StartAttempt(state->shared_from_this()); });

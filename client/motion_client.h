@@ -10,8 +10,9 @@
 //   channel is TLS and verifies the server against that CA bundle; otherwise it is plaintext.
 // - MotionStream delivers frames with strictly contiguous indices starting at Attached.first_frame.
 //   When the stream breaks with a transient error (UNAVAILABLE, or INTERNAL/UNKNOWN from a reset
-//   connection) it re-attaches after a backoff with from_frame = last delivered + 1, so frames are
-//   neither lost nor repeated (the server retains recent frames for this). Indices the server
+//   connection; also the server's stall timeout, below) it re-attaches after a backoff with
+//   from_frame = last delivered + 1, so frames are neither lost nor repeated (the server retains
+//   recent frames for this). Indices the server
 //   sends that do not continue the sequence are dropped (repeats) or counted as gaps; both are
 //   reported in StreamCounters so callers and tests can verify.
 // - Steering (SetControl, Perturb, Pause, Resume) is thread-safe and never blocks on the network:
@@ -25,8 +26,10 @@
 //   short, never Finish() or destroy the stream from it) or, without a callback, to an internal
 //   bounded queue read with Next(); a full queue stops reading from the network, so the server's
 //   flow control paces an AS_FAST_AS_READ stream to the reader. A reader that takes nothing for
-//   longer than the server's stall timeout (tdbn-server --stall_timeout, 20 s) loses the stream
-//   (DEADLINE_EXCEEDED); the session stays open, so a new Stream from its next frame goes on.
+//   longer than the server's stall timeout (tdbn-server --stall_timeout, 20 s) once the
+//   connection's window is full has its call ended by the server (DEADLINE_EXCEEDED); the stream
+//   sees that when the reader is back and has taken what the connection held, and re-attaches as
+//   after a broken connection, so the reader still gets every frame in order.
 #ifndef TDBN_CLIENT_MOTION_CLIENT_H_
 #define TDBN_CLIENT_MOTION_CLIENT_H_
 

@@ -279,9 +279,9 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
       tdbn::MutexLock lock(&state->mu);
       if (state->call == this) state->call = nullptr;
       delete_now = lifetime_.Done();
-      // A broken connection, and a session left to attach again.
+      // A broken connection (or a reader back from a stall), and a session left to attach again.
       const bool resumable =
-          client::IsTransient(status) &&
+          client::IsResumable(status) &&
           std::find(state->ended.begin(), state->ended.end(), false) != state->ended.end();
       const auto code = static_cast<absl::StatusCode>(status.error_code());
       if (state->done) {

@@ -17,4 +17,12 @@ bool IsTransient(const grpc::Status& status) {
   return false;
 }
 
+bool EndedByStallTimeout(const grpc::Status& status) {
+  return status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
+}
+
+bool IsResumable(const grpc::Status& status) {
+  return IsTransient(status) || EndedByStallTimeout(status);
+}
+
 }  // namespace tdbn::client

@@ -918,6 +918,48 @@ TEST(MotionClientTest, AStreamDroppedWhileAReattachWaitsTakesItsClientWithIt) {
   EXPECT_TRUE(direct->CloseSession(many).ok());
 }
 
+// A pull reader that stops taking frames for longer than the server's stall timeout has its call
+// ended by the server (DEADLINE_EXCEEDED) once the connection's flow-control window is full. Its
+// stream sees that only once the reader is back (no read is outstanding while the queue is full)
+// and has taken what the connection held, and then attaches again from the frame after the last
+// one received: the reader gets every frame, in order. (AS_FAST_AS_READ fills the window within a
+// second; REALTIME's 40 frames a second had not filled it after 45 s, so it is not tried here.)
+TEST(MotionClientTest, APullReaderBackFromALongPauseGoesOnWithoutAGap) {
+  auto models = std::make_unique<server::ModelRepository>();
+  ASSERT_TRUE(models->Add("default", testing::WalkRunModel()).ok());
+  server::ServerOptions server_options;
+  server_options.listen = "127.0.0.1:0";
+  server_options.stall_timeout = absl::Milliseconds(500);
+  auto server = server::TdbnServer::Start(std::move(models), server_options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto client = ConnectTo(absl::StrCat("127.0.0.1:", (*server)->port()));
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_AS_FAST_AS_READ;
+  options.queue_capacity = 16;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  std::optional<ReceivedFrame> first = (*stream)->Next(absl::Seconds(10));
+  ASSERT_TRUE(first.has_value());
+  absl::SleepFor(absl::Seconds(3));
+  auto info = client->GetSession(session);
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_FALSE(info->attached()) << "the server did not end the stalled stream";
+  int64_t expected = first->frame.index() + 1, after_reattach = 0;
+  while (after_reattach < 1000 && expected < 1'000'000) {
+    std::optional<ReceivedFrame> frame = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(frame.has_value()) << "at frame " << expected << ": " << (*stream)->Finish();
+    ASSERT_EQ(frame->frame.index(), expected);
+    ++expected;
+    if ((*stream)->counters().reconnects > 0) ++after_reattach;
+  }
+  EXPECT_EQ(after_reattach, 1000) << "no re-attach by frame " << expected;
+  EXPECT_EQ((*stream)->counters().gaps, 0);
+  EXPECT_TRUE((*stream)->Finish().ok());
+  EXPECT_TRUE(client->CloseSession(session).ok());
+  (*server)->Shutdown(absl::Seconds(5));
+}
+
 TEST(TdbnLoadTest, SessionsPerStreamShareCallsWithoutGaps) {
   Environment& env = Environment::Get();
   Process load(
