@@ -941,19 +941,27 @@ TEST(MotionClientTest, APullReaderBackFromALongPauseGoesOnWithoutAGap) {
   ASSERT_TRUE(stream.ok()) << stream.status();
   std::optional<ReceivedFrame> first = (*stream)->Next(absl::Seconds(10));
   ASSERT_TRUE(first.has_value());
-  absl::SleepFor(absl::Seconds(3));
-  auto info = client->GetSession(session);
-  ASSERT_TRUE(info.ok()) << info.status();
-  EXPECT_FALSE(info->attached()) << "the server did not end the stalled stream";
+  // Away until the server has given up on the call (well under a second in a release build).
+  absl::StatusOr<v1::SessionInfo> info;
+  const absl::Time give_up = absl::Now() + absl::Seconds(60);
+  do {
+    absl::SleepFor(absl::Milliseconds(200));
+    info = client->GetSession(session);
+    ASSERT_TRUE(info.ok()) << info.status();
+  } while (info->attached() && absl::Now() < give_up);
+  ASSERT_FALSE(info->attached()) << "the server did not end the stalled stream";
+  // Every frame the server made before it ended the call, then the re-attach's.
+  const int64_t made = info->next_frame();
   int64_t expected = first->frame.index() + 1, after_reattach = 0;
-  while (after_reattach < 1000 && expected < 1'000'000) {
+  while (after_reattach < 1000 && expected < made + 2000) {
     std::optional<ReceivedFrame> frame = (*stream)->Next(absl::Seconds(10));
     ASSERT_TRUE(frame.has_value()) << "at frame " << expected << ": " << (*stream)->Finish();
     ASSERT_EQ(frame->frame.index(), expected);
     ++expected;
     if ((*stream)->counters().reconnects > 0) ++after_reattach;
   }
-  EXPECT_EQ(after_reattach, 1000) << "no re-attach by frame " << expected;
+  EXPECT_EQ(after_reattach, 1000) << "no re-attach by frame " << expected << " (" << made
+                                  << " made before the server ended the call)";
   EXPECT_EQ((*stream)->counters().gaps, 0);
   EXPECT_TRUE((*stream)->Finish().ok());
   EXPECT_TRUE(client->CloseSession(session).ok());
