@@ -768,10 +768,7 @@ absl::StatusOr<std::unique_ptr<MultiStream>> MotionClient::StreamMany(
   Impl* const impl = impl_.get();  // kept alive by keep_alive as long as the host
   host.stub = impl->stub.get();
   host.prepare = [impl](grpc::ClientContext* context) { impl->Prepare(context, false); };
-  host.run_after = [impl](absl::Duration delay, std::function<void()> task) {
-    return impl->timer.After(delay, std::move(task));
-  };
-  host.cancel = [impl](uint64_t id) { impl->timer.Cancel(id); };
+  host.timer = &impl->timer;
   host.max_reconnect_attempts = impl->options.max_reconnect_attempts;
   host.initial_backoff = impl->options.reconnect_initial_backoff;
   host.max_backoff = impl->options.reconnect_max_backoff;

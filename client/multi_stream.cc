@@ -79,9 +79,9 @@ struct MultiStream::State : std::enable_shared_from_this<MultiStream::State> {
   // Calls not yet deleted. Finish() waits for none to be left, so that a reaction never holds the
   // last reference to the stream and its host (see MotionStream::State::live_attempts).
   int live_calls ABSL_GUARDED_BY(mu) = 0;
-  // The re-attach waiting on the host's thread (0: none). It holds no reference to the stream:
+  // The re-attach waiting on the host's timer (0: none). It holds no reference to the stream:
   // Finish() cancels it, or waits for it if it is running.
-  uint64_t pending_task ABSL_GUARDED_BY(mu) = 0;
+  client::TaskTimer::TaskId reconnect_task ABSL_GUARDED_BY(mu) = 0;
   client::ReconnectBackoff reconnect ABSL_GUARDED_BY(mu);
 
   // Per slot:
@@ -292,13 +292,13 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         // A session ended while the connection was down (its session_ended went with it), and
         // attach_many is all or nothing: find which, and go on with the others.
         const absl::Status why(code, status.error_message());
-        state->pending_task = state->host.run_after(absl::ZeroDuration(), [state, why] {
+        state->reconnect_task = state->host.timer->After(absl::ZeroDuration(), [state, why] {
           state->DropGoneAndStartCall(state->shared_from_this(), why);
         });
       } else if (const std::optional<absl::Duration> delay =
                      resumable ? state->reconnect.NextDelay() : std::nullopt) {
-        state->pending_task =
-            state->host.run_after(*delay, [state] { state->StartCall(state->shared_from_this()); });
+        state->reconnect_task = state->host.timer->After(
+            *delay, [state] { state->StartCall(state->shared_from_this()); });
       } else if (resumable && state->reconnect.max_attempts() > 0) {
         state->Finalize(absl::Status(
             code,
@@ -482,7 +482,7 @@ void MultiStream::State::StartCall(const std::shared_ptr<State>& self) {
   Call* started = nullptr;
   {
     tdbn::MutexLock lock(&mu);
-    pending_task = 0;
+    reconnect_task = 0;
     if (done) return;
     // Finishing, or nothing left to attach: every session ended or has all its frames.
     if (finishing || settled == n) {
@@ -523,7 +523,7 @@ void MultiStream::State::DropGoneAndStartCall(const std::shared_ptr<State>& self
   std::vector<uint32_t> open;
   {
     tdbn::MutexLock lock(&mu);
-    pending_task = 0;
+    reconnect_task = 0;
     if (done) return;
     for (int s = 0; s < n; ++s) {
       if (!ended[s]) open.push_back(static_cast<uint32_t>(s));
@@ -593,7 +593,7 @@ absl::Status MultiStream::State::Send(uint32_t slot, StreamRequest request) {
 
 absl::Status MultiStream::State::Finish() {
   Call::Action action;
-  uint64_t reattach = 0;
+  client::TaskTimer::TaskId reconnect = 0;
   {
     tdbn::MutexLock lock(&mu);
     finishing = true;
@@ -602,11 +602,11 @@ absl::Status MultiStream::State::Finish() {
     } else {
       Finalize(absl::OkStatus());  // between calls: the pending re-attach finds it done
     }
-    reattach = pending_task;  // finishing: none is scheduled after this one
+    reconnect = reconnect_task;  // finishing: none is scheduled after this one
   }
   Call::Perform(action);
   // A re-attach still waiting is dropped; one already running finds the stream finishing.
-  if (reattach != 0) host.cancel(reattach);
+  host.timer->Cancel(reconnect);
   tdbn::MutexLock lock(&mu);
   while (!done || live_calls > 0) cv.Wait(&mu);
   return final_status;

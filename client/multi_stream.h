@@ -45,6 +45,7 @@
 #include "absl/status/status.h"
 #include "absl/time/time.h"
 #include "client/motion_client.h"
+#include "client/task_timer.h"
 #include "tdbn/v1/motion_service.grpc.pb.h"
 
 namespace tdbn {
@@ -75,14 +76,10 @@ class MultiStream;
 namespace internal {
 // What a MotionClient lends its streams: the stub and call metadata, and a thread to wait on.
 struct MultiStreamHost {
-  std::shared_ptr<void> keep_alive;  // owns the stub and run_after's thread
+  std::shared_ptr<void> keep_alive;  // owns the stub and the timer
   v1::MotionService::Stub* stub = nullptr;
   std::function<void(grpc::ClientContext*)> prepare;  // adds the call's metadata
-  // Runs `task` after `delay` on a thread that may block briefly (never a gRPC thread), and
-  // returns an id for `cancel`.
-  std::function<uint64_t(absl::Duration delay, std::function<void()> task)> run_after;
-  // Drops the task if it has not started, waits for it if it is running (client/task_timer.h).
-  std::function<void(uint64_t id)> cancel;
+  client::TaskTimer* timer = nullptr;  // runs the re-attaches (a thread that may block briefly)
   int max_reconnect_attempts = 0;
   absl::Duration initial_backoff, max_backoff;
 };

@@ -57,15 +57,7 @@ void TaskTimer::Await(TaskId id) {
   if (id == 0) return;
   std::unique_lock<std::mutex> lock(loop_->mu);
   if (OnTimerThread()) {
-    std::function<void()> task = loop_->TakeLocked(id);
-    if (!task) return;
-    loop_->running.push_back(id);
-    lock.unlock();
-    task();
-    task = nullptr;
-    lock.lock();
-    loop_->running.erase(std::find(loop_->running.begin(), loop_->running.end(), id));
-    loop_->finished.notify_all();
+    if (std::function<void()> task = loop_->TakeLocked(id)) RunLocked(*loop_, lock, id, task);
     return;
   }
   loop_->finished.wait(lock, [&] {
@@ -93,6 +85,17 @@ bool TaskTimer::Loop::RunningLocked(TaskId id) const {
   return std::find(running.begin(), running.end(), id) != running.end();
 }
 
+void TaskTimer::RunLocked(Loop& loop, std::unique_lock<std::mutex>& lock, TaskId id,
+                          std::function<void()>& task) {
+  loop.running.push_back(id);
+  lock.unlock();
+  task();
+  task = nullptr;  // drop captured references outside the lock, before saying it returned
+  lock.lock();
+  loop.running.pop_back();  // innermost: a task it ran inside (Await) has returned already
+  loop.finished.notify_all();
+}
+
 void TaskTimer::Run(Loop& loop) {
   std::unique_lock<std::mutex> lock(loop.mu);
   while (!loop.stop) {
@@ -111,13 +114,7 @@ void TaskTimer::Run(Loop& loop) {
     const TaskId id = first->first.second;
     std::function<void()> task = std::move(first->second);
     loop.tasks.erase(first);
-    loop.running.push_back(id);
-    lock.unlock();
-    task();
-    task = nullptr;  // drop captured references outside the lock, before saying it returned
-    lock.lock();
-    loop.running.pop_back();
-    loop.finished.notify_all();
+    RunLocked(loop, lock, id, task);
   }
   // Tasks never run are destroyed outside the lock: they may hold references.
   auto left = std::move(loop.tasks);

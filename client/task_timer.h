@@ -64,6 +64,10 @@ class TaskTimer {
   };
 
   static void Run(Loop& loop);
+  // Runs `task` with `lock` released, as `id` in `loop.running` until it has returned and its
+  // captures are destroyed; then wakes those waiting in Cancel and Await.
+  static void RunLocked(Loop& loop, std::unique_lock<std::mutex>& lock, TaskId id,
+                        std::function<void()>& task);
 
   const std::shared_ptr<Loop> loop_;
   std::thread thread_;

@@ -142,6 +142,17 @@ ClientOptions KeepaliveThrough(const testing::TcpProxy& proxy) {
   return options;
 }
 
+// Through `proxy`, re-attaching up to `attempts` times, the first after `first_backoff`.
+ClientOptions ReattachingThrough(const testing::TcpProxy& proxy, int attempts,
+                                 absl::Duration first_backoff) {
+  ClientOptions options;
+  options.target = absl::StrCat("127.0.0.1:", proxy.port());
+  options.max_reconnect_attempts = attempts;
+  options.reconnect_initial_backoff = first_backoff;
+  options.reconnect_max_backoff = std::max(options.reconnect_max_backoff, first_backoff);
+  return options;
+}
+
 TEST(MotionClientTest, DescribesTheModel) {
   auto client = ConnectTo(Environment::Get().in_process_address());
   auto models = client->ListModels();
@@ -690,11 +701,7 @@ TEST(MotionClientTest, StreamManyReconnectsThroughAConnectionThatWentSilent) {
 // ends UNAVAILABLE, saying so.
 TEST(MotionClientTest, StreamManyGivesUpWhenTheServerStaysAway) {
   auto proxy = std::make_unique<testing::TcpProxy>(Environment::Get().in_process->port());
-  ClientOptions options;
-  options.target = absl::StrCat("127.0.0.1:", proxy->port());
-  options.max_reconnect_attempts = 2;
-  options.reconnect_initial_backoff = absl::Milliseconds(20);
-  auto client = MotionClient::Connect(options);
+  auto client = MotionClient::Connect(ReattachingThrough(*proxy, 2, absl::Milliseconds(20)));
   ASSERT_TRUE(client.ok()) << client.status();
   const std::vector<std::string> sessions = {CreateSession(**client)};
   SlotIndices got(1);
@@ -829,16 +836,11 @@ TEST(MotionClientTest, StreamManyGoesOnWithoutASessionClosedWhileItReconnected) 
   EXPECT_TRUE(direct->CloseSession(sessions[0]).ok());
 }
 
-// The stream and then the client destroyed while a re-attach waits for its backoff: the pending
-// task then holds the last reference to the client, whose timer thread it runs on (run under
-// AddressSanitizer by scripts/sanitize.sh asan).
+// The stream and then the client destroyed while a re-attach waits for its backoff, and the
+// re-attach's time passing after (run under AddressSanitizer by scripts/sanitize.sh asan).
 TEST(MotionClientTest, DestroyingTheClientWhileAReattachWaitsIsSafe) {
   testing::TcpProxy proxy(Environment::Get().in_process->port());
-  ClientOptions options;
-  options.target = absl::StrCat("127.0.0.1:", proxy.port());
-  options.max_reconnect_attempts = 3;
-  options.reconnect_initial_backoff = absl::Milliseconds(300);
-  auto client = MotionClient::Connect(options);
+  auto client = MotionClient::Connect(ReattachingThrough(proxy, 3, absl::Milliseconds(300)));
   ASSERT_TRUE(client.ok()) << client.status();
   const std::string session = CreateSession(**client);
   SlotIndices got(1);
@@ -881,13 +883,8 @@ bool TimerThreadsBecome(int want, absl::Duration limit) {
 // not when the backoff is over on the timer's thread, which would destroy it there.
 TEST(MotionClientTest, AStreamDroppedWhileAReattachWaitsTakesItsClientWithIt) {
   testing::TcpProxy proxy(Environment::Get().in_process->port());
-  ClientOptions options;
-  options.target = absl::StrCat("127.0.0.1:", proxy.port());
-  options.max_reconnect_attempts = 3;
-  options.reconnect_initial_backoff = absl::Seconds(30);
-  options.reconnect_max_backoff = absl::Seconds(30);
   const int before = TimerThreads();
-  auto client = MotionClient::Connect(options);
+  auto client = MotionClient::Connect(ReattachingThrough(proxy, 3, absl::Seconds(30)));
   ASSERT_TRUE(client.ok()) << client.status();
   EXPECT_EQ(TimerThreads(), before + 1);
   const std::string one = CreateSession(**client), many = CreateSession(**client);
