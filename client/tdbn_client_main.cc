@@ -18,7 +18,6 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -691,7 +690,7 @@ static int RunMain(int argc, char** argv) {
       "--bvh F --csv F --pacing realtime|fast --seed N --interactive --session ID] | steer "
       "--session ID [--at_frame N] CONTROL | session --session ID [--server host:port --token T "
       "--tls_ca F]");
-  std::vector<char*> args = absl::ParseCommandLine(argc, argv);
+  const std::vector<std::string> args = tdbn::cli::ParseCommandLine(argc, argv);
   const std::string command = args.size() >= 2 ? args[1] : "";
   if (absl::Status s = tdbn::CheckConnectionFlags(); !s.ok()) return UsageError(s.message());
   if (command == "steer") return RunSteer(std::vector<std::string>(args.begin() + 2, args.end()));

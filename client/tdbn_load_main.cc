@@ -17,7 +17,6 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -63,20 +62,6 @@ struct StreamRecord {
 
 double CpuSeconds(const timeval& t) { return t.tv_sec + t.tv_usec / 1e6; }
 
-// Lets `--switch-every 2s` mean `--switch_every=2s` (absl flag names cannot contain '-').
-std::vector<std::string> NormalizeFlagNames(int argc, char** argv) {
-  std::vector<std::string> out;
-  for (int i = 0; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a.rfind("--", 0) == 0) {
-      const size_t end = std::min(a.find('='), a.size());
-      std::replace(a.begin() + 2, a.begin() + static_cast<std::ptrdiff_t>(end), '-', '_');
-    }
-    out.push_back(std::move(a));
-  }
-  return out;
-}
-
 }  // namespace
 
 static int RunMain(int argc, char** argv) {
@@ -85,11 +70,7 @@ static int RunMain(int argc, char** argv) {
       "tdbn-load --sessions N --seconds S [--pacing realtime|fast] [--switch-every 2s] "
       "[--model default] [--connections 4] [--sessions-per-stream K] [--json] [--server "
       "host:port]");
-  std::vector<std::string> normalized = NormalizeFlagNames(argc, argv);
-  std::vector<char*> normalized_argv;
-  for (std::string& a : normalized) normalized_argv.push_back(a.data());
-  std::vector<char*> rest =
-      absl::ParseCommandLine(static_cast<int>(normalized_argv.size()), normalized_argv.data());
+  const std::vector<std::string> rest = tdbn::cli::ParseCommandLine(argc, argv);
   if (rest.size() != 1) {
     std::fprintf(stderr, "%s\n", absl::ProgramUsageMessage().data());
     return 2;

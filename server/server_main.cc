@@ -6,7 +6,6 @@
 #include <cstdlib>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
@@ -74,7 +73,7 @@ void Log(const std::string& line) {
 static int RunMain(int argc, char** argv) {
   tdbn::cli::UseReleaseMutexSettings();
   tdbn::cli::SetUsage("tdbn-server --models DIR [--listen 0.0.0.0:50051] ...");
-  absl::ParseCommandLine(argc, argv);
+  tdbn::cli::ParseCommandLine(argc, argv);
 
   // Signals are taken synchronously by this thread (sigwait); every other thread blocks them.
   sigset_t signals;

@@ -36,6 +36,32 @@ TEST(UsageTest, PathsAreShownFromTheRepositoryTop) {
   EXPECT_EQ(RepositoryRelative("client/tdbn_load_main.cc", ""), "client/tdbn_load_main.cc");
 }
 
+TEST(UsageTest, DashedFlagNamesAreUnderscoredUpToTheEndOfFlags) {
+  EXPECT_EQ(
+      UnderscoreFlagNames({"tdbn-load", "--switch-every", "2s", "--sessions-per-stream=4", "--json",
+                           "-x-y", "a-b", "--", "--not-a-flag"}),
+      std::vector<std::string>({"tdbn-load", "--switch_every", "2s", "--sessions_per_stream=4",
+                                "--json", "-x-y", "a-b", "--", "--not-a-flag"}));
+  // A value after '=' keeps its dashes; argv[0] is never touched.
+  EXPECT_EQ(UnderscoreFlagNames({"--my-prog", "--server=my-host:1"}),
+            std::vector<std::string>({"--my-prog", "--server=my-host:1"}));
+}
+
+TEST(UsageTest, HelpRequestsAreFoundBeforeTheEndOfFlags) {
+  using Kind = HelpRequest::Kind;
+  EXPECT_EQ(FindHelpRequest({"p", "--models", "m"}).kind, Kind::kNone);
+  EXPECT_EQ(FindHelpRequest({"--help"}).kind, Kind::kNone);  // argv[0]
+  EXPECT_EQ(FindHelpRequest({"p", "--", "--help"}).kind, Kind::kNone);
+  EXPECT_EQ(FindHelpRequest({"p", "--helpon=x"}).kind, Kind::kNone);  // left to abseil
+  EXPECT_EQ(FindHelpRequest({"p", "stream", "--help"}).kind, Kind::kOwn);
+  EXPECT_EQ(FindHelpRequest({"p", "-help"}).kind, Kind::kOwn);
+  EXPECT_EQ(FindHelpRequest({"p", "--helpshort"}).kind, Kind::kOwn);
+  EXPECT_EQ(FindHelpRequest({"p", "--helpfull"}).kind, Kind::kAll);
+  const HelpRequest match = FindHelpRequest({"p", "--help=tls"});
+  EXPECT_EQ(match.kind, Kind::kAll);
+  EXPECT_EQ(match.match, "tls");
+}
+
 struct Program {
   std::string path;                // under the build tree
   std::vector<std::string> flags;  // some of its own flags, which --help must list
@@ -60,8 +86,9 @@ TEST(UsageTest, HelpListsEachProgramsOwnFlags) {
     if (!std::filesystem::exists(binary)) continue;  // not built in this configuration
     ++found;
     testing::Subprocess help({binary, "--help"}, out);
-    help.Wait(std::chrono::seconds(20));
-    const std::string text = help.Stdout() + help.Stderr();
+    // Help asked for is not an error (abseil's own --help exits 1).
+    EXPECT_EQ(help.Wait(std::chrono::seconds(20)), 0) << program.path << ": " << help.Stderr();
+    const std::string text = help.Stdout();
     EXPECT_THAT(text, Not(HasSubstr("No flags matched"))) << program.path;
     for (const std::string& flag : program.flags) {
       EXPECT_THAT(text, HasSubstr(flag + " (")) << program.path << " --help:\n" << text;
@@ -72,6 +99,27 @@ TEST(UsageTest, HelpListsEachProgramsOwnFlags) {
         << text;
   }
   EXPECT_GE(found, 1) << "no program found under " << testing::BinaryDir();
+}
+
+// --help=SUBSTRING keeps only the flags that mention it, and a dashed spelling of a flag sets it
+// (the unknown-flag error would exit 1 before the usage check's exit 2).
+TEST(UsageTest, HelpMatchesASubstringAndDashedFlagsParse) {
+  const std::string server = testing::BinaryDir() + "/server/tdbn-server";
+  const std::string load = testing::BinaryDir() + "/client/tdbn-load";
+  if (!std::filesystem::exists(server) || !std::filesystem::exists(load)) {
+    GTEST_SKIP() << "the programs are not built in this configuration";
+  }
+  const std::filesystem::path out = std::filesystem::path(::testing::TempDir()) / "cli_match";
+  std::filesystem::create_directories(out);
+  testing::Subprocess help({server, "--help=tls_"}, out);
+  EXPECT_EQ(help.Wait(std::chrono::seconds(20)), 0) << help.Stderr();
+  EXPECT_THAT(help.Stdout(), HasSubstr("--tls_cert ("));
+  EXPECT_THAT(help.Stdout(), HasSubstr("--tls_reload_interval ("));
+  EXPECT_THAT(help.Stdout(), Not(HasSubstr("--models (")));
+
+  testing::Subprocess dashed({load, "--sessions-per-stream", "4", "--switch-every=-1s"}, out);
+  EXPECT_EQ(dashed.Wait(std::chrono::seconds(20)), 2) << dashed.Stderr();
+  EXPECT_THAT(dashed.Stderr(), HasSubstr("--switch_every must be >= 0"));
 }
 
 struct Mistake {

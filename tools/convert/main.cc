@@ -6,7 +6,6 @@
 #include <string>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
@@ -135,9 +134,9 @@ int main(int argc, char** argv) {
       "  tdbn-convert --asf S.asf --amc M.amc --out M.bvh [--fps 40] [--frames A:B] [--scale s]\n"
       "  tdbn-convert --asf S.asf --amc M.amc --out M.csv [--fps 40]   (59 joint angles)\n"
       "  tdbn-convert --asf S.asf --amc M.amc --out M.amc --frames A:B [--fps 40]");
-  std::vector<char*> rest = absl::ParseCommandLine(argc, argv);
+  const std::vector<std::string> rest = tdbn::cli::ParseCommandLine(argc, argv);
   if (rest.size() > 1) {
-    std::fprintf(stderr, "tdbn-convert: unexpected argument '%s'\n", rest[1]);
+    std::fprintf(stderr, "tdbn-convert: unexpected argument '%s'\n", rest[1].c_str());
     return 2;
   }
   absl::Status status = tdbn::Run();

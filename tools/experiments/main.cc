@@ -7,7 +7,6 @@
 #include <string>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_format.h"
 #include "core/io/model_file.h"
@@ -38,7 +37,7 @@ ABSL_FLAG(bool, plots, true, "render PNGs with gnuplot (scripts and data are alw
 int main(int argc, char** argv) {
   tdbn::cli::SetUsage(
       "tdbn-experiments --model M.tdbn --out DIR [--quick] [--seed N] [--data data/cmu]");
-  absl::ParseCommandLine(argc, argv);
+  tdbn::cli::ParseCommandLine(argc, argv);
   const std::string model_path = absl::GetFlag(FLAGS_model);
   const std::string out_dir = absl::GetFlag(FLAGS_out);
   if (model_path.empty() || out_dir.empty()) {

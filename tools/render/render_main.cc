@@ -7,7 +7,6 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
@@ -49,7 +48,7 @@ struct Segment {
 
 int main(int argc, char** argv) {
   tdbn::cli::SetUsage("tdbn-render --bvh M.bvh --out M.png [--step N] [--segments ...]");
-  const std::vector<char*> positional = absl::ParseCommandLine(argc, argv);
+  const std::vector<std::string> positional = tdbn::cli::ParseCommandLine(argc, argv);
   if (positional.size() > 1) {
     return UsageError(absl::StrCat("unexpected argument '", positional[1],
                                    "' (everything is a flag: --bvh, --out, ...)"));

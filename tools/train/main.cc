@@ -5,7 +5,6 @@
 // so a failed or interrupted run never leaves a partial model.
 #include <unistd.h>
 
-#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -14,7 +13,6 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -46,17 +44,7 @@ int Fail(const absl::Status& status) {
 int main(int argc, char** argv) {
   tdbn::cli::SetUsage(
       "trains a Temporal DBN: tdbn-train --recipe R --out M.tdbn [--seed N] [--epochs-scale F]");
-  // Accept --epochs-scale as well as absl's --epochs_scale spelling.
-  std::vector<std::string> args(argv, argv + argc);
-  std::vector<char*> arg_ptrs;
-  for (std::string& arg : args) {
-    if (arg.size() > 2 && arg.compare(0, 2, "--") == 0) {
-      std::replace(arg.begin() + 2, std::find(arg.begin(), arg.end(), '='), '-', '_');
-    }
-    arg_ptrs.push_back(arg.data());
-  }
-  std::vector<char*> positional =
-      absl::ParseCommandLine(static_cast<int>(arg_ptrs.size()), arg_ptrs.data());
+  const std::vector<std::string> positional = tdbn::cli::ParseCommandLine(argc, argv);
   if (positional.size() > 1) {
     return Fail(absl::InvalidArgumentError(absl::StrCat("unexpected argument ", positional[1])));
   }
