@@ -113,8 +113,9 @@ struct MultiStream::State : std::enable_shared_from_this<MultiStream::State> {
   }
 
   void StartCall(const std::shared_ptr<State>& self);
-  // After a re-attach failed NOT_FOUND: reports the sessions that are gone (GetSession, blocking)
-  // as ended and attaches the others again; ends the stream with `why` if none is.
+  // After a re-attach failed NOT_FOUND: reports the sessions that are gone (a GetSession for each,
+  // all in flight at once, waited for here) as ended and attaches the others again; ends the
+  // stream with `why` if none is.
   void DropGoneAndStartCall(const std::shared_ptr<State>& self, const absl::Status& why);
   absl::Status Send(uint32_t slot, StreamRequest request);
   absl::Status Finish();
@@ -529,25 +530,65 @@ void MultiStream::State::DropGoneAndStartCall(const std::shared_ptr<State>& self
       if (!ended[s]) open.push_back(static_cast<uint32_t>(s));
     }
   }
-  std::vector<std::pair<uint32_t, absl::Status>> gone;
-  for (const uint32_t slot : open) {
+  // One GetSession per open session, all in flight together under one deadline: asked one after
+  // another, a hundred sessions held the timer thread (every other stream's re-attach waits
+  // behind it) for a hundred round trips.
+  struct Probe {
     grpc::ClientContext context;
-    host.prepare(&context);
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
     v1::GetSessionRequest request;
-    request.set_session_id(session_ids[slot]);
     v1::GetSessionResponse response;
-    const grpc::Status status = host.stub->GetSession(&context, request, &response);
-    if (status.error_code() == grpc::StatusCode::NOT_FOUND) {
-      gone.emplace_back(slot,
-                        absl::NotFoundError(absl::StrCat(
-                            "session ", session_ids[slot],
-                            " ended while the stream was reconnecting: ", status.error_message())));
+    grpc::Status status;
+  };
+  std::deque<Probe> probes;  // stable addresses for the calls
+  tdbn::Mutex probes_mu;
+  tdbn::CondVar probe_done;
+  size_t pending = open.size();
+  const auto deadline = std::chrono::system_clock::now() + std::chrono::seconds(5);
+  for (const uint32_t slot : open) {
+    Probe& probe = probes.emplace_back();
+    host.prepare(&probe.context);
+    probe.context.set_deadline(deadline);
+    probe.request.set_session_id(session_ids[slot]);
+  }
+  for (Probe& probe : probes) {
+    host.stub->async()->GetSession(
+        &probe.context, &probe.request, &probe.response,
+        [&probe, &probes_mu, &probe_done, &pending](grpc::Status status) {
+          tdbn::MutexLock lock(&probes_mu);
+          probe.status = std::move(status);
+          // Under the lock: the waiter's locals go once it sees 0.
+          if (--pending == 0) probe_done.SignalAll();
+        });
+  }
+  {
+    tdbn::MutexLock lock(&probes_mu);
+    while (pending > 0) probe_done.Wait(&probes_mu);
+  }
+  std::vector<std::pair<uint32_t, absl::Status>> gone;
+  bool unanswered = false;  // the connection broke again, or the server did not answer in time
+  for (size_t i = 0; i < open.size(); ++i) {
+    const uint32_t slot = open[i];
+    unanswered |= client::IsTransient(probes[i].status) ||
+                  probes[i].status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
+    if (probes[i].status.error_code() == grpc::StatusCode::NOT_FOUND) {
+      gone.emplace_back(
+          slot, absl::NotFoundError(absl::StrCat("session ", session_ids[slot],
+                                                 " ended while the stream was reconnecting: ",
+                                                 probes[i].status.error_message())));
     }
   }
   {
     tdbn::MutexLock lock(&mu);
     if (done) return;
+    if (gone.empty() && unanswered) {
+      // Nothing learnt: attach again after the backoff, which asks again if it fails NOT_FOUND.
+      if (const std::optional<absl::Duration> delay = reconnect.NextDelay()) {
+        State* state = this;
+        reconnect_task =
+            host.timer->After(*delay, [state] { state->StartCall(state->shared_from_this()); });
+        return;
+      }
+    }
     if (gone.empty()) {  // none is gone: the NOT_FOUND was about something else
       Finalize(
           absl::Status(why.code(), absl::StrCat("StreamMotion(attach_many): ", why.message())));
