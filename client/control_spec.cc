@@ -168,6 +168,16 @@ absl::StatusOr<double> ParseSeconds(absl::string_view text) {
 absl::StatusOr<std::vector<ScheduledControl>> ParseControlSchedule(absl::string_view text) {
   std::vector<ScheduledControl> schedule;
   if (absl::StripAsciiWhitespace(text).empty()) return schedule;
+  if (!absl::StrContains(text, ':')) {  // no time anywhere: one control for the whole stream
+    absl::StatusOr<ControlSpec> control = ParseControlSpec(text);
+    if (!control.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("'", text, "': ", control.status().message(),
+                       " (a schedule's entries are TIME:CONTROL, e.g. 0s:walk,4s:run)"));
+    }
+    schedule.push_back({0, *std::move(control)});
+    return schedule;
+  }
   int position = 0;
   for (absl::string_view entry : absl::StrSplit(text, ',')) {
     ++position;

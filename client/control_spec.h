@@ -46,7 +46,7 @@ struct ScheduledControl {
 
 // "0s:walk,4s:run,8s:bend" (also "500ms:...", "1.5:..." = seconds, "6s:gait=0.5",
 // "9s:walk=0.5+run=0.5"). Times must be finite, >= 0 and strictly increasing. An empty text is an
-// empty schedule.
+// empty schedule; a text with no ':' is one control from 0 s on ("run", "walk=0.5,run=0.5").
 absl::StatusOr<std::vector<ScheduledControl>> ParseControlSchedule(absl::string_view text);
 
 // The frame each entry of `schedule` applies from, for a model at `fps` whose stream starts at

@@ -42,7 +42,8 @@ ABSL_FLAG(double, seconds, 12,
           "quit); at most 3600 with --csv/--bvh, which keep every frame in memory");
 ABSL_FLAG(std::string, control, "",
           "Control schedule, e.g. \"0s:walk,4s:run,8s:bend\": each switch is scheduled on the "
-          "server for its frame (time x fps), so it lands there with either pacing");
+          "server for its frame (time x fps), so it lands there with either pacing; a control "
+          "without a time (\"run\", \"gait=0.4\") holds for the whole stream");
 ABSL_FLAG(std::string, bvh, "",
           "Write the stream as BVH to this file, once it has completed: a stream that fails or is "
           "interrupted (SIGINT/SIGTERM) writes nothing and leaves an existing file as it was");

@@ -95,6 +95,21 @@ TEST(ParseControlScheduleTest, GaitAndMixEntries) {
   EXPECT_TRUE(ParseControlSchedule("")->empty());
 }
 
+// `--control run` streams a run: a text without any time is one control from the start.
+TEST(ParseControlScheduleTest, AControlWithoutATimeAppliesFromTheStart) {
+  EXPECT_THAT(*ParseControlSchedule("run"),
+              ::testing::ElementsAre(ScheduledControl{0.0, ControlSpec::Named("run")}));
+  EXPECT_THAT(*ParseControlSchedule(" gait=0.4 "),
+              ::testing::ElementsAre(ScheduledControl{0.0, ControlSpec::Gait(0.4f)}));
+  // Outside a timed schedule ',' separates a mix's terms, as ParseControlSpec takes them.
+  EXPECT_THAT(*ParseControlSchedule("walk=0.5,run=0.5"),
+              ::testing::ElementsAre(
+                  ScheduledControl{0.0, ControlSpec::Mix({{"walk", 0.5f}, {"run", 0.5f}})}));
+  const absl::Status bad = ParseControlSchedule("walk run").status();
+  EXPECT_EQ(bad.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(bad.message(), HasSubstr("TIME:CONTROL"));
+}
+
 TEST(ParseControlScheduleTest, RejectsBadSchedulesWithPosition) {
   EXPECT_THAT(ParseControlSchedule("0s:walk,4s:run,2s:bend").status().message(),
               HasSubstr("entry 3"));
