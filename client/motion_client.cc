@@ -237,7 +237,7 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
       read_ = read_arena_.Next();
       // Finishing (max_frames reached), frames are dropped, and a read must be outstanding to
       // see the call end, full queue or not.
-      if (state_->options.on_frame || state_->finishing ||
+      if (state_->options.on_frame || state_->finishing || state_->options.drop_oldest_when_full ||
           state_->queue.size() < state_->options.queue_capacity) {
         read_again = read_;
       } else {
@@ -346,6 +346,10 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
             if (*delivered == deliver_.size()) deliver_.emplace_back();
             received = &deliver_[(*delivered)++];
           } else {
+            if (s.options.drop_oldest_when_full && s.queue.size() >= s.options.queue_capacity) {
+              s.queue.pop_front();
+              ++c.dropped_oldest;
+            }
             received = &s.queue.emplace_back();
           }
           received->arrival_ns = now;

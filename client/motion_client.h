@@ -25,8 +25,9 @@
 // - Frames go either to a callback (called on a gRPC thread, one call at a time per stream; keep it
 //   short, never Finish() or destroy the stream from it) or, without a callback, to an internal
 //   bounded queue read with Next(); a full queue stops reading from the network, so the server's
-//   flow control paces an AS_FAST_AS_READ stream to the reader. A reader that takes nothing for
-//   longer than the server's stall timeout (tdbn-server --stall_timeout, 20 s) once the
+//   flow control paces an AS_FAST_AS_READ stream to the reader (or, with
+//   StreamOptions::drop_oldest_when_full, drops its oldest frame and reads on). A reader that takes
+//   nothing for longer than the server's stall timeout (tdbn-server --stall_timeout, 20 s) once the
 //   connection's window is full has its call ended by the server (DEADLINE_EXCEEDED); the stream
 //   sees that when the reader is back and has taken what the connection held, and re-attaches as
 //   after a broken connection, so the reader still gets every frame in order.
@@ -68,10 +69,13 @@ struct ClientOptions {
 
 // What a stream saw: the library's own accounting (not the server's).
 struct StreamCounters {
-  int64_t frames = 0;        // delivered
-  int64_t gaps = 0;          // frames missing between delivered indices (should stay 0)
-  int64_t repeats = 0;       // frames received again and dropped (should stay 0)
-  int64_t reconnects = 0;    // successful re-attaches
+  int64_t frames = 0;      // delivered
+  int64_t gaps = 0;        // frames missing between delivered indices (should stay 0)
+  int64_t repeats = 0;     // frames received again and dropped (should stay 0)
+  int64_t reconnects = 0;  // successful re-attaches
+  // Pull mode with StreamOptions::drop_oldest_when_full: frames counted in `frames` that the
+  // reader never took, because newer ones pushed them out of the full queue.
+  int64_t dropped_oldest = 0;
   int64_t first_frame = -1;  // index of the first delivered frame
   int64_t next_frame = 0;    // index expected next
 
@@ -115,6 +119,12 @@ struct StreamOptions {
   uint32_t max_frames_per_chunk = 0;  // 0 = the server's default
   int64_t max_frames = 0;             // > 0: end the stream (status OK) after this many frames
   size_t queue_capacity = 512;        // pull mode only
+  // Pull mode: a full queue drops its oldest frame for each new one instead of pausing reads, so
+  // a reader that was away (a renderer's hitch, a game in the background) gets the newest frames,
+  // not a backlog of up to the connection's window (seconds to minutes of REALTIME frames), and
+  // the server never sees it stall. Off: every frame is delivered, and a full queue paces an
+  // AS_FAST_AS_READ stream to its reader.
+  bool drop_oldest_when_full = false;
   // Called with every frame, in index order, on a gRPC thread. Unset = pull mode (Next()).
   std::function<void(const ReceivedFrame&)> on_frame;
   // Called once when the stream has ended for good (after the last on_frame), on the client's

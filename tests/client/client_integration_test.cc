@@ -965,6 +965,41 @@ TEST(MotionClientTest, APullReaderBackFromALongPauseGoesOnWithoutAGap) {
   (*server)->Shutdown(absl::Seconds(5));
 }
 
+// A REALTIME pull reader away for 1.5 s with drop_oldest_when_full: back, it gets the newest
+// frames the queue kept, not the first of the backlog, and goes on from there without a gap.
+TEST(MotionClientTest, APullReaderThatDropsTheOldestGetsTheNewestFramesWhenBack) {
+  auto client = ConnectTo(Environment::Get().in_process_address());
+  const std::string session = CreateSession(*client);
+  StreamOptions options;
+  options.pacing = v1::PACING_REALTIME;
+  options.queue_capacity = 8;
+  options.drop_oldest_when_full = true;
+  auto stream = client->Stream(session, options);
+  ASSERT_TRUE(stream.ok()) << stream.status();
+  std::optional<ReceivedFrame> first = (*stream)->Next(absl::Seconds(10));
+  ASSERT_TRUE(first.has_value());
+  absl::SleepFor(absl::Milliseconds(1500));  // 60 frames at 40 fps
+  const StreamCounters away = (*stream)->counters();
+  std::optional<ReceivedFrame> back = (*stream)->Next(absl::Seconds(10));
+  ASSERT_TRUE(back.has_value());
+  // The queue held the 8 newest when the reader came back (a frame or two may have come since).
+  EXPECT_GE(back->frame.index(), away.next_frame - 8);
+  EXPECT_GE(back->frame.index(), first->frame.index() + 40);
+  EXPECT_GE(away.dropped_oldest, 40);
+  int64_t expected = back->frame.index() + 1;
+  for (int i = 0; i < 20; ++i) {
+    std::optional<ReceivedFrame> frame = (*stream)->Next(absl::Seconds(10));
+    ASSERT_TRUE(frame.has_value());
+    EXPECT_EQ(frame->frame.index(), expected++);
+  }
+  const StreamCounters counters = (*stream)->counters();
+  EXPECT_EQ(counters.gaps, 0);
+  EXPECT_EQ(counters.repeats, 0);
+  EXPECT_EQ(counters.dropped_oldest, back->frame.index() - first->frame.index() - 1);
+  EXPECT_TRUE((*stream)->Finish().ok());
+  EXPECT_TRUE(client->CloseSession(session).ok());
+}
+
 TEST(TdbnLoadTest, SessionsPerStreamShareCallsWithoutGaps) {
   Environment& env = Environment::Get();
   Process load(
