@@ -10,11 +10,15 @@
 #include <openssl/pem.h>
 #include <openssl/x509.h>
 #include <sched.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -73,6 +77,22 @@ absl::Status CheckListenAddress(absl::string_view listen) {
                                               "\" is not a number in [0, 65535]"));
   }
   return absl::OkStatus();
+}
+
+// Whether a server answers on the unix socket at `path`: gRPC unlinks the path before it binds,
+// so a second server on it would silently take new clients from the first one, which keeps
+// serving only those it has. A leftover file nobody listens on (a killed server's) is fine.
+bool UnixSocketAnswers(const std::string& path) {
+  sockaddr_un address{};
+  if (path.size() >= sizeof address.sun_path) return false;  // gRPC names that error itself
+  address.sun_family = AF_UNIX;
+  path.copy(address.sun_path, path.size());
+  const int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return false;
+  const bool answers =
+      connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
+  close(fd);
+  return answers;
 }
 
 // No passphrase prompt on the terminal for an encrypted key: gRPC could not use one either.
@@ -289,11 +309,20 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   } else {
     creds = grpc::InsecureServerCredentials();
   }
+  // gRPC sets SO_REUSEPORT by default: a second server on a port in use then "listens" too, and
+  // the kernel deals new connections between two processes whose sessions are their own.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  if (absl::StartsWith(options.listen, "unix:") &&
+      UnixSocketAnswers(options.listen.substr(std::string_view("unix:").size()))) {
+    return absl::UnavailableError(
+        absl::StrCat("cannot listen on ", options.listen, ": a server is listening there"));
+  }
   builder.AddListeningPort(options.listen, creds, &s->port_);
   builder.RegisterService(s->service_.get());
   s->server_ = builder.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
-    return absl::UnavailableError(absl::StrCat("cannot listen on ", options.listen));
+    return absl::UnavailableError(absl::StrCat("cannot listen on ", options.listen,
+                                               " (in use, or not an address of this host)"));
   }
   s->server_->GetHealthCheckService()->SetServingStatus(true);
   s->server_->GetHealthCheckService()->SetServingStatus("tdbn.v1.MotionService", true);

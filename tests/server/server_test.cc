@@ -2,6 +2,9 @@
 #include "server/server.h"
 
 #include <grpcpp/grpcpp.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -1436,7 +1439,8 @@ TEST(ServerOptionsTest, OutOfRangeOptionsAreInvalidArgumentNamingThem) {
       {"fast_loops", [](ServerOptions* o) { o->fast_loops = 65; }},
       {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(-1); }},
       {"realtime_lead", [](ServerOptions* o) { o->realtime_lead = absl::Milliseconds(21); }},
-      {"tls_cert", [](ServerOptions* o) { o->tls_cert_pem = "x"; }},
+      // Not = "x": GCC 12's -Wrestrict misfires on that assignment in this test at -O3.
+      {"tls_cert", [](ServerOptions* o) { o->tls_cert_pem = std::string(1, 'x'); }},
       {"tls_reload_interval", [](ServerOptions* o) { o->tls_reload_interval = absl::Seconds(2); }},
       {"tls_reload_interval",
        [](ServerOptions* o) { o->tls_reload_interval = absl::Milliseconds(500); }},
@@ -1497,6 +1501,56 @@ TEST(ServerOptionsTest, ListenTakesHostPortIpv6AndUnixAddresses) {
   ServerOptions options;
   options.listen = "127.0.0.1:65535";
   EXPECT_TRUE(ValidateServerOptions(options).ok());
+  std::filesystem::remove(socket);
+}
+
+// A second server on an address in use is refused, and the first goes on serving. gRPC's default
+// SO_REUSEPORT let a second tdbn-server on a taken port start "listening", and the kernel dealt
+// new connections between the two (a session made on one is NOT_FOUND on the other); on a unix
+// socket gRPC unlinked the path and took it over.
+TEST(ServerOptionsTest, AnAddressInUseIsRefused) {
+  const std::string socket =
+      ::testing::TempDir() + "/tdbn_in_use_" + std::to_string(getpid()) + ".sock";
+  std::filesystem::remove(socket);
+  ServerOptions options;
+  options.listen = "127.0.0.1:0";
+  auto first_tcp = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+  ASSERT_TRUE(first_tcp.ok()) << first_tcp.status();
+  options.listen = "unix:" + socket;
+  auto first_unix = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+  ASSERT_TRUE(first_unix.ok()) << first_unix.status();
+
+  for (const std::string& taken :
+       {absl::StrCat("127.0.0.1:", (*first_tcp)->port()), "unix:" + socket}) {
+    options.listen = taken;
+    auto second = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+    EXPECT_EQ(second.status().code(), absl::StatusCode::kUnavailable) << taken;
+    EXPECT_THAT(second.status().message(), HasSubstr("cannot listen on " + taken)) << taken;
+    // The first still answers there.
+    auto channel = grpc::CreateChannel(taken, grpc::InsecureChannelCredentials());
+    auto health = grpc::health::v1::Health::NewStub(channel);
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    grpc::health::v1::HealthCheckRequest request;
+    grpc::health::v1::HealthCheckResponse response;
+    EXPECT_TRUE(health->Check(&context, request, &response).ok()) << taken;
+  }
+  // A socket file left by a server that is gone does not stand in the way.
+  (*first_unix)->Shutdown(absl::Seconds(1));
+  first_unix->reset();
+  if (!std::filesystem::exists(socket)) {  // gRPC removed its socket: leave one nobody listens on
+    sockaddr_un address{};
+    address.sun_family = AF_UNIX;
+    socket.copy(address.sun_path, sizeof address.sun_path - 1);
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+    ASSERT_EQ(bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address), 0);
+    close(fd);
+  }
+  ASSERT_TRUE(std::filesystem::is_socket(socket));
+  options.listen = "unix:" + socket;
+  auto again = TdbnServer::Start(std::make_unique<ModelRepository>(), options);
+  EXPECT_TRUE(again.ok()) << again.status();
+  again->reset();
   std::filesystem::remove(socket);
 }
 
