@@ -347,10 +347,14 @@ class Attempt : public grpc::ClientBidiReactor<StreamRequest, StreamResponse> {
             received = &deliver_[(*delivered)++];
           } else {
             if (s.options.drop_oldest_when_full && s.queue.size() >= s.options.queue_capacity) {
+              // The oldest frame's storage takes the new one: no allocation per dropped frame.
+              ReceivedFrame oldest = std::move(s.queue.front());
               s.queue.pop_front();
+              received = &s.queue.emplace_back(std::move(oldest));
               ++c.dropped_oldest;
+            } else {
+              received = &s.queue.emplace_back();
             }
-            received = &s.queue.emplace_back();
           }
           received->arrival_ns = now;
           received->lateness_ms =

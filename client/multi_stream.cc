@@ -113,6 +113,13 @@ struct MultiStream::State : std::enable_shared_from_this<MultiStream::State> {
   }
 
   void StartCall(const std::shared_ptr<State>& self);
+  // Schedules StartCall after `delay` on the client's timer. The task holds no reference (the
+  // stream may be dropped meanwhile); Finish() cancels it.
+  void ReattachAfterLocked(absl::Duration delay) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+    State* state = this;
+    reconnect_task =
+        host.timer->After(delay, [state] { state->StartCall(state->shared_from_this()); });
+  }
   // After a re-attach failed NOT_FOUND: reports the sessions that are gone (a GetSession for each,
   // all in flight at once, waited for here) as ended and attaches the others again; ends the
   // stream with `why` if none is.
@@ -298,8 +305,7 @@ class MultiStream::Call final : public grpc::ClientBidiReactor<StreamRequest, St
         });
       } else if (const std::optional<absl::Duration> delay =
                      resumable ? state->reconnect.NextDelay() : std::nullopt) {
-        state->reconnect_task = state->host.timer->After(
-            *delay, [state] { state->StartCall(state->shared_from_this()); });
+        state->ReattachAfterLocked(*delay);
       } else if (resumable && state->reconnect.max_attempts() > 0) {
         state->Finalize(absl::Status(
             code,
@@ -583,9 +589,7 @@ void MultiStream::State::DropGoneAndStartCall(const std::shared_ptr<State>& self
     if (gone.empty() && unanswered) {
       // Nothing learnt: attach again after the backoff, which asks again if it fails NOT_FOUND.
       if (const std::optional<absl::Duration> delay = reconnect.NextDelay()) {
-        State* state = this;
-        reconnect_task =
-            host.timer->After(*delay, [state] { state->StartCall(state->shared_from_this()); });
+        ReattachAfterLocked(*delay);
         return;
       }
     }

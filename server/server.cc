@@ -18,13 +18,13 @@
 #include <chrono>
 #include <memory>
 #include <string>
-#include <string_view>
 #include <thread>
 #include <vector>
 
 #include "absl/strings/escaping.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/strip.h"
 #include "core/util/file.h"
 #include "core/util/host_port.h"
 #include "core/util/tsan_annotations.h"
@@ -312,8 +312,8 @@ absl::StatusOr<std::unique_ptr<TdbnServer>> TdbnServer::Start(
   // gRPC sets SO_REUSEPORT by default: a second server on a port in use then "listens" too, and
   // the kernel deals new connections between two processes whose sessions are their own.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
-  if (absl::StartsWith(options.listen, "unix:") &&
-      UnixSocketAnswers(options.listen.substr(std::string_view("unix:").size()))) {
+  if (absl::string_view path = options.listen;
+      absl::ConsumePrefix(&path, "unix:") && UnixSocketAnswers(std::string(path))) {
     return absl::UnavailableError(
         absl::StrCat("cannot listen on ", options.listen, ": a server is listening there"));
   }

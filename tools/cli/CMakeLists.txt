@@ -2,9 +2,8 @@
 add_library(tdbn_cli STATIC usage.cc mutex_settings.cc)
 tdbn_strict(tdbn_cli)
 target_include_directories(tdbn_cli PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(tdbn_cli PUBLIC absl::flags_parse absl::flags_reflection absl::flags_usage absl::flags_config
-                      absl::strings
-                      absl::synchronization)
+target_link_libraries(tdbn_cli PUBLIC absl::flags_parse absl::flags_reflection absl::flags_usage
+                      absl::flags_config absl::strings absl::synchronization)
 # Flags name their files by __FILE__, which CMake makes absolute under this directory.
 target_compile_definitions(tdbn_cli PRIVATE TDBN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

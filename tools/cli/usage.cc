@@ -35,8 +35,9 @@ namespace {
 
 constexpr int kLineWidth = 80;  // abseil's --help layout: 80 columns, 4 + 2 spaces of indent
 
-std::string DisplayedFilename(const absl::CommandLineFlag& flag) {
-  return RepositoryRelative(flag.Filename(), TDBN_SOURCE_DIR);
+// The build's absolute source paths say nothing to a user; "server/server_main.cc" does.
+std::string DisplayedFilename(absl::string_view source_file) {
+  return RepositoryRelative(source_file, TDBN_SOURCE_DIR);
 }
 
 // "--name (help); default: value;" wrapped at word boundaries, as abseil lays out one flag.
@@ -66,7 +67,7 @@ bool Selected(const HelpRequest& request, const absl::CommandLineFlag& flag) {
   if (request.match.empty()) return true;
   return absl::StrContains(flag.Name(), request.match) ||
          absl::StrContains(flag.Help(), request.match) ||
-         absl::StrContains(DisplayedFilename(flag), request.match);
+         absl::StrContains(DisplayedFilename(flag.Filename()), request.match);
 }
 
 }  // namespace
@@ -102,19 +103,18 @@ void PrintHelp(absl::string_view program, const HelpRequest& request, std::ostre
   const size_t slash = program.rfind('/');
   if (slash != absl::string_view::npos) program.remove_prefix(slash + 1);
   out << program << ": " << absl::ProgramUsageMessage() << "\n";
-  std::vector<const absl::CommandLineFlag*> flags;
+  // (shown file, name, flag): sorted, grouped by file as abseil lists them.
+  std::vector<std::tuple<std::string, absl::string_view, const absl::CommandLineFlag*>> flags;
   for (const auto& [name, flag] : absl::GetAllFlags()) {
-    if (Selected(request, *flag)) flags.push_back(flag);
+    if (Selected(request, *flag))
+      flags.emplace_back(DisplayedFilename(flag->Filename()), name, flag);
   }
-  std::sort(flags.begin(), flags.end(), [](const auto* a, const auto* b) {
-    return std::make_tuple(DisplayedFilename(*a), a->Name()) <
-           std::make_tuple(DisplayedFilename(*b), b->Name());
-  });
-  std::string file;
-  for (const absl::CommandLineFlag* flag : flags) {
-    if (const std::string flag_file = DisplayedFilename(*flag); flag_file != file) {
-      file = flag_file;
-      out << "\n  Flags from " << file << ":\n";
+  std::sort(flags.begin(), flags.end());
+  const std::string* file = nullptr;
+  for (const auto& [flag_file, name, flag] : flags) {
+    if (file == nullptr || flag_file != *file) {
+      file = &flag_file;
+      out << "\n  Flags from " << flag_file << ":\n";
     }
     PrintFlag(*flag, out);
   }
@@ -142,13 +142,10 @@ std::vector<std::string> ParseCommandLine(int argc, char* argv[]) {
 }
 
 void SetUsage(absl::string_view usage) {
+  // --help and --helpshort never reach abseil (ParseCommandLine answers them), so only the file
+  // names of the rest (--helpon, --helpmatch) are abseil's to show.
   absl::FlagsUsageConfig config;
-  config.contains_help_flags = IsOwnFlagSource;
-  config.contains_helpshort_flags = IsOwnFlagSource;
-  // The build's absolute source paths say nothing to a user; "server/server_main.cc" does.
-  config.normalize_filename = [](absl::string_view file) {
-    return RepositoryRelative(file, TDBN_SOURCE_DIR);
-  };
+  config.normalize_filename = DisplayedFilename;
   absl::SetFlagsUsageConfig(config);
   absl::SetProgramUsageMessage(usage);
 }

@@ -11,10 +11,9 @@
 
 namespace tdbn::cli {
 
-// Sets the usage message, and makes abseil's own help flags (--helpon, --helpmatch, which
-// ParseCommandLine below leaves to it) list the flags defined in tdbn's sources. Abseil's default
-// lists only flags from a file named after the binary (tdbn-server.cc, tdbn-server_main.cc), which
-// none of ours is. Call once at the top of main, before ParseCommandLine.
+// Sets the usage message, and the file names abseil's own help flags (--helpon, --helpmatch, which
+// ParseCommandLine below leaves to it) show: relative to the repository. Call once at the top of
+// main, before ParseCommandLine.
 void SetUsage(absl::string_view usage);
 
 // absl::ParseCommandLine with what users of GNU-style tools expect: `--flag-name` works as well as
@@ -39,7 +38,8 @@ HelpRequest FindHelpRequest(const std::vector<std::string>& args);
 // --help layout.
 void PrintHelp(absl::string_view program, const HelpRequest& request, std::ostream& out);
 
-// Whether --help lists a flag defined in `source_file` (exposed for the test).
+// Whether --help lists a flag defined in `source_file` (exposed for the test). Abseil's own --help
+// lists only flags from a file named after the binary (tdbn-server.cc), which none of ours is.
 bool IsOwnFlagSource(absl::string_view source_file);
 
 // `source_file` relative to `source_dir` (the repository the program was built from:
